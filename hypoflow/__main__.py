@@ -1,0 +1,5 @@
+import sys
+
+from hypoflow.cli import main
+
+sys.exit(main())

@@ -1,0 +1,58 @@
+"""Errors that reach the user as one line: which parameter, what range is accepted, what was given."""
+
+from __future__ import annotations
+
+import math
+
+__all__ = ["HypoflowError", "InputError", "ConvergenceError", "check_finite", "check_range"]
+
+
+class HypoflowError(Exception):
+    """An error the command line reports as one line with a non-zero exit status."""
+
+
+class InputError(HypoflowError, ValueError):
+    """A parameter outside its accepted range."""
+
+
+class ConvergenceError(HypoflowError, ArithmeticError):
+    """A nonlinear solve that did not converge."""
+
+
+def check_finite(name: str, value: float) -> float:
+    """``value`` as a float, or :class:`InputError` if it is not a finite number."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a finite number (got {value!r})") from None
+    if not math.isfinite(x):
+        raise InputError(f"{name} must be a finite number (got {value!r})")
+    return x
+
+
+def check_range(
+    name: str,
+    value: float,
+    *,
+    gt: float | None = None,
+    ge: float | None = None,
+    lt: float | None = None,
+    le: float | None = None,
+) -> float:
+    """``value`` if it is finite and within the given bounds, else :class:`InputError`.
+
+    The message names the parameter and the accepted range, e.g. ``a_over_b must be in
+    [1, inf) (got 0.9)``.
+    """
+    x = check_finite(name, value)
+    lower = f"({gt:g}" if gt is not None else f"[{ge:g}" if ge is not None else "(-inf"
+    upper = f"{lt:g})" if lt is not None else f"{le:g}]" if le is not None else "inf)"
+    ok = (
+        (gt is None or x > gt)
+        and (ge is None or x >= ge)
+        and (lt is None or x < lt)
+        and (le is None or x <= le)
+    )
+    if not ok:
+        raise InputError(f"{name} must be in {lower}, {upper} (got {value!r})")
+    return x

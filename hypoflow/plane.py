@@ -1,0 +1,165 @@
+"""Plane reduction of the law (spec §2, Eqs. 6–7) and the incremental tangent of homogeneous states.
+
+In-plane increments ``Δu = (Δu1, Δu2)`` give the in-plane gradient ``L = ∇Δu`` (2×2); the
+out-of-plane strain increment ``Δε33`` is an extra unknown fixed by the plane-stress condition
+``Δσ33 = 0``.  The 3×3 tensors the law needs are assembled here, for either algebra, so that the
+variational forms and the homogeneous computations use the same kinematics.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from hypoflow.algebra import NUMPY, Algebra
+from hypoflow.errors import ConvergenceError, InputError, check_finite
+from hypoflow.model import HypoplasticParameters, incremental_stress
+from hypoflow.numerics import complex_step_jacobian, scalar_newton
+
+__all__ = [
+    "HomogeneousState",
+    "acoustic_tensor",
+    "condensed_tangent",
+    "ellipticity_min_det",
+    "kinematics",
+    "plane_stress_d33",
+    "stress_increment",
+    "stress_tensor",
+]
+
+
+def stress_tensor(s11: Any, s22: Any, s12: Any, s33: Any, alg: Algebra) -> Any:
+    """3×3 stress with no out-of-plane shear (plane problem)."""
+    return alg.as_matrix([[s11, s12, 0], [s12, s22, 0], [0, 0, s33]])
+
+
+def kinematics(L: Any, d33: Any, alg: Algebra) -> tuple[Any, Any]:
+    """``D = sym L`` with ``D33 = Δε33`` and ``W = skew L`` as 3×3 tensors, ``L`` the in-plane gradient."""
+    d12 = (L[0, 1] + L[1, 0]) / 2
+    w12 = (L[0, 1] - L[1, 0]) / 2
+    D = alg.as_matrix([[L[0, 0], d12, 0], [d12, L[1, 1], 0], [0, 0, d33]])
+    W = alg.as_matrix([[0, w12, 0], [-w12, 0, 0], [0, 0, 0]])
+    return D, W
+
+
+@dataclass(frozen=True)
+class HomogeneousState:
+    """A spatially homogeneous state: stress components (MPa, tension positive) and void ratio."""
+
+    sigma11_mpa: float
+    sigma22_mpa: float
+    sigma12_mpa: float
+    sigma33_mpa: float
+    void_ratio: float
+
+    def __post_init__(self) -> None:
+        for name, value in asdict(self).items():
+            check_finite(name, value)
+        trace = self.sigma11_mpa + self.sigma22_mpa + self.sigma33_mpa
+        if trace >= 0:
+            raise InputError(
+                f"stress trace must be < 0 (compressive; tension is positive) (got {trace * 1e3:g} kPa)"
+            )
+        if self.void_ratio <= 0:
+            raise InputError(f"void_ratio must be in (0, inf) (got {self.void_ratio!r})")
+
+    @property
+    def in_plane_mpa(self) -> np.ndarray:
+        return np.array([self.sigma11_mpa, self.sigma22_mpa, self.sigma12_mpa])
+
+    def tensor(self) -> np.ndarray:
+        return stress_tensor(
+            self.sigma11_mpa, self.sigma22_mpa, self.sigma12_mpa, self.sigma33_mpa, NUMPY
+        )
+
+
+def stress_increment(
+    sigma: Any,
+    e: Any,
+    L: Any,
+    d33: Any,
+    params: HypoplasticParameters,
+    alg: Algebra,
+    delta: float = 0.0,
+) -> Any:
+    """``Δσ`` (3×3) of Eq. (7) for the in-plane gradient ``L`` and ``Δε33 = d33``."""
+    D, W = kinematics(L, d33, alg)
+    return incremental_stress(sigma, e, D, W, params, alg, delta)
+
+
+def plane_stress_d33(
+    state: HomogeneousState,
+    L: np.ndarray,
+    params: HypoplasticParameters,
+    delta: float = 0.0,
+) -> float:
+    """The ``Δε33`` that makes ``Δσ33 = 0`` for the in-plane gradient ``L`` (spec §2).
+
+    ``Δσ33`` is nonlinear in ``Δε33`` through ``‖D‖``; solved by Newton from ``Δε33 = 0``.
+    """
+    sigma = state.tensor()
+    scale = max(float(np.linalg.norm(L)), delta, 1e-300)
+
+    def residual(d33: complex) -> complex:
+        return stress_increment(sigma, state.void_ratio, L, d33, params, NUMPY, delta)[2, 2]
+
+    try:
+        return scalar_newton(residual, 0.0, tol=1e-15 * scale)
+    except ArithmeticError as exc:
+        raise ConvergenceError(f"plane-stress condition Δσ33 = 0: {exc}") from None
+
+
+def condensed_tangent(
+    state: HomogeneousState,
+    L: np.ndarray,
+    params: HypoplasticParameters,
+    delta: float = 0.0,
+) -> np.ndarray:
+    """In-plane tangent ``C_ijkl = dΔσ_ij/dL_kl`` (2×2×2×2) with ``Δε33`` condensed out.
+
+    The linearisation is about the increment ``L`` (the tangent of a rate-independent law is of
+    degree zero in ``L``, so only its direction matters), spin terms included, and with
+    ``Δε33(L)`` following the plane-stress condition: ``dΔε33/dL = −(∂Δσ33/∂L)/(∂Δσ33/∂Δε33)``.
+    """
+    sigma = state.tensor()
+    d33 = plane_stress_d33(state, L, params, delta)
+
+    def increment(x: np.ndarray) -> np.ndarray:
+        return stress_increment(sigma, state.void_ratio, x[:4].reshape(2, 2), x[4], params, NUMPY, delta)
+
+    _, jac = complex_step_jacobian(increment, np.append(np.ravel(L), d33))
+    dsigma_dL = jac[:2, :2, :4].reshape(2, 2, 2, 2)
+    dsigma_dd33 = jac[:2, :2, 4]
+    dd33_dL = -jac[2, 2, :4].reshape(2, 2) / jac[2, 2, 4]
+    return dsigma_dL + np.einsum("ij,kl->ijkl", dsigma_dd33, dd33_dL)
+
+
+def acoustic_tensor(C: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """``A_ik(n) = C_ijkl n_j n_l``: the operator of ``div Δσ`` on a plane wave of normal ``n``."""
+    return np.einsum("ijkl,j,l->ik", C, n, n)
+
+
+def ellipticity_min_det(C: np.ndarray, samples: int = 360) -> tuple[float, float]:
+    """``min over unit n of det A(n)`` and the minimising angle of ``n`` from x1 (radians).
+
+    Strong ellipticity of the incremental problem is ``det A(n) > 0`` for every ``n``; a
+    non-positive minimum means stationary discontinuities (shear bands) with that normal.
+    ``det A`` is π-periodic in the angle: sampled on [0, π), then refined by Brent's method.
+    """
+
+    def det_at(theta: float) -> float:
+        return float(np.linalg.det(acoustic_tensor(C, np.array([math.cos(theta), math.sin(theta)]))))
+
+    thetas = np.linspace(0.0, math.pi, samples, endpoint=False)
+    dets = np.array([det_at(t) for t in thetas])
+    i = int(np.argmin(dets))
+    step = math.pi / samples
+    refined = minimize_scalar(det_at, bounds=(thetas[i] - step, thetas[i] + step), method="bounded",
+                              options={"xatol": 1e-10})
+    if refined.fun < dets[i]:
+        return float(refined.fun), float(refined.x % math.pi)
+    return float(dets[i]), float(thetas[i])

@@ -1,0 +1,25 @@
+"""Shared fixtures: the default constants and states used by several tests."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hypoflow.model import HypoplasticParameters
+from hypoflow.plane import HomogeneousState
+
+
+@pytest.fixture(scope="session")
+def params() -> HypoplasticParameters:
+    return HypoplasticParameters()
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20021106)
+
+
+@pytest.fixture(scope="session")
+def anisotropic_state() -> HomogeneousState:
+    """An admissible, anisotropic stress state (MPa) that is not steady: exercises every term."""
+    return HomogeneousState(-0.031, -0.018, -0.007, -0.022, 0.68)

@@ -1,0 +1,114 @@
+"""The hypoplastic law (spec §1, Eqs. 3–5): invariants and evaluation paths of the one definition."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+from ufl_eval import evaluate
+
+from hypoflow.algebra import NUMPY, UFL
+from hypoflow.model import back_stress, incremental_stress, void_ratio_rate
+from hypoflow.plane import kinematics, plane_stress_d33, stress_increment
+
+
+def _random_rates(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    L = rng.normal(size=(3, 3))
+    return 0.5 * (L + L.T), 0.5 * (L - L.T)
+
+
+def test_back_stress_hand_values(params) -> None:
+    # k by hand: (0.5/0.729)^0.1 = 0.962995, ln(1.73/1.54) = 0.116339, 0.149 / 0.112034 = 1.32995
+    assert params.k_mpa == pytest.approx(1.32995, abs=1e-5)
+    assert back_stress(params.p0_mpa, params.e0, params, NUMPY) == pytest.approx(params.s0_mpa, rel=1e-14)
+    # (5) is built so that the back stress vanishes at the reference state (pr, er)
+    assert abs(back_stress(params.pr_mpa, params.er, params, NUMPY)) < 1e-15
+    # p = p0, e = 0.7: s = s0 + k ln(1.7/1.54) = -0.149 + 1.32995 * 0.098846 = -0.017539
+    assert back_stress(params.p0_mpa, 0.7, params, NUMPY) == pytest.approx(-0.017539, abs=2e-6)
+    # p = p0/4, e = e0: s = s0 (1/4)^0.6 = -0.149 * 0.435275 = -0.064856
+    assert back_stress(params.p0_mpa / 4, params.e0, params, NUMPY) == pytest.approx(-0.064856, abs=1e-6)
+
+
+@pytest.mark.parametrize("delta", [0.0, 1e-3])
+def test_objectivity(params, anisotropic_state, rng, delta) -> None:
+    """Δσ(QσQᵀ, QDQᵀ, QWQᵀ) = Q Δσ(σ, D, W) Qᵀ for any rotation Q: the law is isotropic."""
+    sigma = anisotropic_state.tensor()
+    D, W = _random_rates(rng)
+    reference = incremental_stress(sigma, 0.7, D, W, params, NUMPY, delta)
+    for Q in Rotation.random(5, random_state=1).as_matrix():
+        rotated = incremental_stress(Q @ sigma @ Q.T, 0.7, Q @ D @ Q.T, Q @ W @ Q.T, params, NUMPY, delta)
+        np.testing.assert_allclose(rotated, Q @ reference @ Q.T, rtol=0, atol=1e-14 * np.abs(reference).max())
+
+
+def test_positive_homogeneity_of_degree_one(params, anisotropic_state, rng) -> None:
+    """Rate independence (δ = 0): Δσ(λD, λW) = λ Δσ(D, W) for λ > 0, and not for λ < 0."""
+    sigma = anisotropic_state.tensor()
+    D, W = _random_rates(rng)
+    base = incremental_stress(sigma, 0.7, D, W, params, NUMPY)
+    for lam in (1e-6, 0.37, 1.0, 42.0):
+        scaled = incremental_stress(sigma, 0.7, lam * D, lam * W, params, NUMPY)
+        np.testing.assert_allclose(scaled, lam * base, rtol=1e-13, atol=1e-15 * lam)
+    # ‖D‖ makes the law nonlinear: reversing the increment does not reverse the response
+    reversed_ = incremental_stress(sigma, 0.7, -D, -W, params, NUMPY)
+    assert np.abs(reversed_ + base).max() > 0.1 * np.abs(base).max()
+
+
+@pytest.mark.parametrize("delta", [0.0, 1e-2])
+def test_ufl_and_numpy_paths_agree(params, anisotropic_state, rng, delta) -> None:
+    """The UFL expression compiled by DOLFINx and the NumPy evaluation give the same Δσ."""
+    sigma = anisotropic_state.tensor()
+    D, W = _random_rates(rng)
+    e = 0.71
+    expected = incremental_stress(sigma, e, D, W, params, NUMPY, delta)
+    got = evaluate(lambda s, ee, d, w: incremental_stress(s, ee, d, w, params, UFL, delta), sigma, e, D, W)
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-13 * np.abs(expected).max())
+    # the void-ratio increment through both paths too
+    de = evaluate(lambda ee, d: void_ratio_rate(ee, d, UFL), e, D)
+    assert float(de) == pytest.approx(void_ratio_rate(e, D, NUMPY), rel=1e-14)
+
+
+def test_regularised_norm_converges_to_law(params, anisotropic_state, rng) -> None:
+    """√(tr D² + δ²) → ‖D‖: the difference in Δσ is O(δ²/‖D‖) relative."""
+    sigma = anisotropic_state.tensor()
+    D, W = _random_rates(rng)
+    exact = incremental_stress(sigma, 0.7, D, W, params, NUMPY)
+    errors = [
+        np.abs(incremental_stress(sigma, 0.7, D, W, params, NUMPY, delta) - exact).max()
+        for delta in (1e-2, 1e-3)
+    ]
+    assert errors[1] < errors[0] / 50  # second order: a factor 100 expected
+
+
+def test_spin_convention_corotates_stress(params, anisotropic_state) -> None:
+    """A rigid rotation v = ω(−x2, x1) (D = 0, δ = 0) must carry the stress with the material:
+    Δσ = d/dt (R σ Rᵀ) with R the rotation by ωt, which fixes the sign of W σ − σ W in Eq. (7)."""
+    omega = 0.3
+    L = omega * np.array([[0.0, -1.0], [1.0, 0.0]])  # (∇v)_ij = ∂v_i/∂x_j
+    sigma = anisotropic_state.tensor()
+    rate = stress_increment(sigma, 0.7, L, 0.0, params, NUMPY)
+    dt = 1e-6
+    R = Rotation.from_rotvec([0.0, 0.0, omega * dt]).as_matrix()
+    np.testing.assert_allclose(rate, (R @ sigma @ R.T - sigma) / dt, atol=1e-7 * np.abs(sigma).max())
+
+
+def test_plane_stress_reduction(params, anisotropic_state, rng) -> None:
+    """Given in-plane L, Δε33 from Δσ33 = 0 does give Δσ33 = 0; and ‖D‖ makes Δε33 nonlinear in L."""
+    for _ in range(5):
+        L = rng.normal(size=(2, 2))
+        d33 = plane_stress_d33(anisotropic_state, L, params)
+        increment = stress_increment(anisotropic_state.tensor(), 0.68, L, d33, params, NUMPY)
+        assert abs(increment[2, 2]) < 1e-15 * np.abs(increment).max() * 10
+        # positively homogeneous, but not odd, in L
+        assert plane_stress_d33(anisotropic_state, 3.0 * L, params) == pytest.approx(3.0 * d33, rel=1e-12)
+        assert not math.isclose(plane_stress_d33(anisotropic_state, -L, params), -d33, rel_tol=1e-3)
+
+
+def test_kinematics_split(rng) -> None:
+    L = rng.normal(size=(2, 2))
+    D, W = kinematics(L, 0.25, NUMPY)
+    np.testing.assert_allclose(D[:2, :2] + W[:2, :2], L, atol=1e-15)
+    np.testing.assert_allclose(D, D.T, atol=0)
+    np.testing.assert_allclose(W, -W.T, atol=0)
+    assert D[2, 2] == 0.25

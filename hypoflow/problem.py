@@ -1,0 +1,210 @@
+"""One load step of the medium around a free rigid core (spec §2–3, Eqs. 6–10).
+
+Unknowns: the increment ``Δu = w + ω ψ`` (P2) with ``w = d τ`` on the outer ellipse and ``w = 0``
+on the core, the medium's extra scalar (Δε33 or the pressure), and the core's rotation increment
+``ω`` in a real (global) space.  ``ψ`` is a fixed field equal to the rigid rotation ``(−x2, x1)``
+on the core and zero on the outer boundary, so ``Δu = ω(−x2, x1)`` on the core (Eq. 9).  Testing
+with ``v + μ ψ`` makes the ``μ``-equation
+
+    ∫ Δσ : ∇ψ dx = ∮_core x × (Δσ n) ds = M = 0     (Eq. 10)
+
+by the divergence theorem and equilibrium, whatever ψ is inside the domain.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import dolfinx
+import dolfinx.fem.petsc
+import numpy as np
+import scifem
+import ufl
+from petsc4py import PETSc
+
+from hypoflow.errors import check_range
+from hypoflow.geometry import CORE, OUTER, EllipseWithCore, outer_tangent
+from hypoflow.kepler import kepler_velocity
+from hypoflow.media import Medium
+from hypoflow.solver import BlockedNonlinearProblem, NewtonReport
+
+__all__ = ["CoreProblem", "Loading", "Lift", "StepResult"]
+
+Loading = Literal["constant-speed", "kepler"]
+Lift = Literal["harmonic", "boundary"]
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """The global outcome of one step."""
+
+    omega: float  # rotation increment of the core per step
+    d: float
+    cycle_steps: float  # steps per loading cycle (P/d for Eq. 8)
+    newton: NewtonReport
+
+    @property
+    def reduction_coefficient(self) -> float:
+        """``k = ω · (steps per cycle) / 2π``: core revolutions per loading cycle (spec §6)."""
+        return self.omega * self.cycle_steps / (2 * math.pi)
+
+    @property
+    def lag_deg_per_cycle(self) -> float:
+        """How far the core falls behind one revolution per loading cycle, degrees."""
+        return 360.0 * (1.0 - self.reduction_coefficient)
+
+
+class CoreProblem:
+    """The incremental boundary-value problem of one load step, compiled once.
+
+    ``medium`` is built on ``mesh`` (see :func:`hypoflow.media`); ``loading`` is Eq. (8), the
+    constant-speed tangential increment ``d τ``, or Eq. (1), the Kepler field
+    ``(d/b)(−(a/b) x2, (b/a) x1)``; ``lift`` chooses ψ (results must not depend on it).
+    Without a core (``geometry.r_over_b is None``) there is no ω.
+    """
+
+    def __init__(
+        self,
+        mesh: dolfinx.mesh.Mesh,
+        facet_tags: dolfinx.mesh.MeshTags,
+        geometry: EllipseWithCore,
+        medium: Medium,
+        d: float = 0.01,
+        loading: Loading = "constant-speed",
+        lift: Lift = "harmonic",
+        petsc_options: dict | None = None,
+        rtol: float = 1e-10,
+        atol: float = 0.0,
+    ) -> None:
+        self.mesh, self.geometry, self.medium = mesh, geometry, medium
+        self._facet_tags = facet_tags
+        self.d = check_range("d", d, gt=0.0)
+        if loading not in ("constant-speed", "kepler"):
+            raise ValueError(f"loading must be 'constant-speed' or 'kepler' (got {loading!r})")
+        self.loading = loading
+        self.has_core = geometry.r_over_b is not None
+
+        self.V = dolfinx.fem.functionspace(mesh, ("Lagrange", 2, (2,)))
+        self.Q = dolfinx.fem.functionspace(mesh, medium.extra_element(mesh))
+        self.w = dolfinx.fem.Function(self.V, name="w")
+        self.extra = dolfinx.fem.Function(self.Q, name=medium.name + "_extra")
+        v, q = ufl.TestFunction(self.V), ufl.TestFunction(self.Q)
+
+        fdim = mesh.topology.dim - 1
+        outer_dofs = dolfinx.fem.locate_dofs_topological(self.V, fdim, facet_tags.find(OUTER))
+        self.g = dolfinx.fem.Function(self.V, name="outer_increment")
+        self.g.interpolate(self._outer_increment)
+        bcs = [dolfinx.fem.dirichletbc(self.g, outer_dofs)]
+
+        du = self.w
+        unknowns = [self.w, self.extra]
+        if self.has_core:
+            core_dofs = dolfinx.fem.locate_dofs_topological(self.V, fdim, facet_tags.find(CORE))
+            bcs.append(dolfinx.fem.dirichletbc(np.zeros(2), core_dofs, self.V))
+            self.psi = self._rotation_lift(lift, outer_dofs, core_dofs)
+            R = scifem.create_real_functionspace(mesh)
+            self.omega = dolfinx.fem.Function(R, name="omega")
+            mu = ufl.TestFunction(R)
+            du = self.w + self.omega * self.psi
+            unknowns.append(self.omega)
+        self.du = du
+        self.grad_du = ufl.grad(du)
+
+        sigma = medium.stress(self.grad_du, self.extra)
+        dx = ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": 4})
+        F = [
+            ufl.inner(sigma, ufl.grad(v)) * dx,
+            medium.extra_residual(self.grad_du, self.extra) * q * dx,
+        ]
+        if self.has_core:
+            F.append(ufl.inner(sigma, ufl.grad(self.psi)) * mu * dx)
+        self.problem = BlockedNonlinearProblem(
+            F, unknowns, bcs=bcs, petsc_options=petsc_options, rtol=rtol, atol=atol,
+            nullspace=self._pressure_nullspace(F, unknowns) if medium.name == "viscous" else None,
+        )
+        self.dofs = sum(u.function_space.dofmap.index_map.size_global * u.function_space.dofmap.index_map_bs
+                        for u in unknowns)
+
+    # -- boundary data
+    def _outer_increment(self, x: np.ndarray) -> np.ndarray:
+        g = self.geometry
+        if self.loading == "kepler":
+            return (self.d / g.b) * kepler_velocity(x.T, g.a_over_b).T
+        return self.d * outer_tangent(x, g.a, g.b)
+
+    @property
+    def cycle_steps(self) -> float:
+        """Steps of one loading cycle: one revolution of a boundary point (spec §6)."""
+        if self.loading == "kepler":
+            return 2 * math.pi / (self.d / self.geometry.b)  # the Kepler flow's angular rate is d/b
+        return self.geometry.perimeter / self.d
+
+    def _rotation_lift(self, lift: Lift, outer_dofs, core_dofs) -> dolfinx.fem.Function:
+        """ψ = (−x2, x1) on the core, 0 on the outer boundary.
+
+        ``harmonic``: the vector-Laplace extension; ``boundary``: nonzero on the core's own
+        degrees of freedom only (a one-element-thick bump).
+        """
+        rotation = dolfinx.fem.Function(self.V)
+        rotation.interpolate(lambda x: np.vstack([-x[1], x[0]]))
+        psi = dolfinx.fem.Function(self.V, name="psi")
+        on_core = dolfinx.fem.dirichletbc(rotation, core_dofs)
+        if lift == "boundary":
+            on_core.set(psi.x.array)
+            psi.x.scatter_forward()
+            return psi
+        if lift != "harmonic":
+            raise ValueError(f"lift must be 'harmonic' or 'boundary' (got {lift!r})")
+        zero = dolfinx.fem.dirichletbc(np.zeros(2), outer_dofs, self.V)
+        p, t = ufl.TrialFunction(self.V), ufl.TestFunction(self.V)
+        f = dolfinx.fem.Constant(self.mesh, np.zeros(2))
+        laplace = dolfinx.fem.petsc.LinearProblem(
+            ufl.inner(ufl.grad(p), ufl.grad(t)) * ufl.dx, ufl.inner(f, t) * ufl.dx, bcs=[on_core, zero], u=psi,
+            petsc_options={"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"},
+        )
+        laplace.solve()
+        return psi
+
+    def _pressure_nullspace(self, F, unknowns) -> PETSc.NullSpace:
+        """The constant pressure: the viscous problem's only null vector (all velocities given)."""
+        forms = dolfinx.fem.form(F)
+        null = dolfinx.fem.petsc.create_vector_block(forms)
+        null.set(0.0)
+        offset = sum(u.x.petsc_vec.getLocalSize() for u in unknowns[:1])
+        n = unknowns[1].x.petsc_vec.getLocalSize()
+        null.array[offset : offset + n] = 1.0
+        null.normalize()
+        return PETSc.NullSpace().create(vectors=[null], comm=self.mesh.comm)
+
+    # -- solving
+    def solve(self) -> StepResult:
+        report = self.problem.solve("load step")
+        return StepResult(omega=self.omega_value, d=self.d, cycle_steps=self.cycle_steps, newton=report)
+
+    def increment(self) -> dolfinx.fem.Function:
+        """Δu = w + ω ψ as a P2 function."""
+        du = dolfinx.fem.Function(self.V, name="du")
+        du.x.array[:] = self.w.x.array
+        if self.has_core:
+            du.x.array[:] += self.omega_value * self.psi.x.array
+        return du
+
+    @property
+    def omega_value(self) -> float:
+        """ω after the last solve (the real space's one value is a ghost on every other rank)."""
+        return float(self.omega.x.array[0]) if self.has_core else 0.0
+
+    def core_moment(self) -> float:
+        """The moment of the tractions on the core, ∮ x × (Δσ n) ds, as a boundary integral.
+
+        Independent of the μ-equation (a different integral over different points); with n the
+        normal pointing out of the medium, i.e. into the core.
+        """
+        ds = ufl.Measure("ds", domain=self.mesh, subdomain_data=self._facet_tags, metadata={"quadrature_degree": 6})
+        x = ufl.SpatialCoordinate(self.mesh)
+        n = ufl.FacetNormal(self.mesh)
+        t = ufl.dot(self.medium.stress(self.grad_du, self.extra), n)
+        moment = dolfinx.fem.assemble_scalar(dolfinx.fem.form((x[0] * t[1] - x[1] * t[0]) * ds(CORE)))
+        return self.mesh.comm.allreduce(moment)

@@ -1,0 +1,180 @@
+"""Newton's method for blocked nonlinear problems, by PETSc SNES (spec §4, Eqs. 11–12).
+
+:class:`BlockedNonlinearProblem` keeps its signature close to DOLFINx 0.10's
+``dolfinx.fem.petsc.NonlinearProblem(F, u, bcs=..., J=..., petsc_options_prefix=...,
+petsc_options=...)`` so that moving to 0.10 is small; with 0.9 it assembles with
+``assemble_vector_block`` / ``assemble_matrix_block``.
+
+Convergence is measured in the max norm of the residual, as in the paper (``max_i |F_i| < ε``):
+converged when ``‖F‖∞ ≤ max(atol, rtol ‖F₀‖∞)``.  The default is relative (``rtol = 1e-10``,
+``atol = 0``) because the residual scales with the load parameter d; the paper's absolute
+criterion is ``rtol = 0, atol = 1e-9``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import dolfinx
+import dolfinx.fem.petsc
+import ufl
+from petsc4py import PETSc
+
+from hypoflow.errors import ConvergenceError
+
+__all__ = ["BlockedNonlinearProblem", "NewtonReport", "DEFAULT_PETSC_OPTIONS"]
+
+DEFAULT_PETSC_OPTIONS: dict[str, object] = {
+    "snes_type": "newtonls",
+    "snes_linesearch_type": "basic",
+    "snes_max_it": 25,
+    "ksp_type": "preonly",
+    "pc_type": "lu",
+    "pc_factor_mat_solver_type": "mumps",
+    # a singular but consistent system (the viscous pressure's constant) is solved by MUMPS'
+    # null-pivot detection together with the null space attached to the matrix
+    "mat_mumps_icntl_24": 1,
+    "mat_mumps_icntl_25": 0,
+}
+
+
+@dataclass
+class NewtonReport:
+    """What one solve did: iterations, the max-norm residual history, PETSc's reason."""
+
+    iterations: int
+    residuals: list[float] = field(default_factory=list)
+    reason: int = 0
+
+    @property
+    def converged(self) -> bool:
+        return self.reason > 0
+
+
+def _is_empty(form: ufl.Form) -> bool:
+    return form.empty() if hasattr(form, "empty") else False
+
+
+class BlockedNonlinearProblem:
+    """``F_i(u_0, …, u_n) = 0`` for the blocks ``u``, solved by SNES with a blocked Jacobian."""
+
+    def __init__(
+        self,
+        F: Sequence[ufl.Form],
+        u: Sequence[dolfinx.fem.Function],
+        bcs: Sequence[dolfinx.fem.DirichletBC] = (),
+        J: Sequence[Sequence[ufl.Form | None]] | None = None,
+        petsc_options_prefix: str = "hypoflow_",
+        petsc_options: dict[str, object] | None = None,
+        rtol: float = 1e-10,
+        atol: float = 0.0,
+        nullspace: PETSc.NullSpace | None = None,
+        jit_options: dict | None = None,
+    ) -> None:
+        self.u = list(u)
+        self.bcs = list(bcs)
+        if J is None:
+            J = [
+                [ufl.algorithms.expand_derivatives(ufl.derivative(Fi, uj, ufl.TrialFunction(uj.function_space)))
+                 for uj in self.u]
+                for Fi in F
+            ]
+        J = [[None if (Jij is None or _is_empty(Jij)) else Jij for Jij in row] for row in J]
+        self.L = dolfinx.fem.form(list(F), jit_options=jit_options)
+        self.a = dolfinx.fem.form(J, jit_options=jit_options)
+        self.rtol, self.atol = rtol, atol
+
+        self.b = dolfinx.fem.petsc.create_vector_block(self.L)
+        self.x = self.b.duplicate()
+        self.A = dolfinx.fem.petsc.create_matrix_block(self.a)
+        if nullspace is not None:
+            self.A.setNullSpace(nullspace)
+
+        comm = self.u[0].function_space.mesh.comm
+        self.snes = PETSc.SNES().create(comm)
+        self.snes.setOptionsPrefix(petsc_options_prefix)
+        options = PETSc.Options()
+        for key, value in {**DEFAULT_PETSC_OPTIONS, **(petsc_options or {})}.items():
+            # command-line options (-hypoflow_snes_...) win over the defaults given here
+            if not options.hasName(petsc_options_prefix + key):
+                options.setValue(petsc_options_prefix + key, value)
+        self.snes.setFunction(self._F, self.b)
+        self.snes.setJacobian(self._J, self.A)
+        self.snes.setConvergenceTest(self._converged)
+        self.snes.setFromOptions()
+        self._report = NewtonReport(0)
+
+    # -- the blocks of the PETSc vector <-> the functions
+    def _functions_to_vec(self, x: PETSc.Vec) -> None:
+        offset = 0
+        array = x.array  # a writable view of the owned entries
+        for ui in self.u:
+            n = ui.x.petsc_vec.getLocalSize()
+            array[offset : offset + n] = ui.x.petsc_vec.array_r
+            offset += n
+
+    def _vec_to_functions(self, x: PETSc.Vec) -> None:
+        offset = 0
+        array = x.getArray(readonly=True)
+        for ui in self.u:
+            n = ui.x.petsc_vec.getLocalSize()
+            ui.x.petsc_vec.array[:] = array[offset : offset + n]
+            ui.x.petsc_vec.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+            offset += n
+
+    def _F(self, _snes: PETSc.SNES, x: PETSc.Vec, b: PETSc.Vec) -> None:
+        self._vec_to_functions(x)
+        with b.localForm() as b_local:
+            b_local.set(0.0)
+        dolfinx.fem.petsc.assemble_vector_block(b, self.L, self.a, bcs=self.bcs, x0=x, alpha=-1.0)
+        b.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+
+    def _J(self, _snes: PETSc.SNES, x: PETSc.Vec, A: PETSc.Mat, _P: PETSc.Mat) -> None:
+        A.zeroEntries()
+        dolfinx.fem.petsc.assemble_matrix_block(A, self.a, bcs=self.bcs)
+        A.assemble()
+
+    def _converged(self, snes: PETSc.SNES, it: int, _norms) -> int:
+        fnorm = snes.getFunction()[0].norm(PETSc.NormType.NORM_INFINITY)
+        self._report.residuals.append(float(fnorm))
+        self._report.iterations = it
+        if fnorm != fnorm:  # NaN
+            return PETSc.SNES.ConvergedReason.DIVERGED_FNORM_NAN
+        if fnorm <= self.atol:
+            return PETSc.SNES.ConvergedReason.CONVERGED_FNORM_ABS
+        if it > 0 and fnorm <= self.rtol * self._report.residuals[0]:
+            return PETSc.SNES.ConvergedReason.CONVERGED_FNORM_RELATIVE
+        if it >= snes.getTolerances()[3]:
+            return PETSc.SNES.ConvergedReason.DIVERGED_MAX_IT
+        return PETSc.SNES.ConvergedReason.ITERATING
+
+    def solve(self, what: str = "load step") -> NewtonReport:
+        """Newton from the current values of ``u``, with the Dirichlet values imposed first.
+
+        Raises :class:`ConvergenceError` with the residual history if SNES does not converge.
+        """
+        self._report = NewtonReport(0)
+        # start from Dirichlet-satisfying values, so that ‖F₀‖ measures equilibrium, not the
+        # boundary rows, and the relative criterion means what it says
+        for ui in self.u:
+            for bc in self.bcs:
+                if ui.function_space._cpp_object.contains(bc.function_space):
+                    bc.set(ui.x.array)
+            ui.x.scatter_forward()
+        self._functions_to_vec(self.x)
+        self.snes.solve(None, self.x)
+        self._report.reason = int(self.snes.getConvergedReason())
+        self._vec_to_functions(self.x)
+        if not self._report.converged:
+            history = ", ".join(f"{r:.3e}" for r in self._report.residuals)
+            raise ConvergenceError(
+                f"{what}: Newton did not converge (SNES reason {self._report.reason}) after "
+                f"{self._report.iterations} iterations; max-norm residual history: {history}"
+            )
+        return self._report
+
+    def __del__(self) -> None:
+        for obj in ("snes", "A", "b", "x"):
+            if hasattr(self, obj):
+                getattr(self, obj).destroy()

@@ -1,0 +1,83 @@
+"""One load step around the core (spec §2–4): exact solutions, limits and invariants on small meshes."""
+
+from __future__ import annotations
+
+import dolfinx
+import numpy as np
+import pytest
+import ufl
+
+from hypoflow.geometry import EllipseWithCore, build_mesh
+from hypoflow.media import Hypoplastic, Viscous
+from hypoflow.problem import CoreProblem
+from hypoflow.steady import solve_steady_state
+
+
+def hypoplastic_on(mesh, a_over_b: float, d: float) -> Hypoplastic:
+    state = solve_steady_state(a_over_b, -0.020).state
+    return Hypoplastic(dolfinx.fem.Constant(mesh, state.tensor()), dolfinx.fem.Constant(mesh, state.void_ratio),
+                       delta=1e-6 * d)
+
+
+def l2(mesh, expr) -> float:
+    value = dolfinx.fem.assemble_scalar(dolfinx.fem.form(ufl.inner(expr, expr) * ufl.dx(domain=mesh)))
+    return float(np.sqrt(mesh.comm.allreduce(value)))
+
+
+@pytest.mark.parametrize("medium", ["hypoplastic", "viscous"])
+def test_kepler_patch(medium) -> None:
+    """No core, the Kepler field on the boundary, from the steady state: the FE solution is the
+    homogeneous field, and the hypoplastic stress increment vanishes (the state is steady)."""
+    g = EllipseWithCore(1.1, None, h=0.25)
+    mesh, _, facets = build_mesh(g)
+    d = 0.01
+    m = hypoplastic_on(mesh, 1.1, d) if medium == "hypoplastic" else Viscous()
+    # a tight Newton tolerance, so that what remains is round-off
+    problem = CoreProblem(mesh, facets, g, m, d=d, loading="kepler", rtol=1e-14)
+    result = problem.solve()
+    x = ufl.SpatialCoordinate(mesh)
+    exact = (d / g.b) * ufl.as_vector([-(g.a_over_b) * x[1], x[0] / g.a_over_b])
+    assert l2(mesh, problem.du - exact) < 1e-10 * l2(mesh, exact)
+    if medium == "hypoplastic":
+        stress = problem.medium.increment(problem.grad_du, problem.extra)
+        area = np.pi * g.a * g.b
+        # relative to |σ33| d/b; the law's terms are some hundred times that and cancel
+        assert l2(mesh, stress) < 1e-8 * 0.020 * (d / g.b) * np.sqrt(area)
+        assert l2(mesh, problem.extra) < 1e-10 * d  # Δε33 = 0: no dilatancy at the steady state
+    assert result.newton.residuals[-1] < 1e-14 * result.newton.residuals[0]
+    # quadratic at the end: each of the last residuals at most about the square of the one before
+    r = np.array(result.newton.residuals) / result.newton.residuals[0]
+    assert r[-1] < 10 * r[-2] ** 1.8 or r[-1] < 1e-15
+
+
+@pytest.fixture(scope="module")
+def case_a_coarse():
+    g = EllipseWithCore(1.1, 0.21, h=0.15, h_core=0.04)
+    mesh, _, facets = build_mesh(g)
+    return g, mesh, facets
+
+
+def test_viscous_circle_k_is_one() -> None:
+    """In a circle the constant-speed loading is a rigid rotation; the liquid turns with it: k = 1."""
+    g = EllipseWithCore(1.0, 0.21, h=0.15, h_core=0.04)
+    mesh, _, facets = build_mesh(g)
+    result = CoreProblem(mesh, facets, g, Viscous(), d=0.01).solve()
+    assert result.reduction_coefficient == pytest.approx(1.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("medium", ["hypoplastic", "viscous"])
+def test_lift_and_load_independence(case_a_coarse, medium) -> None:
+    """k does not depend on the choice of ψ, nor on d (rate independence), and M = 0."""
+    g, mesh, facets = case_a_coarse
+    ks = {}
+    for lift in ("harmonic", "boundary"):
+        for d in (0.01, 0.001):
+            m = hypoplastic_on(mesh, 1.1, d) if medium == "hypoplastic" else Viscous()
+            problem = CoreProblem(mesh, facets, g, m, d=d, lift=lift)
+            ks[lift, d] = problem.solve().reduction_coefficient
+            # the moment as a boundary integral: zero up to the traction's discretisation error
+            scale = l2(mesh, problem.medium.stress(problem.grad_du, problem.extra)) * g.r
+            assert abs(problem.core_moment()) < 2e-2 * scale
+    values = np.array(list(ks.values()))
+    # the regularisation δ = 1e-6 d is rate independent too, so only Newton's tolerance remains
+    assert np.ptp(values) < 1e-7, ks

@@ -121,9 +121,10 @@ class CoreProblem:
         if self.has_core:
             F.append(ufl.inner(sigma, ufl.grad(self.psi)) * mu * dx)
         self.problem = BlockedNonlinearProblem(
-            F, unknowns, bcs=bcs, petsc_options=petsc_options, rtol=rtol, atol=atol,
-            nullspace=self._pressure_nullspace(F, unknowns) if medium.name == "viscous" else None,
+            F, unknowns, bcs=bcs, petsc_options=petsc_options, rtol=rtol, atol=atol
         )
+        if medium.name == "viscous":
+            self.problem.A.setNullSpace(self._pressure_nullspace(unknowns))
         self.dofs = sum(u.function_space.dofmap.index_map.size_global * u.function_space.dofmap.index_map_bs
                         for u in unknowns)
 
@@ -167,12 +168,11 @@ class CoreProblem:
         laplace.solve()
         return psi
 
-    def _pressure_nullspace(self, F, unknowns) -> PETSc.NullSpace:
+    def _pressure_nullspace(self, unknowns) -> PETSc.NullSpace:
         """The constant pressure: the viscous problem's only null vector (all velocities given)."""
-        forms = dolfinx.fem.form(F)
-        null = dolfinx.fem.petsc.create_vector_block(forms)
+        null = self.problem.b.duplicate()
         null.set(0.0)
-        offset = sum(u.x.petsc_vec.getLocalSize() for u in unknowns[:1])
+        offset = unknowns[0].x.petsc_vec.getLocalSize()
         n = unknowns[1].x.petsc_vec.getLocalSize()
         null.array[offset : offset + n] = 1.0
         null.normalize()

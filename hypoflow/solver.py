@@ -69,7 +69,6 @@ class BlockedNonlinearProblem:
         petsc_options: dict[str, object] | None = None,
         rtol: float = 1e-10,
         atol: float = 0.0,
-        nullspace: PETSc.NullSpace | None = None,
         jit_options: dict | None = None,
     ) -> None:
         self.u = list(u)
@@ -88,8 +87,6 @@ class BlockedNonlinearProblem:
         self.b = dolfinx.fem.petsc.create_vector_block(self.L)
         self.x = self.b.duplicate()
         self.A = dolfinx.fem.petsc.create_matrix_block(self.a)
-        if nullspace is not None:
-            self.A.setNullSpace(nullspace)
 
         comm = self.u[0].function_space.mesh.comm
         self.snes = PETSc.SNES().create(comm)

@@ -121,6 +121,8 @@ class BlockedNonlinearProblem:
             offset += n
 
     def _F(self, _snes: PETSc.SNES, x: PETSc.Vec, b: PETSc.Vec) -> None:
+        # the lifting of the Dirichlet rows reads x's ghost entries too
+        x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
         self._vec_to_functions(x)
         with b.localForm() as b_local:
             b_local.set(0.0)

@@ -1,0 +1,26 @@
+"""k of case A on a coarse mesh for both media, printed as JSON by rank 0 (run by test_mpi.py)."""
+
+import json
+
+import dolfinx
+from mpi4py import MPI
+
+from hypoflow.geometry import EllipseWithCore, build_mesh
+from hypoflow.media import Hypoplastic, Viscous
+from hypoflow.problem import CoreProblem
+from hypoflow.steady import solve_steady_state
+
+
+def case_a_k() -> dict[str, float]:
+    g = EllipseWithCore(1.1, 0.21, h=0.15, h_core=0.04)
+    mesh, _, facets = build_mesh(g)
+    state = solve_steady_state(1.1, -0.020).state
+    media = [Viscous(), Hypoplastic(dolfinx.fem.Constant(mesh, state.tensor()),
+                                    dolfinx.fem.Constant(mesh, state.void_ratio), delta=1e-8)]
+    return {m.name: CoreProblem(mesh, facets, g, m, d=0.01).solve().reduction_coefficient for m in media}
+
+
+if __name__ == "__main__":
+    k = case_a_k()
+    if MPI.COMM_WORLD.rank == 0:
+        print(json.dumps({"ranks": MPI.COMM_WORLD.size, **k}))

@@ -17,7 +17,7 @@ import ufl
 
 from hypoflow.algebra import UFL
 from hypoflow.model import HypoplasticParameters
-from hypoflow.plane import stress_increment
+from hypoflow.plane import HomogeneousState, stress_increment
 
 __all__ = ["Hypoplastic", "Medium", "Viscous"]
 
@@ -54,6 +54,18 @@ class Hypoplastic:
     delta: float
     params: HypoplasticParameters = HypoplasticParameters()
     name: str = "hypoplastic"
+
+    @classmethod
+    def from_state(
+        cls, mesh: dolfinx.mesh.Mesh, state: HomogeneousState, delta: float, **kwargs: Any
+    ) -> "Hypoplastic":
+        """The medium about a homogeneous state (e.g. the steady state), as mesh Constants."""
+        return cls(
+            dolfinx.fem.Constant(mesh, state.tensor()),
+            dolfinx.fem.Constant(mesh, state.void_ratio),
+            delta=delta,
+            **kwargs,
+        )
 
     def extra_element(self, mesh):
         return basix.ufl.element("DG", mesh.basix_cell(), 1)

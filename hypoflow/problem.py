@@ -24,7 +24,7 @@ import scifem
 import ufl
 from petsc4py import PETSc
 
-from hypoflow.errors import check_range
+from hypoflow.errors import InputError, check_range
 from hypoflow.geometry import CORE, OUTER, EllipseWithCore, outer_tangent
 from hypoflow.kepler import kepler_velocity
 from hypoflow.media import Medium
@@ -82,7 +82,7 @@ class CoreProblem:
         self._facet_tags = facet_tags
         self.d = check_range("d", d, gt=0.0)
         if loading not in ("constant-speed", "kepler"):
-            raise ValueError(f"loading must be 'constant-speed' or 'kepler' (got {loading!r})")
+            raise InputError(f"loading must be 'constant-speed' or 'kepler' (got {loading!r})")
         self.loading = loading
         self.has_core = geometry.r_over_b is not None
 
@@ -157,7 +157,7 @@ class CoreProblem:
             psi.x.scatter_forward()
             return psi
         if lift != "harmonic":
-            raise ValueError(f"lift must be 'harmonic' or 'boundary' (got {lift!r})")
+            raise InputError(f"lift must be 'harmonic' or 'boundary' (got {lift!r})")
         zero = dolfinx.fem.dirichletbc(np.zeros(2), outer_dofs, self.V)
         p, t = ufl.TrialFunction(self.V), ufl.TestFunction(self.V)
         f = dolfinx.fem.Constant(self.mesh, np.zeros(2))

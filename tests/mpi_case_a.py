@@ -2,7 +2,6 @@
 
 import json
 
-import dolfinx
 from mpi4py import MPI
 
 from hypoflow.geometry import EllipseWithCore, build_mesh
@@ -15,8 +14,7 @@ def case_a_k() -> dict[str, float]:
     g = EllipseWithCore(1.1, 0.21, h=0.15, h_core=0.04)
     mesh, _, facets = build_mesh(g)
     state = solve_steady_state(1.1, -0.020).state
-    media = [Viscous(), Hypoplastic(dolfinx.fem.Constant(mesh, state.tensor()),
-                                    dolfinx.fem.Constant(mesh, state.void_ratio), delta=1e-8)]
+    media = [Viscous(), Hypoplastic.from_state(mesh, state, delta=1e-8)]
     return {m.name: CoreProblem(mesh, facets, g, m, d=0.01).solve().reduction_coefficient for m in media}
 
 

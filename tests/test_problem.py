@@ -14,9 +14,7 @@ from hypoflow.steady import solve_steady_state
 
 
 def hypoplastic_on(mesh, a_over_b: float, d: float) -> Hypoplastic:
-    state = solve_steady_state(a_over_b, -0.020).state
-    return Hypoplastic(dolfinx.fem.Constant(mesh, state.tensor()), dolfinx.fem.Constant(mesh, state.void_ratio),
-                       delta=1e-6 * d)
+    return Hypoplastic.from_state(mesh, solve_steady_state(a_over_b, -0.020).state, delta=1e-6 * d)
 
 
 def l2(mesh, expr) -> float:

@@ -10,6 +10,7 @@ import argparse
 import json
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 from hypoflow.errors import HypoflowError, check_range
 
@@ -77,6 +78,74 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+_PETSC_PREFIX = "-hypoflow_"
+
+
+def _split_petsc_options(argv: Sequence[str]) -> tuple[list[str], dict[str, str]]:
+    """Take ``-hypoflow_NAME [VALUE]`` out of ``argv`` (before argparse, which would read
+    ``-hypoflow_…`` as ``-h``): ``-hypoflow_snes_max_it 40`` → ``{"snes_max_it": "40"}``."""
+    rest: list[str] = []
+    options: dict[str, str] = {}
+    i = 0
+    while i < len(argv):
+        token = argv[i]
+        if token.startswith(_PETSC_PREFIX):
+            value = ""
+            following = argv[i + 1] if i + 1 < len(argv) else None
+            if following is not None and (not following.startswith("-") or _is_number(following)):
+                value = following
+                i += 1
+            options[token[len(_PETSC_PREFIX):]] = value
+        else:
+            rest.append(token)
+        i += 1
+    return rest, options
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _solve(args: argparse.Namespace) -> int:
+    from mpi4py import MPI
+
+    from hypoflow.case import CaseParameters, solve_case
+
+    params = CaseParameters(
+        a_over_b=args.a_over_b, r_over_b=args.r_over_b, medium=args.medium, h=args.h,
+        h_core=args.h_core, d=args.d, initial=args.initial, sigma33_kpa=args.sigma33_kpa,
+        delta_over_d=args.delta_over_d, loading=args.loading, newton_rtol=args.newton_rtol,
+        newton_atol=args.newton_atol, petsc_options=args.petsc,
+    )
+    case = solve_case(params)
+    if args.out is not None:
+        from hypoflow.output import write_case
+
+        write_case(case, args.out)
+    if MPI.COMM_WORLD.rank != 0:
+        return 0
+    s = case.summary
+    if args.json:
+        print(json.dumps(s))
+        return 0
+    print(f"{s['medium']} medium, a/b = {s['a_over_b']:g}, r/b = {s['r_over_b']:g}, h = {s['h']:g}, "
+          f"h_core = {s['h_core']:g}: {s['dofs']} DOFs on {s['ranks']} rank(s)")
+    print(f"  core rotation per step omega = {s['omega']:.6e} for d = {s['d']:g}; perimeter P = {s['perimeter']:.6f}")
+    print(f"  reduction coefficient k = omega P / (2 pi d) = {s['reduction_coefficient']:.6f}; "
+          f"lag {s['lag_deg_per_cycle']:.3f} deg per loading cycle")
+    print(f"  Newton: {s['newton_iterations']} iterations, max-norm residuals "
+          + ", ".join(f"{r:.1e}" for r in s["newton_residuals"]))
+    if s["steadiness_max"] is not None:
+        print(f"  steadiness max|dsigma~/d~| = {s['steadiness_max']:.4g} (median {s['steadiness_median']:.4g}); "
+              f"ellipticity lost in {100 * s['ellipticity_lost_fraction']:.1f} % of the area")
+    print(f"  wall time {s['wall_s']:.2f} s" + (f"; results in {args.out}" if args.out else ""))
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="hypoflow",
@@ -100,17 +169,61 @@ def _parser() -> argparse.ArgumentParser:
                         help="accumulated strain of that integration (default 10)")
     steady.add_argument("--json", action="store_true", help="print one JSON object")
     steady.set_defaults(run=_steady)
+
+    solve = sub.add_parser(
+        "solve",
+        help="one load step with the free rigid core: k, lag, fields (spec §2-4)",
+        description="One incremental load step of the medium around the free rigid core, from the "
+        "steady state; prints the core's reduction coefficient k. Extra arguments -hypoflow_* go "
+        "to PETSc (e.g. -hypoflow_snes_monitor).",
+    )
+    solve.add_argument("--a-over-b", type=float, default=1.1, help="ellipse axis ratio, >= 1 (default 1.1)")
+    solve.add_argument("--r-over-b", type=float, default=0.21, help="core radius / b, in (0, 1) (default 0.21)")
+    solve.add_argument("--medium", choices=("hypoplastic", "viscous"), default="hypoplastic")
+    solve.add_argument("--h", type=float, default=0.1, help="bulk element size / b (default 0.1)")
+    solve.add_argument("--h-core", type=float, default=None, help="element size on the core / b (default h/4)")
+    solve.add_argument("--d", type=float, default=0.01, help="loading parameter: boundary increment / b (default 0.01)")
+    solve.add_argument("--initial", choices=("steady", "paper"), default="steady",
+                       help="initial state: computed steady state, or the paper's Eq. (14) literally")
+    solve.add_argument("--sigma33-kpa", type=float, default=-20.0, help="out-of-plane stress, kPa (default -20)")
+    solve.add_argument("--delta-over-d", type=float, default=1e-6,
+                       help="regularisation of ||D||, relative to d/b (default 1e-6)")
+    solve.add_argument("--loading", choices=("constant-speed", "kepler"), default="constant-speed",
+                       help="Eq. (8) (default) or the ideal Kepler condition, Eq. (1)")
+    solve.add_argument("--newton-rtol", type=float, default=1e-10,
+                       help="stop when max|F| <= rtol max|F0| (default 1e-10)")
+    solve.add_argument("--newton-atol", type=float, default=0.0,
+                       help="or when max|F| <= atol (the paper: 1e-9 with --newton-rtol 0)")
+    solve.add_argument("--out", type=Path, default=None, help="directory for fields, du.png and summary.json")
+    solve.add_argument("--json", action="store_true", help="print one JSON object")
+    solve.set_defaults(run=_solve)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    rest, petsc = _split_petsc_options(sys.argv[1:] if argv is None else list(argv))
+    args = parser.parse_args(rest)
+    if petsc and args.command != "solve":
+        parser.error(f"PETSc options ({_PETSC_PREFIX}...) are for 'solve' only")
+    args.petsc = petsc
     run: Callable[[argparse.Namespace], int] = args.run
     try:
         return run(args)
     except HypoflowError as exc:
-        print(f"hypoflow {args.command}: error: {exc}", file=sys.stderr)
+        # every rank meets the same error (input checks and SNES reasons are collective): one
+        # prints it, all exit with the same status, none waits for another
+        if _rank() == 0:
+            print(f"hypoflow {args.command}: error: {exc}", file=sys.stderr)
         return 2
+
+
+def _rank() -> int:
+    if "mpi4py" not in sys.modules:
+        return 0
+    from mpi4py import MPI
+
+    return MPI.COMM_WORLD.rank
 
 
 if __name__ == "__main__":

@@ -65,6 +65,13 @@ class EllipseWithCore:
         check_range("h", self.h, gt=0.0)
         if self.r_over_b is not None:
             check_range("r_over_b", self.r_over_b, gt=0.0, lt=1.0)
+        gap = self.b - self.r
+        if self.h > gap / _MIN_ELEMENTS_ACROSS_GAP:
+            raise InputError(
+                f"h must be in (0, {gap / _MIN_ELEMENTS_ACROSS_GAP:.4g}] (at least "
+                f"{_MIN_ELEMENTS_ACROSS_GAP} elements across the gap b - r) (got {self.h:g})"
+            )
+        if self.r_over_b is not None:
             check_range("h_core", self.core_size, gt=0.0)
             resolve = 2 * math.pi * self.r / _MIN_ELEMENTS_AROUND_CORE
             if self.core_size > resolve:
@@ -72,12 +79,6 @@ class EllipseWithCore:
                     f"h_core must be in (0, {resolve:.4g}] to resolve the core (at least "
                     f"{_MIN_ELEMENTS_AROUND_CORE} elements around it) (got {self.core_size:g})"
                 )
-        gap = self.b - (self.r if self.r_over_b is not None else 0.0)
-        if self.h > gap / _MIN_ELEMENTS_ACROSS_GAP:
-            raise InputError(
-                f"h must be in (0, {gap / _MIN_ELEMENTS_ACROSS_GAP:.4g}] (at least "
-                f"{_MIN_ELEMENTS_ACROSS_GAP} elements across the gap b - r) (got {self.h:g})"
-            )
         if self.order not in (1, 2):
             raise InputError(f"order must be 1 or 2 (got {self.order!r})")
 

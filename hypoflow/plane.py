@@ -27,6 +27,7 @@ __all__ = [
     "ellipticity_min_det",
     "kinematics",
     "plane_stress_d33",
+    "sampled_min_det",
     "stress_increment",
     "stress_tensor",
 ]
@@ -139,8 +140,21 @@ def condensed_tangent(
 
 
 def acoustic_tensor(C: np.ndarray, n: np.ndarray) -> np.ndarray:
-    """``A_ik(n) = C_ijkl n_j n_l``: the operator of ``div Δσ`` on a plane wave of normal ``n``."""
-    return np.einsum("ijkl,j,l->ik", C, n, n)
+    """``A_ik(n) = C_ijkl n_j n_l``: the operator of ``div Δσ`` on a plane wave of normal ``n``.
+
+    ``C`` (…, 2, 2, 2, 2) and ``n`` (…, 2) broadcast against each other.
+    """
+    return np.einsum("...ijkl,...j,...l->...ik", C, n, n)
+
+
+def sampled_min_det(C: np.ndarray, samples: int = 180) -> tuple[np.ndarray, np.ndarray]:
+    """``min_n det A(n)`` over ``samples`` normals on [0, π) and the minimising angles, for
+    tangents with leading axes (…, 2, 2, 2, 2) — vectorised, for whole fields of cells."""
+    thetas = np.linspace(0.0, math.pi, samples, endpoint=False)
+    normals = np.stack([np.cos(thetas), np.sin(thetas)], axis=1)  # (m, 2)
+    dets = np.linalg.det(acoustic_tensor(C[..., None, :, :, :, :], normals))  # (…, m)
+    i = np.argmin(dets, axis=-1)
+    return np.take_along_axis(dets, i[..., None], axis=-1)[..., 0], thetas[i]
 
 
 def ellipticity_min_det(C: np.ndarray, samples: int = 360) -> tuple[float, float]:
@@ -154,12 +168,10 @@ def ellipticity_min_det(C: np.ndarray, samples: int = 360) -> tuple[float, float
     def det_at(theta: float) -> float:
         return float(np.linalg.det(acoustic_tensor(C, np.array([math.cos(theta), math.sin(theta)]))))
 
-    thetas = np.linspace(0.0, math.pi, samples, endpoint=False)
-    dets = np.array([det_at(t) for t in thetas])
-    i = int(np.argmin(dets))
+    det, theta = (float(v) for v in sampled_min_det(C, samples))
     step = math.pi / samples
-    refined = minimize_scalar(det_at, bounds=(thetas[i] - step, thetas[i] + step), method="bounded",
+    refined = minimize_scalar(det_at, bounds=(theta - step, theta + step), method="bounded",
                               options={"xatol": 1e-10})
-    if refined.fun < dets[i]:
+    if refined.fun < det:
         return float(refined.fun), float(refined.x % math.pi)
-    return float(dets[i]), float(thetas[i])
+    return det, theta

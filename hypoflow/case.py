@@ -1,0 +1,117 @@
+"""One case of the study (spec §6), from its parameters to its numbers: geometry → mesh →
+initial state → medium → load step → diagnostics.  What ``hypoflow solve`` runs."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Literal
+
+from mpi4py import MPI
+
+from hypoflow.diagnostics import EllipticityMap, ellipticity_map, steadiness
+from hypoflow.errors import InputError, check_range
+from hypoflow.geometry import EllipseWithCore, build_mesh
+from hypoflow.media import Hypoplastic, Viscous
+from hypoflow.plane import HomogeneousState
+from hypoflow.problem import CoreProblem, Loading
+from hypoflow.steady import paper_initial_state, solve_steady_state
+
+__all__ = ["CaseParameters", "SolvedCase", "solve_case"]
+
+Initial = Literal["steady", "paper"]
+MediumName = Literal["hypoplastic", "viscous"]
+
+
+@dataclass(frozen=True)
+class CaseParameters:
+    a_over_b: float = 1.1
+    r_over_b: float = 0.21
+    medium: MediumName = "hypoplastic"
+    h: float = 0.1
+    h_core: float | None = None  # default h/4
+    d: float = 0.01
+    initial: Initial = "steady"
+    sigma33_kpa: float = -20.0
+    delta_over_d: float = 1e-6  # regularisation of ‖D‖, relative to the increment d/b
+    loading: Loading = "constant-speed"
+    newton_rtol: float = 1e-10
+    newton_atol: float = 0.0
+    petsc_options: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        check_range("a_over_b", self.a_over_b, ge=1.0)
+        check_range("d", self.d, gt=0.0)
+        check_range("sigma33_kpa", self.sigma33_kpa, lt=0.0)
+        check_range("delta_over_d", self.delta_over_d, gt=0.0)
+        check_range("newton_rtol", self.newton_rtol, ge=0.0, lt=1.0)
+        check_range("newton_atol", self.newton_atol, ge=0.0)
+        if self.newton_rtol == 0 and self.newton_atol == 0:
+            raise InputError("newton_rtol and newton_atol must not both be 0 (no stopping criterion)")
+        if self.medium not in ("hypoplastic", "viscous"):
+            raise InputError(f"medium must be 'hypoplastic' or 'viscous' (got {self.medium!r})")
+        if self.initial not in ("steady", "paper"):
+            raise InputError(f"initial must be 'steady' or 'paper' (got {self.initial!r})")
+        self.geometry()  # checks r/b, h, h_core now, before any mesh is built
+
+    def geometry(self) -> EllipseWithCore:
+        return EllipseWithCore(self.a_over_b, self.r_over_b, h=self.h, h_core=self.h_core)
+
+
+@dataclass
+class SolvedCase:
+    parameters: CaseParameters
+    problem: CoreProblem
+    initial_state: HomogeneousState | None
+    ellipticity: EllipticityMap | None
+    summary: dict
+
+
+def solve_case(p: CaseParameters, comm: MPI.Comm = MPI.COMM_WORLD) -> SolvedCase:
+    """Solve one load step of case ``p``; raises :class:`~hypoflow.errors.HypoflowError`."""
+    start = time.perf_counter()
+    geometry = p.geometry()
+    mesh, _, facets = build_mesh(geometry, comm)
+    sigma33 = p.sigma33_kpa * 1e-3
+    state: HomogeneousState | None = None
+    if p.medium == "hypoplastic":
+        state = solve_steady_state(p.a_over_b, sigma33).state if p.initial == "steady" else paper_initial_state(sigma33)
+        medium = Hypoplastic.from_state(mesh, state, delta=p.delta_over_d * p.d / geometry.b)
+    else:
+        medium = Viscous()
+    problem = CoreProblem(mesh, facets, geometry, medium, d=p.d, loading=p.loading,
+                          petsc_options=p.petsc_options, rtol=p.newton_rtol, atol=p.newton_atol)
+    result = problem.solve()
+    ellipticity = None
+    summary = {
+        "a_over_b": p.a_over_b,
+        "r_over_b": p.r_over_b,
+        "medium": p.medium,
+        "initial": p.initial if p.medium == "hypoplastic" else None,
+        "loading": p.loading,
+        "h": p.h,
+        "h_core": geometry.core_size,
+        "reduction_coefficient": result.reduction_coefficient,
+        "lag_deg_per_cycle": result.lag_deg_per_cycle,
+        "omega": result.omega,
+        "d": p.d,
+        "perimeter": geometry.perimeter,
+        "newton_iterations": result.newton.iterations,
+        "newton_residuals": result.newton.residuals,
+        "converged": result.newton.converged,
+        "steadiness_max": None,
+        "steadiness_median": None,
+        "ellipticity_lost_fraction": None,
+        "core_moment": problem.core_moment(),
+        "dofs": problem.dofs,
+        "cells": mesh.topology.index_map(2).size_global,
+        "ranks": comm.size,
+    }
+    if p.medium == "hypoplastic":
+        steady = steadiness(problem, sigma33)
+        ellipticity = ellipticity_map(problem, sigma33)
+        summary["steadiness_max"] = steady.max
+        summary["steadiness_median"] = steady.median
+        summary["ellipticity_lost_fraction"] = ellipticity.lost_fraction
+    summary["wall_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
+    return SolvedCase(p, problem, state, ellipticity, summary)

@@ -1,0 +1,102 @@
+"""What a solved load step says about the medium: steadiness (spec §4) and strong ellipticity.
+
+Both are evaluated from the UFL expressions of the law itself, compiled once per problem as
+:class:`dolfinx.fem.Expression` and evaluated at points of every local cell.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import basix
+import dolfinx
+import numpy as np
+import ufl
+from mpi4py import MPI
+
+from hypoflow.media import Hypoplastic
+from hypoflow.plane import sampled_min_det
+from hypoflow.problem import CoreProblem
+
+__all__ = ["EllipticityMap", "Steadiness", "ellipticity_map", "steadiness"]
+
+
+def _local_cells(mesh: dolfinx.mesh.Mesh) -> np.ndarray:
+    return np.arange(mesh.topology.index_map(mesh.topology.dim).size_local, dtype=np.int32)
+
+
+def _gather(comm: MPI.Comm, values: np.ndarray) -> np.ndarray:
+    return np.concatenate(comm.allgather(values))
+
+
+@dataclass(frozen=True)
+class Steadiness:
+    """``max`` and median over quadrature points and in-plane components of
+    ``|Δσ̃_ij / d̃|``, ``Δσ̃ = Δσ/|σ33|``, ``d̃ = d/b`` (spec §4)."""
+
+    max: float
+    median: float
+
+
+def steadiness(problem: CoreProblem, sigma33_mpa: float, quadrature_degree: int = 4) -> Steadiness:
+    """Steadiness of the step just solved (hypoplastic media; the liquid has no state to keep)."""
+    medium = problem.medium
+    if not isinstance(medium, Hypoplastic):
+        raise TypeError("steadiness is defined for the hypoplastic medium")
+    mesh = problem.mesh
+    points, _ = basix.make_quadrature(basix.CellType.triangle, quadrature_degree)
+    increment = medium.stress(problem.grad_du, problem.extra)
+    compiled = dolfinx.fem.Expression(increment, points)
+    values = compiled.eval(mesh, _local_cells(mesh)).reshape(-1, 2, 2)
+    components = np.stack([values[:, 0, 0], values[:, 1, 1], values[:, 0, 1]], axis=1).ravel()
+    scaled = np.abs(components) / abs(sigma33_mpa) / (problem.d / problem.geometry.b)
+    everything = _gather(mesh.comm, scaled)
+    return Steadiness(max=float(everything.max()), median=float(np.median(everything)))
+
+
+@dataclass(frozen=True)
+class EllipticityMap:
+    """Per cell: ``min_n det A(n) / σ33²`` of the condensed incremental tangent, and the normal."""
+
+    min_det: dolfinx.fem.Function  # DG0
+    normal_deg: dolfinx.fem.Function  # DG0, angle of the minimising n from x1
+    lost_fraction: float  # area fraction of the cells with min det ≤ 0
+
+
+def ellipticity_map(problem: CoreProblem, sigma33_mpa: float, samples: int = 180) -> EllipticityMap:
+    """Strong ellipticity of the tangent of the step just solved, at each cell's midpoint.
+
+    The tangent is ``dΔσ/d∇Δu`` with the spin terms, linearised about the solved increment,
+    and Δε33 condensed by the plane-stress condition (as in :func:`hypoflow.plane.condensed_tangent`,
+    here from ``ufl.diff`` of the same law).
+    """
+    medium = problem.medium
+    if not isinstance(medium, Hypoplastic):
+        raise TypeError("the ellipticity map is defined for the hypoplastic medium")
+    mesh = problem.mesh
+    L = ufl.variable(problem.grad_du)
+    d33 = ufl.variable(problem.extra)
+    increment = medium.increment(L, d33)
+    midpoint = np.array([[1.0 / 3.0, 1.0 / 3.0]])
+    cells = _local_cells(mesh)
+    dL = dolfinx.fem.Expression(ufl.diff(increment, L), midpoint).eval(mesh, cells).reshape(-1, 3, 3, 2, 2)
+    d3 = dolfinx.fem.Expression(ufl.diff(increment, d33), midpoint).eval(mesh, cells).reshape(-1, 3, 3)
+    dd33_dL = -dL[:, 2, 2] / d3[:, 2, 2][:, None, None]
+    C = dL[:, :2, :2] + np.einsum("cij,ckl->cijkl", d3[:, :2, :2], dd33_dL)
+    det, theta = sampled_min_det(C, samples)
+
+    Q0 = dolfinx.fem.functionspace(mesh, ("DG", 0))
+    min_det = dolfinx.fem.Function(Q0, name="ellipticity_min_det")
+    normal = dolfinx.fem.Function(Q0, name="ellipticity_normal_deg")
+    min_det.x.array[: cells.size] = det / sigma33_mpa**2
+    normal.x.array[: cells.size] = np.degrees(theta)
+    min_det.x.scatter_forward()
+    normal.x.scatter_forward()
+
+    lost = dolfinx.fem.Function(Q0)
+    lost.x.array[: cells.size] = det <= 0
+    lost.x.scatter_forward()
+    dx = ufl.dx(domain=mesh)
+    area_lost = mesh.comm.allreduce(dolfinx.fem.assemble_scalar(dolfinx.fem.form(lost * dx)))
+    area = mesh.comm.allreduce(dolfinx.fem.assemble_scalar(dolfinx.fem.form(1.0 * dx)))
+    return EllipticityMap(min_det=min_det, normal_deg=normal, lost_fraction=float(area_lost / area))

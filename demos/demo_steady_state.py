@@ -34,7 +34,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
-import numpy as np
+from mpi4py import MPI
 
 from hypoflow.plane import HomogeneousState
 from hypoflow.steady import homogeneous_flow, paper_initial_state, solve_steady_state, steady_residual
@@ -78,7 +78,8 @@ ax_s.set(xlabel="accumulated strain", ylabel=r"$\sigma_{12}/\sigma_{33}$")
 ax_e.set(xlabel="accumulated strain", ylabel="void ratio e")
 ax_s.legend()
 fig.tight_layout()
-fig.savefig("steady_state_history.png", dpi=120)
+if MPI.COMM_WORLD.rank == 0:  # the computation is serial NumPy; under mpirun one rank writes
+    fig.savefig("steady_state_history.png", dpi=120)
 
 # %% [markdown]
 # ## Against the paper, and whether the next problem is well posed

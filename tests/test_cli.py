@@ -60,3 +60,53 @@ def test_bad_input_one_line_error(args, names, tmp_path) -> None:
     assert "Traceback" not in run.stderr
     assert run.stdout == ""
     assert list(tmp_path.iterdir()) == []
+
+
+SOLVE_KEYS = ("reduction_coefficient", "lag_deg_per_cycle", "omega", "d", "perimeter", "newton_iterations",
+              "converged", "steadiness_max", "steadiness_median", "ellipticity_lost_fraction", "dofs", "ranks",
+              "wall_s")
+
+
+def test_solve_json_and_files(tmp_path) -> None:
+    out = tmp_path / "case_a"
+    run = hypoflow("solve", "--h", "0.15", "--h-core", "0.04", "--json", "--out", str(out))
+    assert run.returncode == 0, run.stderr
+    result = json.loads(run.stdout)
+    for key in SOLVE_KEYS:
+        assert key in result, key
+    assert result["converged"] and result["ranks"] == 1
+    # k = ω P / (2π d), lag = 360 (1 − k)
+    assert result["reduction_coefficient"] == pytest.approx(
+        result["omega"] * result["perimeter"] / (2 * 3.141592653589793 * result["d"]), rel=1e-12)
+    assert result["lag_deg_per_cycle"] == pytest.approx(360 * (1 - result["reduction_coefficient"]), rel=1e-12)
+    assert 0.0 <= result["ellipticity_lost_fraction"] <= 1.0
+    assert {p.name for p in out.iterdir()} >= {"du.bp", "dsigma.bp", "ellipticity.xdmf", "du.png", "summary.json"}
+    assert json.loads((out / "summary.json").read_text())["omega"] == result["omega"]
+    assert not (tmp_path / "case_a.partial").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "name"),
+    [
+        (["--a-over-b", "0.9"], "a_over_b"),
+        (["--r-over-b", "0"], "r_over_b"),
+        (["--r-over-b", "1"], "r_over_b"),
+        (["--h", "0"], "h must"),
+        (["--h", "0.6"], "h must"),
+        (["--h-core", "0.2"], "h_core"),
+        (["--d", "0"], "d must"),
+        (["--newton-rtol", "0"], "newton_rtol and newton_atol"),
+        (["--medium", "sand"], "--medium"),
+        (["-snes_monitor"], "unrecognized arguments"),
+        # non-convergence: two Newton iterations are not enough; the residual history is named
+        (["--h", "0.15", "--h-core", "0.04", "-hypoflow_snes_max_it", "2"], "Newton did not converge"),
+    ],
+)
+def test_solve_bad_input_one_line_no_files(args, name, tmp_path) -> None:
+    run = hypoflow("solve", *args, "--out", str(tmp_path / "out"), cwd=tmp_path)
+    assert run.returncode == 2
+    lines = run.stderr.splitlines()
+    assert len(lines) == 1, run.stderr
+    assert name in lines[0]
+    assert run.stdout == ""
+    assert list(tmp_path.iterdir()) == []

@@ -1,4 +1,4 @@
-"""Every script in demos/ runs to completion (serial), in a scratch directory."""
+"""Every script in demos/ runs to completion in a scratch directory, serially and on 2 ranks."""
 
 from __future__ import annotations
 
@@ -11,13 +11,23 @@ import pytest
 DEMOS = sorted((Path(__file__).parents[1] / "demos").glob("demo_*.py"))
 
 
+def _run(command: list[str], cwd: Path) -> None:
+    run = subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=900)
+    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-4000:]
+    assert any(cwd.glob("*.png")), "a demo should leave its figure"
+
+
 @pytest.mark.demo
 @pytest.mark.parametrize("demo", DEMOS, ids=[d.stem for d in DEMOS])
 def test_demo_runs(demo: Path, tmp_path: Path) -> None:
-    run = subprocess.run([sys.executable, str(demo)], cwd=tmp_path, capture_output=True, text=True,
-                         timeout=900)
-    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-4000:]
-    assert any(tmp_path.glob("*.png")), "a demo should leave its figure"
+    _run([sys.executable, str(demo)], tmp_path)
+
+
+@pytest.mark.demo
+@pytest.mark.mpi
+@pytest.mark.parametrize("demo", DEMOS, ids=[d.stem for d in DEMOS])
+def test_demo_runs_on_two_ranks(demo: Path, tmp_path: Path) -> None:
+    _run(["mpirun", "-n", "2", sys.executable, str(demo)], tmp_path)
 
 
 def test_demos_exist() -> None:

@@ -79,3 +79,38 @@ def test_lift_and_load_independence(case_a_coarse, medium) -> None:
     values = np.array(list(ks.values()))
     # the regularisation δ = 1e-6 d is rate independent too, so only Newton's tolerance remains
     assert np.ptp(values) < 1e-7, ks
+
+
+def test_limit_circle_hypoplastic(case_a_coarse) -> None:
+    """As a/b → 1 the loading tends to a rigid rotation and the core turns with it: the departure
+    of k from 1 at a/b = 1.01 is below a tenth of that at a/b = 1.1 on the same mesh sizes."""
+    from hypoflow.case import CaseParameters, solve_case
+
+    k = {ab: solve_case(CaseParameters(a_over_b=ab, h=0.15, h_core=0.04)).summary["reduction_coefficient"]
+         for ab in (1.01, 1.1)}
+    assert abs(k[1.01] - 1) < 0.1 * abs(k[1.1] - 1), k
+
+
+def test_viscous_limit_is_quadratic() -> None:
+    """For the liquid 1 − k vanishes like (a/b − 1)²: halving a/b − 1 divides it by about 4."""
+    from hypoflow.case import CaseParameters, solve_case
+
+    lag = [1 - solve_case(CaseParameters(a_over_b=ab, medium="viscous", h=0.15, h_core=0.04)).summary[
+        "reduction_coefficient"] for ab in (1.01, 1.02, 1.04)]
+    orders = np.log2(np.array(lag[1:]) / np.array(lag[:-1]))
+    assert np.all(np.array(lag) > 0)
+    np.testing.assert_allclose(orders, 2.0, atol=0.1)
+
+
+def test_viscous_k_converges_under_refinement() -> None:
+    """Three meshes, each halving h and h_core: the differences of k contract at least by 4
+    (P2 velocities, second-order geometry); the observed order is printed."""
+    from hypoflow.case import CaseParameters, solve_case
+
+    k = [solve_case(CaseParameters(medium="viscous", h=h, h_core=h / 4)).summary["reduction_coefficient"]
+         for h in (0.1, 0.05, 0.025)]
+    differences = np.abs(np.diff(k))
+    order = np.log2(differences[0] / differences[1])
+    print(f"viscous case A: k = {k}, observed order {order:.2f}")
+    assert differences[1] < differences[0] / 4
+    assert differences[1] < 1e-7 * k[-1]

@@ -17,7 +17,10 @@ from hypoflow.plane import HomogeneousState
 from hypoflow.problem import CoreProblem, Loading
 from hypoflow.steady import paper_initial_state, solve_steady_state
 
-__all__ = ["CaseParameters", "SolvedCase", "solve_case"]
+__all__ = ["STUDY_CASES", "CaseParameters", "SolvedCase", "solve_case"]
+
+#: The cases of the study (spec §6): name → (a/b, r/b), b = 1.
+STUDY_CASES: dict[str, tuple[float, float]] = {"A": (1.1, 0.21), "B": (1.3, 0.21), "C": (1.1, 0.4)}
 
 Initial = Literal["steady", "paper"]
 MediumName = Literal["hypoplastic", "viscous"]

@@ -114,3 +114,13 @@ def test_viscous_k_converges_under_refinement() -> None:
     print(f"viscous case A: k = {k}, observed order {order:.2f}")
     assert differences[1] < differences[0] / 4
     assert differences[1] < 1e-7 * k[-1]
+
+
+def test_regularisation_does_not_change_k() -> None:
+    """‖D‖ ≈ √(tr D² + δ²): k for δ = 1e-8, 1e-6 and 1e-4 times d agrees (spec §1)."""
+    from hypoflow.case import CaseParameters, solve_case
+
+    k = [solve_case(CaseParameters(h=0.15, h_core=0.04, delta_over_d=delta)).summary["reduction_coefficient"]
+         for delta in (1e-8, 1e-6, 1e-4)]
+    assert abs(k[0] - k[1]) < 1e-9
+    assert abs(k[1] - k[2]) < 1e-6

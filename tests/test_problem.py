@@ -61,6 +61,9 @@ def test_viscous_circle_k_is_one() -> None:
     mesh, _, facets = build_mesh(g)
     result = CoreProblem(mesh, facets, g, Viscous(), d=0.01).solve()
     assert result.reduction_coefficient == pytest.approx(1.0, abs=1e-12)
+    # a linear problem: Newton is exact after one step
+    assert result.newton.iterations == 1
+    assert result.newton.residuals[-1] < 1e-12 * result.newton.residuals[0]
 
 
 @pytest.mark.parametrize("medium", ["hypoplastic", "viscous"])

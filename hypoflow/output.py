@@ -13,18 +13,15 @@ from pathlib import Path
 import dolfinx
 import dolfinx.io
 import numpy as np
-from mpi4py import MPI
 
 from hypoflow.case import SolvedCase
 
 __all__ = ["write_case", "plot_increment"]
 
 
-def _fields(case: SolvedCase, out: Path) -> None:
+def _fields(case: SolvedCase, du: dolfinx.fem.Function, out: Path) -> None:
     problem = case.problem
     mesh, comm = problem.mesh, problem.mesh.comm
-    du = problem.increment()
-    du.name = "du"
     with dolfinx.io.VTXWriter(comm, out / "du.bp", [du], engine="BP4") as writer:
         writer.write(0.0)
     # stress increment (in-plane, the liquid: its stress) and the extra field, in DG1
@@ -44,8 +41,8 @@ def _fields(case: SolvedCase, out: Path) -> None:
             xdmf.write_function(case.ellipticity.normal_deg)
 
 
-def plot_increment(case: SolvedCase, path: Path) -> None:
-    """|Δu|/d as colour and Δu as arrows, the core drawn with its rotation (rank 0 draws)."""
+def plot_increment(case: SolvedCase, path: Path, du: dolfinx.fem.Function | None = None) -> None:
+    """|Δu|/d as colour and Δu as arrows, the core in grey (collective; rank 0 draws)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -54,7 +51,7 @@ def plot_increment(case: SolvedCase, path: Path) -> None:
 
     problem = case.problem
     comm = problem.mesh.comm
-    du = problem.increment()
+    du = problem.increment() if du is None else du
     n_owned = problem.V.dofmap.index_map.size_local
     xy = problem.V.tabulate_dof_coordinates()[:n_owned, :2]
     values = du.x.array.reshape(-1, 2)[:n_owned]
@@ -94,8 +91,9 @@ def write_case(case: SolvedCase, out: Path) -> None:
         shutil.rmtree(partial, ignore_errors=True)
         partial.mkdir(parents=True)
     comm.barrier()
-    _fields(case, partial)
-    plot_increment(case, partial / "du.png")
+    du = case.problem.increment()
+    _fields(case, du, partial)
+    plot_increment(case, partial / "du.png", du)
     if comm.rank == 0:
         (partial / "summary.json").write_text(json.dumps(case.summary, indent=2) + "\n")
         shutil.rmtree(out, ignore_errors=True)

@@ -185,7 +185,7 @@ class CoreProblem:
 
     def increment(self) -> dolfinx.fem.Function:
         """Δu = w + ω ψ as a P2 function."""
-        du = dolfinx.fem.Function(self.V, name="du")
+        du = dolfinx.fem.Function(self.V, name="du")  # the name the field files carry
         du.x.array[:] = self.w.x.array
         if self.has_core:
             du.x.array[:] += self.omega_value * self.psi.x.array

@@ -52,14 +52,18 @@ def test_steady_integrate_from_reaches_state() -> None:
     ],
 )
 def test_bad_input_one_line_error(args, names, tmp_path) -> None:
-    run = hypoflow("steady", *args, cwd=tmp_path)
+    assert_one_line_error(hypoflow("steady", *args, cwd=tmp_path), names, tmp_path)
+
+
+def assert_one_line_error(run: subprocess.CompletedProcess, name: str, cwd) -> None:
+    """Exit status 2, one line on stderr naming ``name``, nothing on stdout, no files in ``cwd``."""
     assert run.returncode == 2
     lines = run.stderr.splitlines()
     assert len(lines) == 1, run.stderr
-    assert names in lines[0]
+    assert name in lines[0]
     assert "Traceback" not in run.stderr
     assert run.stdout == ""
-    assert list(tmp_path.iterdir()) == []
+    assert list(cwd.iterdir()) == []
 
 
 SOLVE_KEYS = ("reduction_coefficient", "lag_deg_per_cycle", "omega", "d", "perimeter", "newton_iterations",
@@ -103,10 +107,4 @@ def test_solve_json_and_files(tmp_path) -> None:
     ],
 )
 def test_solve_bad_input_one_line_no_files(args, name, tmp_path) -> None:
-    run = hypoflow("solve", *args, "--out", str(tmp_path / "out"), cwd=tmp_path)
-    assert run.returncode == 2
-    lines = run.stderr.splitlines()
-    assert len(lines) == 1, run.stderr
-    assert name in lines[0]
-    assert run.stdout == ""
-    assert list(tmp_path.iterdir()) == []
+    assert_one_line_error(hypoflow("solve", *args, "--out", str(tmp_path / "out"), cwd=tmp_path), name, tmp_path)

@@ -37,6 +37,7 @@ class CaseParameters:
     initial: Initial = "steady"
     sigma33_kpa: float = -20.0
     delta_over_d: float = 1e-6  # regularisation of ‖D‖, relative to the increment d/b
+    l_over_b: float = 0.0  # internal length ℓ/b of the nonlocal hypoplastic medium; 0: local law
     loading: Loading = "constant-speed"
     newton_rtol: float = 1e-10
     newton_atol: float = 0.0
@@ -47,6 +48,10 @@ class CaseParameters:
         check_range("d", self.d, gt=0.0)
         check_range("sigma33_kpa", self.sigma33_kpa, lt=0.0)
         check_range("delta_over_d", self.delta_over_d, gt=0.0)
+        check_range("l_over_b", self.l_over_b, ge=0.0, lt=1.0)
+        if self.l_over_b > 0 and self.medium != "hypoplastic":
+            raise InputError(f"l_over_b applies to the hypoplastic medium only (got {self.l_over_b:g} "
+                             f"with medium {self.medium!r})")
         check_range("newton_rtol", self.newton_rtol, ge=0.0, lt=1.0)
         check_range("newton_atol", self.newton_atol, ge=0.0)
         if self.newton_rtol == 0 and self.newton_atol == 0:
@@ -79,7 +84,8 @@ def solve_case(p: CaseParameters, comm: MPI.Comm = MPI.COMM_WORLD) -> SolvedCase
     state: HomogeneousState | None = None
     if p.medium == "hypoplastic":
         state = solve_steady_state(p.a_over_b, sigma33).state if p.initial == "steady" else paper_initial_state(sigma33)
-        medium = Hypoplastic.from_state(mesh, state, delta=p.delta_over_d * p.d / geometry.b)
+        medium = Hypoplastic.from_state(mesh, state, delta=p.delta_over_d * p.d / geometry.b,
+                                        length=p.l_over_b * geometry.b)
     else:
         medium = Viscous()
     problem = CoreProblem(mesh, facets, geometry, medium, d=p.d, loading=p.loading,
@@ -90,6 +96,7 @@ def solve_case(p: CaseParameters, comm: MPI.Comm = MPI.COMM_WORLD) -> SolvedCase
         "a_over_b": p.a_over_b,
         "r_over_b": p.r_over_b,
         "medium": p.medium,
+        "l_over_b": p.l_over_b if p.medium == "hypoplastic" else None,
         "initial": p.initial if p.medium == "hypoplastic" else None,
         "loading": p.loading,
         "h": p.h,

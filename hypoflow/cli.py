@@ -118,7 +118,7 @@ def _solve(args: argparse.Namespace) -> int:
     params = CaseParameters(
         a_over_b=args.a_over_b, r_over_b=args.r_over_b, medium=args.medium, h=args.h,
         h_core=args.h_core, d=args.d, initial=args.initial, sigma33_kpa=args.sigma33_kpa,
-        delta_over_d=args.delta_over_d, loading=args.loading, newton_rtol=args.newton_rtol,
+        delta_over_d=args.delta_over_d, l_over_b=args.l_over_b, loading=args.loading, newton_rtol=args.newton_rtol,
         newton_atol=args.newton_atol, petsc_options=args.petsc,
     )
     case = solve_case(params)
@@ -132,7 +132,8 @@ def _solve(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(s))
         return 0
-    print(f"{s['medium']} medium, a/b = {s['a_over_b']:g}, r/b = {s['r_over_b']:g}, h = {s['h']:g}, "
+    medium = s["medium"] + (f" (l/b = {s['l_over_b']:g})" if s.get("l_over_b") else "")
+    print(f"{medium} medium, a/b = {s['a_over_b']:g}, r/b = {s['r_over_b']:g}, h = {s['h']:g}, "
           f"h_core = {s['h_core']:g}: {s['dofs']} DOFs on {s['ranks']} rank(s)")
     print(f"  core rotation per step omega = {s['omega']:.6e} for d = {s['d']:g}; perimeter P = {s['perimeter']:.6f}")
     print(f"  reduction coefficient k = omega P / (2 pi d) = {s['reduction_coefficient']:.6f}; "
@@ -180,6 +181,8 @@ def _parser() -> argparse.ArgumentParser:
     solve.add_argument("--a-over-b", type=float, default=1.1, help="ellipse axis ratio, >= 1 (default 1.1)")
     solve.add_argument("--r-over-b", type=float, default=0.21, help="core radius / b, in (0, 1) (default 0.21)")
     solve.add_argument("--medium", choices=("hypoplastic", "viscous"), default="hypoplastic")
+    solve.add_argument("--l-over-b", type=float, default=0.0,
+                       help="internal length l/b of the nonlocal hypoplastic medium, in [0, 1); 0: local law")
     solve.add_argument("--h", type=float, default=0.1, help="bulk element size / b (default 0.1)")
     solve.add_argument("--h-core", type=float, default=None, help="element size on the core / b (default h/4)")
     solve.add_argument("--d", type=float, default=0.01, help="loading parameter: boundary increment / b (default 0.01)")

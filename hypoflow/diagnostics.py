@@ -45,7 +45,7 @@ def steadiness(problem: CoreProblem, sigma33_mpa: float, quadrature_degree: int 
         raise TypeError("steadiness is defined for the hypoplastic medium")
     mesh = problem.mesh
     points, _ = basix.make_quadrature(basix.CellType.triangle, quadrature_degree)
-    increment = medium.stress(problem.grad_du, problem.extra)
+    increment = medium.stress(problem.grad_du, problem.extras)
     compiled = dolfinx.fem.Expression(increment, points)
     values = compiled.eval(mesh, _local_cells(mesh)).reshape(-1, 2, 2)
     components = np.stack([values[:, 0, 0], values[:, 1, 1], values[:, 0, 1]], axis=1).ravel()
@@ -68,14 +68,15 @@ def ellipticity_map(problem: CoreProblem, sigma33_mpa: float, samples: int = 180
 
     The tangent is ``dΔσ/d∇Δu`` with the spin terms, linearised about the solved increment,
     and Δε33 condensed by the plane-stress condition (as in :func:`hypoflow.plane.condensed_tangent`,
-    here from ``ufl.diff`` of the same law).
+    here from ``ufl.diff`` of the same law).  For the nonlocal medium this is the local
+    tangent, i.e. its limit for waves much longer than ℓ: where it is lost, ℓ decides.
     """
     medium = problem.medium
     if not isinstance(medium, Hypoplastic):
         raise TypeError("the ellipticity map is defined for the hypoplastic medium")
     mesh = problem.mesh
     L = ufl.variable(problem.grad_du)
-    d33 = ufl.variable(problem.extra)
+    d33 = ufl.variable(problem.extras[0])
     increment = medium.increment(L, d33)
     midpoint = np.array([[1.0 / 3.0, 1.0 / 3.0]])
     cells = _local_cells(mesh)

@@ -1,14 +1,16 @@
 """The media that fill the cylinder: what each contributes to the incremental problem.
 
-A medium gives the in-plane stress increment of an increment gradient and one extra scalar
-field with its equation: the hypoplastic medium's out-of-plane strain Δε33 with the plane-stress
-condition Δσ33 = 0 (spec §2), the viscous liquid's pressure with incompressibility.  The
+A medium gives the in-plane stress increment of an increment gradient and extra scalar fields
+with their equations: the hypoplastic medium's out-of-plane strain Δε33 with the plane-stress
+condition Δσ33 = 0 (spec §2), and, when nonlocal, the field λ that replaces ‖D‖; the viscous
+liquid's pressure with incompressibility.  The
 problem (:mod:`hypoflow.problem`) is the same for both.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from collections.abc import Sequence
 from typing import Any, Protocol
 
 import basix.ufl
@@ -16,8 +18,8 @@ import dolfinx
 import ufl
 
 from hypoflow.algebra import UFL
-from hypoflow.model import HypoplasticParameters
-from hypoflow.plane import HomogeneousState, stress_increment
+from hypoflow.model import HypoplasticParameters, strain_rate_norm
+from hypoflow.plane import HomogeneousState, kinematics, stress_increment
 
 __all__ = ["Hypoplastic", "Medium", "Viscous"]
 
@@ -25,14 +27,14 @@ __all__ = ["Hypoplastic", "Medium", "Viscous"]
 class Medium(Protocol):
     name: str
 
-    def extra_element(self, mesh: dolfinx.mesh.Mesh) -> basix.ufl._ElementBase:
-        """Element of the extra scalar unknown."""
+    def extra_fields(self, mesh: dolfinx.mesh.Mesh) -> list[tuple[str, basix.ufl._ElementBase]]:
+        """Names and elements of the medium's extra scalar unknowns, in order."""
 
-    def stress(self, grad_du: Any, extra: Any) -> Any:
-        """In-plane stress increment (2×2 UFL) for ``∇Δu`` and the extra unknown."""
+    def stress(self, grad_du: Any, extras: Sequence[Any]) -> Any:
+        """In-plane stress increment (2×2 UFL) for ``∇Δu`` and the extra unknowns."""
 
-    def extra_residual(self, grad_du: Any, extra: Any) -> Any:
-        """The scalar expression the extra equation sets to zero (tested with a scalar q)."""
+    def extra_residuals(self, grad_du: Any, extras: Sequence[Any], tests: Sequence[Any]) -> list[Any]:
+        """One integrand (over dx) per extra unknown, linear in its test function."""
 
 
 def _in_plane(A: Any) -> Any:
@@ -47,11 +49,18 @@ class Hypoplastic:
     MPa); ``delta`` regularises ‖D‖ (spec §1).  The extra unknown Δε33 lives in DG1, the space
     of the strains of P2 displacements, and is fixed by ``Δσ33 = 0`` tested with DG1 (the
     condition holds in the L² sense per cell, pointwise for the P1 part).
+
+    With an internal length ``length > 0`` (ℓ) the medium is the implicit-gradient nonlocal
+    variant: in Eq. (3) ‖D‖ is replaced by a continuous field λ (P1, a second extra unknown) with
+    ``λ − ℓ² Δλ = √(tr D² + δ²)`` and zero flux on the boundary.  For a homogeneous field
+    λ = ‖D‖, so homogeneous states and the Kepler patch test are unchanged; ``length = 0`` is
+    exactly the local law (no λ at all).
     """
 
     sigma: Any
     e: Any
     delta: float
+    length: float = 0.0
     params: HypoplasticParameters = HypoplasticParameters()
     name: str = "hypoplastic"
 
@@ -67,18 +76,39 @@ class Hypoplastic:
             **kwargs,
         )
 
-    def extra_element(self, mesh):
-        return basix.ufl.element("DG", mesh.basix_cell(), 1)
+    @property
+    def nonlocal_(self) -> bool:
+        return self.length > 0
 
-    def increment(self, grad_du: Any, d33: Any) -> Any:
-        """Full 3×3 ``Δσ`` of Eq. (7)."""
-        return stress_increment(self.sigma, self.e, grad_du, d33, self.params, UFL, self.delta)
+    def extra_fields(self, mesh):
+        fields = [("deps33", basix.ufl.element("DG", mesh.basix_cell(), 1))]
+        if self.nonlocal_:
+            fields.append(("nonlocal_norm", basix.ufl.element("Lagrange", mesh.basix_cell(), 1)))
+        return fields
 
-    def stress(self, grad_du, extra):
-        return _in_plane(self.increment(grad_du, extra))
+    def increment(self, grad_du: Any, d33: Any, norm: Any = None) -> Any:
+        """Full 3×3 ``Δσ`` of Eq. (7); ``norm`` replaces the local ‖D‖ when given."""
+        return stress_increment(self.sigma, self.e, grad_du, d33, self.params, UFL, self.delta, norm)
 
-    def extra_residual(self, grad_du, extra):
-        return self.increment(grad_du, extra)[2, 2]
+    def _increment(self, grad_du: Any, extras: Sequence[Any]) -> Any:
+        return self.increment(grad_du, extras[0], extras[1] if self.nonlocal_ else None)
+
+    def local_norm(self, grad_du: Any, d33: Any) -> Any:
+        D, _ = kinematics(grad_du, d33, UFL)
+        return strain_rate_norm(D, UFL, self.delta)
+
+    def stress(self, grad_du, extras):
+        return _in_plane(self._increment(grad_du, extras))
+
+    def extra_residuals(self, grad_du, extras, tests):
+        residuals = [self._increment(grad_du, extras)[2, 2] * tests[0]]
+        if self.nonlocal_:
+            lam, q = extras[1], tests[1]
+            residuals.append(
+                (lam - self.local_norm(grad_du, extras[0])) * q
+                + self.length**2 * ufl.inner(ufl.grad(lam), ufl.grad(q))
+            )
+        return residuals
 
 
 @dataclass
@@ -91,11 +121,11 @@ class Viscous:
     eta: float = 1.0
     name: str = "viscous"
 
-    def extra_element(self, mesh):
-        return basix.ufl.element("Lagrange", mesh.basix_cell(), 1)
+    def extra_fields(self, mesh):
+        return [("pressure", basix.ufl.element("Lagrange", mesh.basix_cell(), 1))]
 
-    def stress(self, grad_du, extra):
-        return -extra * ufl.Identity(2) + self.eta * (grad_du + grad_du.T)
+    def stress(self, grad_du, extras):
+        return -extras[0] * ufl.Identity(2) + self.eta * (grad_du + grad_du.T)
 
-    def extra_residual(self, grad_du, extra):
-        return -ufl.tr(grad_du)
+    def extra_residuals(self, grad_du, extras, tests):
+        return [-ufl.tr(grad_du) * tests[0]]

@@ -79,12 +79,21 @@ def strain_rate_norm(D: Any, alg: Algebra, delta: float = 0.0) -> Any:
 
 
 def objective_stress_rate(
-    T: Any, e: Any, D: Any, params: HypoplasticParameters, alg: Algebra, delta: float = 0.0
+    T: Any,
+    e: Any,
+    D: Any,
+    params: HypoplasticParameters,
+    alg: Algebra,
+    delta: float = 0.0,
+    norm: Any = None,
 ) -> Any:
     """Jaumann stress rate ``T° = H(T, e; D)`` of Eq. (3), 3×3.
 
     ``T° = C1 tr(T+S) D + C2 [tr((T+S) D) / tr(T+S)] (T+S)
     + [(C3 T² + C4 T*²) / tr T + (C5 T³ + C6 T*³) / tr T²] ‖D‖``.
+
+    ``norm`` replaces ``‖D‖`` when given (the nonlocal medium passes its field λ there); by
+    default it is :func:`strain_rate_norm` of ``D``.
     """
     I = alg.identity()
     trT = alg.tr(T)
@@ -99,7 +108,7 @@ def objective_stress_rate(
     return (
         params.C1 * trTS * D
         + params.C2 * alg.tr(alg.dot(TS, D)) / trTS * TS
-        + nonlinear * strain_rate_norm(D, alg, delta)
+        + nonlinear * (strain_rate_norm(D, alg, delta) if norm is None else norm)
     )
 
 
@@ -111,13 +120,14 @@ def incremental_stress(
     params: HypoplasticParameters,
     alg: Algebra,
     delta: float = 0.0,
+    norm: Any = None,
 ) -> Any:
     """Stress increment in the fixed frame, ``Δσ = H(σ, e; D) + W σ − σ W`` (Eqs. 3, 7).
 
     ``D`` and ``W`` are the symmetric and skew parts of the increment gradient (3×3), read as
     increments per load step: ``Ṫ = T° + W T − T W`` is the Jaumann rate solved for ``Ṫ``.
     """
-    return objective_stress_rate(T, e, D, params, alg, delta) + alg.dot(W, T) - alg.dot(T, W)
+    return objective_stress_rate(T, e, D, params, alg, delta, norm) + alg.dot(W, T) - alg.dot(T, W)
 
 
 def void_ratio_rate(e: Any, D: Any, alg: Algebra) -> Any:

@@ -24,15 +24,17 @@ def _fields(case: SolvedCase, du: dolfinx.fem.Function, out: Path) -> None:
     mesh, comm = problem.mesh, problem.mesh.comm
     with dolfinx.io.VTXWriter(comm, out / "du.bp", [du], engine="BP4") as writer:
         writer.write(0.0)
-    # stress increment (in-plane, the liquid: its stress) and the extra field, in DG1
+    # stress increment (in-plane, the liquid: its stress) and the extra fields, in DG1
     T1 = dolfinx.fem.functionspace(mesh, ("DG", 1, (2, 2)))
     dsigma = dolfinx.fem.Function(T1, name="dsigma")
-    stress = problem.medium.stress(problem.grad_du, problem.extra)
+    stress = problem.medium.stress(problem.grad_du, problem.extras)
     dsigma.interpolate(dolfinx.fem.Expression(stress, T1.element.interpolation_points()))
     Q1 = dolfinx.fem.functionspace(mesh, ("DG", 1))
-    extra = dolfinx.fem.Function(Q1, name="deps33" if problem.medium.name == "hypoplastic" else "pressure")
-    extra.interpolate(problem.extra)
-    with dolfinx.io.VTXWriter(comm, out / "dsigma.bp", [dsigma, extra], engine="BP4") as writer:
+    extras = []
+    for field in problem.extras:
+        extras.append(dolfinx.fem.Function(Q1, name=field.name))
+        extras[-1].interpolate(field)
+    with dolfinx.io.VTXWriter(comm, out / "dsigma.bp", [dsigma, *extras], engine="BP4") as writer:
         writer.write(0.0)
     if case.ellipticity is not None:
         with dolfinx.io.XDMFFile(comm, out / "ellipticity.xdmf", "w") as xdmf:

@@ -13,11 +13,11 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize_scalar
+from scipy.optimize import brentq, minimize_scalar
 
 from hypoflow.algebra import NUMPY, Algebra
 from hypoflow.errors import ConvergenceError, InputError, check_finite
-from hypoflow.model import HypoplasticParameters, incremental_stress
+from hypoflow.model import HypoplasticParameters, incremental_stress, strain_rate_norm
 from hypoflow.numerics import complex_step_jacobian, scalar_newton
 
 __all__ = [
@@ -26,6 +26,7 @@ __all__ = [
     "condensed_tangent",
     "ellipticity_min_det",
     "kinematics",
+    "nonlocal_unstable_wavelength",
     "plane_stress_d33",
     "sampled_min_det",
     "stress_increment",
@@ -86,10 +87,12 @@ def stress_increment(
     params: HypoplasticParameters,
     alg: Algebra,
     delta: float = 0.0,
+    norm: Any = None,
 ) -> Any:
-    """``Δσ`` (3×3) of Eq. (7) for the in-plane gradient ``L`` and ``Δε33 = d33``."""
+    """``Δσ`` (3×3) of Eq. (7) for the in-plane gradient ``L`` and ``Δε33 = d33``
+    (``norm``: see :func:`hypoflow.model.objective_stress_rate`)."""
     D, W = kinematics(L, d33, alg)
-    return incremental_stress(sigma, e, D, W, params, alg, delta)
+    return incremental_stress(sigma, e, D, W, params, alg, delta, norm)
 
 
 def plane_stress_d33(
@@ -119,24 +122,54 @@ def condensed_tangent(
     L: np.ndarray,
     params: HypoplasticParameters,
     delta: float = 0.0,
+    norm_weight: float = 1.0,
 ) -> np.ndarray:
     """In-plane tangent ``C_ijkl = dΔσ_ij/dL_kl`` (2×2×2×2) with ``Δε33`` condensed out.
 
     The linearisation is about the increment ``L`` (the tangent of a rate-independent law is of
     degree zero in ``L``, so only its direction matters), spin terms included, and with
     ``Δε33(L)`` following the plane-stress condition: ``dΔε33/dL = −(∂Δσ33/∂L)/(∂Δσ33/∂Δε33)``.
+
+    ``norm_weight`` scales the variation of ``‖D‖``: for the implicit-gradient medium
+    (``λ − ℓ²Δλ = ‖D‖``) a plane wave of wavenumber κ perturbs λ by ``δ‖D‖ / (1 + ℓ²κ²)``, so its
+    tangent is this one with ``norm_weight = 1/(1 + ℓ²κ²)``; 0 leaves the terms linear in D and the
+    spin terms only.
     """
     sigma = state.tensor()
     d33 = plane_stress_d33(state, L, params, delta)
+    base_norm = strain_rate_norm(kinematics(L, d33, NUMPY)[0], NUMPY, delta)
 
     def increment(x: np.ndarray) -> np.ndarray:
-        return stress_increment(sigma, state.void_ratio, x[:4].reshape(2, 2), x[4], params, NUMPY, delta)
+        D, _ = kinematics(x[:4].reshape(2, 2), x[4], NUMPY)
+        norm = base_norm + norm_weight * (strain_rate_norm(D, NUMPY, delta) - base_norm)
+        return stress_increment(sigma, state.void_ratio, x[:4].reshape(2, 2), x[4], params, NUMPY, delta, norm)
 
     _, jac = complex_step_jacobian(increment, np.append(np.ravel(L), d33))
     dsigma_dL = jac[:2, :2, :4].reshape(2, 2, 2, 2)
     dsigma_dd33 = jac[:2, :2, 4]
     dd33_dL = -jac[2, 2, :4].reshape(2, 2) / jac[2, 2, 4]
     return dsigma_dL + np.einsum("ij,kl->ijkl", dsigma_dd33, dd33_dL)
+
+
+def nonlocal_unstable_wavelength(
+    state: HomogeneousState, L: np.ndarray, params: HypoplasticParameters, delta: float = 0.0
+) -> float:
+    """The wavelength, in units of ℓ, above which the implicit-gradient tangent loses strong
+    ellipticity (0 if it never does, ``inf`` if it does at every wavelength).
+
+    A plane wave of wavenumber κ sees the tangent with ``norm_weight = w = 1/(1 + ℓ²κ²)``
+    (:func:`condensed_tangent`); the critical ``w*`` where ``min_n det A = 0`` gives
+    ``κℓ = √(1/w* − 1)`` and the wavelength ``2π/κ = 2πℓ / √(1/w* − 1)``.
+    """
+    def min_det(weight: float) -> float:
+        return ellipticity_min_det(condensed_tangent(state, L, params, delta, norm_weight=weight))[0]
+
+    if min_det(1.0) > 0:
+        return 0.0
+    if min_det(0.0) <= 0:
+        return math.inf
+    w_star = brentq(min_det, 0.0, 1.0, xtol=1e-12)
+    return 2 * math.pi / math.sqrt(1 / w_star - 1)
 
 
 def acoustic_tensor(C: np.ndarray, n: np.ndarray) -> np.ndarray:

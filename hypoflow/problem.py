@@ -1,7 +1,7 @@
 """One load step of the medium around a free rigid core (spec §2–3, Eqs. 6–10).
 
 Unknowns: the increment ``Δu = w + ω ψ`` (P2) with ``w = d τ`` on the outer ellipse and ``w = 0``
-on the core, the medium's extra scalar (Δε33 or the pressure), and the core's rotation increment
+on the core, the medium's extra scalars (Δε33 and λ, or the pressure), the core's rotation increment
 ``ω`` in a real (global) space.  ``ψ`` is a fixed field equal to the rigid rotation ``(−x2, x1)``
 on the core and zero on the outer boundary, so ``Δu = ω(−x2, x1)`` on the core (Eq. 9).  Testing
 with ``v + μ ψ`` makes the ``μ``-equation
@@ -87,10 +87,13 @@ class CoreProblem:
         self.has_core = geometry.r_over_b is not None
 
         self.V = dolfinx.fem.functionspace(mesh, ("Lagrange", 2, (2,)))
-        self.Q = dolfinx.fem.functionspace(mesh, medium.extra_element(mesh))
         self.w = dolfinx.fem.Function(self.V, name="w")
-        self.extra = dolfinx.fem.Function(self.Q, name=medium.name + "_extra")
-        v, q = ufl.TestFunction(self.V), ufl.TestFunction(self.Q)
+        self.extras = [
+            dolfinx.fem.Function(dolfinx.fem.functionspace(mesh, element), name=name)
+            for name, element in medium.extra_fields(mesh)
+        ]
+        v = ufl.TestFunction(self.V)
+        extra_tests = [ufl.TestFunction(f.function_space) for f in self.extras]
 
         fdim = mesh.topology.dim - 1
         outer_dofs = dolfinx.fem.locate_dofs_topological(self.V, fdim, facet_tags.find(OUTER))
@@ -99,7 +102,7 @@ class CoreProblem:
         bcs = [dolfinx.fem.dirichletbc(self.g, outer_dofs)]
 
         du = self.w
-        unknowns = [self.w, self.extra]
+        unknowns = [self.w, *self.extras]
         if self.has_core:
             core_dofs = dolfinx.fem.locate_dofs_topological(self.V, fdim, facet_tags.find(CORE))
             bcs.append(dolfinx.fem.dirichletbc(np.zeros(2), core_dofs, self.V))
@@ -112,16 +115,19 @@ class CoreProblem:
         self.du = du
         self.grad_du = ufl.grad(du)
 
-        sigma = medium.stress(self.grad_du, self.extra)
+        sigma = medium.stress(self.grad_du, self.extras)
         dx = ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": 4})
-        F = [
-            ufl.inner(sigma, ufl.grad(v)) * dx,
-            medium.extra_residual(self.grad_du, self.extra) * q * dx,
-        ]
+        F = [ufl.inner(sigma, ufl.grad(v)) * dx]
+        F += [r * dx for r in medium.extra_residuals(self.grad_du, self.extras, extra_tests)]
         if self.has_core:
             F.append(ufl.inner(sigma, ufl.grad(self.psi)) * mu * dx)
+        options = dict(petsc_options or {})
+        if medium.name == "viscous":
+            # singular but consistent (the pressure's constant): MUMPS' null-pivot detection
+            # together with the null space attached to the matrix
+            options = {"mat_mumps_icntl_24": 1, "mat_mumps_icntl_25": 0, **options}
         self.problem = BlockedNonlinearProblem(
-            F, unknowns, bcs=bcs, petsc_options=petsc_options, rtol=rtol, atol=atol
+            F, unknowns, bcs=bcs, petsc_options=options, rtol=rtol, atol=atol
         )
         if medium.name == "viscous":
             self.problem.A.setNullSpace(self._pressure_nullspace(unknowns))
@@ -205,6 +211,6 @@ class CoreProblem:
         ds = ufl.Measure("ds", domain=self.mesh, subdomain_data=self._facet_tags, metadata={"quadrature_degree": 6})
         x = ufl.SpatialCoordinate(self.mesh)
         n = ufl.FacetNormal(self.mesh)
-        t = ufl.dot(self.medium.stress(self.grad_du, self.extra), n)
+        t = ufl.dot(self.medium.stress(self.grad_du, self.extras), n)
         moment = dolfinx.fem.assemble_scalar(dolfinx.fem.form((x[0] * t[1] - x[1] * t[0]) * ds(CORE)))
         return self.mesh.comm.allreduce(moment)

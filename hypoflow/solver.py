@@ -32,10 +32,6 @@ DEFAULT_PETSC_OPTIONS: dict[str, object] = {
     "ksp_type": "preonly",
     "pc_type": "lu",
     "pc_factor_mat_solver_type": "mumps",
-    # a singular but consistent system (the viscous pressure's constant) is solved by MUMPS'
-    # null-pivot detection together with the null space attached to the matrix
-    "mat_mumps_icntl_24": 1,
-    "mat_mumps_icntl_25": 0,
 }
 
 

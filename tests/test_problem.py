@@ -37,11 +37,11 @@ def test_kepler_patch(medium) -> None:
     exact = (d / g.b) * ufl.as_vector([-(g.a_over_b) * x[1], x[0] / g.a_over_b])
     assert l2(mesh, problem.du - exact) < 1e-10 * l2(mesh, exact)
     if medium == "hypoplastic":
-        stress = problem.medium.increment(problem.grad_du, problem.extra)
+        stress = problem.medium.stress(problem.grad_du, problem.extras)
         area = np.pi * g.a * g.b
         # relative to |σ33| d/b; the law's terms are some hundred times that and cancel
         assert l2(mesh, stress) < 1e-8 * 0.020 * (d / g.b) * np.sqrt(area)
-        assert l2(mesh, problem.extra) < 1e-10 * d  # Δε33 = 0: no dilatancy at the steady state
+        assert l2(mesh, problem.extras[0]) < 1e-10 * d  # Δε33 = 0: no dilatancy at the steady state
     assert result.newton.residuals[-1] < 1e-14 * result.newton.residuals[0]
     # quadratic at the end: each of the last residuals at most about the square of the one before
     r = np.array(result.newton.residuals) / result.newton.residuals[0]
@@ -77,7 +77,7 @@ def test_lift_and_load_independence(case_a_coarse, medium) -> None:
             problem = CoreProblem(mesh, facets, g, m, d=d, lift=lift)
             ks[lift, d] = problem.solve().reduction_coefficient
             # the moment as a boundary integral: zero up to the traction's discretisation error
-            scale = l2(mesh, problem.medium.stress(problem.grad_du, problem.extra)) * g.r
+            scale = l2(mesh, problem.medium.stress(problem.grad_du, problem.extras)) * g.r
             assert abs(problem.core_moment()) < 2e-2 * scale
     values = np.array(list(ks.values()))
     # the regularisation δ = 1e-6 d is rate independent too, so only Newton's tolerance remains

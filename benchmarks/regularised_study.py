@@ -1,0 +1,57 @@
+"""The converged study (issue 4): k of the nonlocal hypoplastic medium for cases A, B, C and
+internal lengths ℓ/b on a sequence of meshes, with the observed order and a Richardson estimate.
+
+    ./in-env python3 benchmarks/regularised_study.py --out results/regularised_study
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from hypoflow.case import STUDY_CASES, CaseParameters, solve_case
+from hypoflow.convergence import richardson
+from hypoflow.errors import ConvergenceError
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--h", type=float, nargs="+", default=[0.1, 0.07, 0.05, 0.035, 0.025])
+    parser.add_argument("--l-over-b", type=float, nargs="+", default=[0.1, 0.05, 0.02])
+    parser.add_argument("--cases", nargs="+", default=list(STUDY_CASES))
+    parser.add_argument("--initial", default="steady")
+    parser.add_argument("--out", type=Path, default=Path("results/regularised_study"))
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    records = []
+    for name in args.cases:
+        a_over_b, r_over_b = STUDY_CASES[name]
+        for ell in args.l_over_b:
+            runs = []
+            for h in args.h:
+                params = CaseParameters(a_over_b=a_over_b, r_over_b=r_over_b, h=h, h_core=h / 4,
+                                        l_over_b=ell, initial=args.initial)
+                try:
+                    s = solve_case(params).summary
+                    runs.append({k: s[k] for k in ("h", "dofs", "reduction_coefficient", "newton_iterations",
+                                                   "wall_s", "steadiness_max", "steadiness_median",
+                                                   "ellipticity_lost_fraction")})
+                except ConvergenceError as exc:
+                    runs.append({"h": h, "failed": str(exc)[:120]})
+                print(name, ell, runs[-1], flush=True)
+            good = [r for r in runs if "failed" not in r]
+            record = {"case": name, "l_over_b": ell, "runs": runs}
+            if len(good) >= 3:
+                try:
+                    ex = richardson([r["h"] for r in good[-3:]], [r["reduction_coefficient"] for r in good[-3:]])
+                    record.update(order=ex.order, k_extrapolated=ex.value, k_error=ex.error)
+                except ValueError as exc:
+                    record["extrapolation"] = str(exc)
+            records.append(record)
+            print(json.dumps({k: v for k, v in record.items() if k != "runs"}), flush=True)
+            (args.out / "study.json").write_text(json.dumps(records, indent=1))
+
+
+if __name__ == "__main__":
+    main()

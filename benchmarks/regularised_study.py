@@ -22,7 +22,11 @@ def main() -> None:
     parser.add_argument("--cases", nargs="+", default=list(STUDY_CASES))
     parser.add_argument("--initial", default="steady")
     parser.add_argument("--out", type=Path, default=Path("results/regularised_study"))
+    parser.add_argument("--table", nargs="+", type=Path, help="only print the Markdown table of these study.json")
     args = parser.parse_args()
+    if args.table:
+        print(table([r for path in args.table for r in json.loads(path.read_text())]))
+        return
     args.out.mkdir(parents=True, exist_ok=True)
     records = []
     for name in args.cases:
@@ -51,6 +55,25 @@ def main() -> None:
             records.append(record)
             print(json.dumps({k: v for k, v in record.items() if k != "runs"}), flush=True)
             (args.out / "study.json").write_text(json.dumps(records, indent=1))
+    (args.out / "study.md").write_text(table(records) + "\n")
+
+
+def table(records: list[dict]) -> str:
+    """One row per case and ℓ: k on each mesh, the observed order and the extrapolated k."""
+    lines = ["| case | ℓ/b | k on h = … (DOFs, Newton it., s) | order | k extrapolated ± error | lag °/cycle |",
+             "|---|---|---|---|---|---|"]
+    for r in records:
+        runs = "<br>".join(
+            f"{run['h']:g}: " + (f"{run['reduction_coefficient']:.7f} ({run['dofs']}, {run['newton_iterations']}, "
+                                 f"{run['wall_s']:.1f})" if "failed" not in run else "failed")
+            for run in r["runs"])
+        if "k_extrapolated" in r:
+            k, err = r["k_extrapolated"], r["k_error"]
+            tail = f"{r['order']:.2f} | {k:.6f} ± {err:.1e} | {360 * (1 - k):+.3f}"
+        else:
+            tail = f"– | {r.get('extrapolation', 'too few meshes')} | –"
+        lines.append(f"| {r['case']} | {r['l_over_b']:g} | {runs} | {tail} |")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

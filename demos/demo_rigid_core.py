@@ -35,11 +35,16 @@ from hypoflow.case import CaseParameters, solve_case
 from hypoflow.output import plot_increment
 
 rank = MPI.COMM_WORLD.rank
+media = {
+    "viscous": dict(medium="viscous"),
+    "hypoplastic": dict(medium="hypoplastic"),
+    "nonlocal l/b=0.05": dict(medium="hypoplastic", l_over_b=0.05),
+}
 results = {}
-for medium in ("viscous", "hypoplastic"):
-    case = solve_case(CaseParameters(a_over_b=1.1, r_over_b=0.21, medium=medium, h=0.1, h_core=0.025))
-    results[medium] = case.summary
-    plot_increment(case, f"core_{medium}_du.png")
+for label, medium in media.items():
+    case = solve_case(CaseParameters(a_over_b=1.1, r_over_b=0.21, h=0.1, h_core=0.025, **medium))
+    results[label] = case.summary
+    plot_increment(case, f"core_{label.split()[0]}_du.png")
 
 # %% [markdown]
 # ## The core's rotation
@@ -51,7 +56,7 @@ for medium in ("viscous", "hypoplastic"):
 # %%
 if rank == 0:
     for medium, s in results.items():
-        print(f"{medium:>12}: k = {s['reduction_coefficient']:.6f}, lag {s['lag_deg_per_cycle']:+.3f} deg/cycle, "
+        print(f"{medium:>18}: k = {s['reduction_coefficient']:.6f}, lag {s['lag_deg_per_cycle']:+.3f} deg/cycle, "
               f"{s['newton_iterations']} Newton iterations, {s['dofs']} DOFs on {s['ranks']} rank(s)")
 
 # %% [markdown]
@@ -60,11 +65,14 @@ if rank == 0:
 # The local law at the steady state is not strongly elliptic (see the steady-state demo).  In the
 # solved step hypoflow measures, per cell, $\min_n \det A(n)$ of the plane-stress-condensed
 # tangent: where it is $\le 0$, shear bands can form, and $k$ then depends on the mesh.
+# The nonlocal medium replaces $\|D\|$ by $\lambda$ with $\lambda - \ell^2\Delta\lambda = \|D\|$:
+# waves much shorter than $\ell$ see only the linear and spin terms, which are elliptic, and
+# its $k$ converges under refinement (README).
 # The steadiness $\max|\Delta\tilde\sigma / \tilde d|$ (spec §4) says how far the step is from
 # leaving the state unchanged; the paper reports 0.07.
 
 # %%
 if rank == 0:
     s = results["hypoplastic"]
-    print(f"ellipticity lost in {100 * s['ellipticity_lost_fraction']:.1f} % of the area; "
+    print(f"local law: ellipticity lost in {100 * s['ellipticity_lost_fraction']:.1f} % of the area; "
           f"steadiness max {s['steadiness_max']:.3g}, median {s['steadiness_median']:.3g}")

@@ -14,6 +14,7 @@ criterion is ``rtol = 0, atol = 1e-9``.
 from __future__ import annotations
 
 from collections.abc import Sequence
+import weakref
 from dataclasses import dataclass, field
 
 import dolfinx
@@ -92,9 +93,14 @@ class BlockedNonlinearProblem:
             # command-line options (-hypoflow_snes_...) win over the defaults given here
             if not options.hasName(petsc_options_prefix + key):
                 options.setValue(petsc_options_prefix + key, value)
-        self.snes.setFunction(self._F, self.b)
-        self.snes.setJacobian(self._J, self.A)
-        self.snes.setConvergenceTest(self._converged)
+        # The callbacks hold this object weakly: a strong reference would make a cycle
+        # (self → snes → callback → self) that only the cyclic garbage collector frees, at a
+        # different moment on each rank, and PETSc's destroy is collective: a hang under MPI.
+        # Without the cycle the objects go, by reference counting, at the same line everywhere.
+        me = weakref.ref(self)
+        self.snes.setFunction(lambda snes, x, b: me()._F(snes, x, b), self.b)
+        self.snes.setJacobian(lambda snes, x, A, P: me()._J(snes, x, A, P), self.A)
+        self.snes.setConvergenceTest(lambda snes, it, norms: me()._converged(snes, it, norms))
         self.snes.setFromOptions()
         self._report = NewtonReport(0)
 
@@ -169,7 +175,7 @@ class BlockedNonlinearProblem:
             )
         return self._report
 
-    def __del__(self) -> None:
-        for obj in ("snes", "A", "b", "x"):
-            if hasattr(self, obj):
-                getattr(self, obj).destroy()
+    def destroy(self) -> None:
+        """Free the PETSc objects now (collective); otherwise they go with this object."""
+        for obj in (self.snes, self.A, self.b, self.x):
+            obj.destroy()

@@ -108,3 +108,11 @@ def test_solve_json_and_files(tmp_path) -> None:
 )
 def test_solve_bad_input_one_line_no_files(args, name, tmp_path) -> None:
     assert_one_line_error(hypoflow("solve", *args, "--out", str(tmp_path / "out"), cwd=tmp_path), name, tmp_path)
+
+
+def test_solve_nonlocal_json() -> None:
+    run = hypoflow("solve", "--h", "0.15", "--h-core", "0.04", "--l-over-b", "0.1", "--json")
+    assert run.returncode == 0, run.stderr
+    result = json.loads(run.stdout)
+    assert result["l_over_b"] == 0.1 and result["converged"]
+    assert result["newton_iterations"] <= 7

@@ -127,3 +127,21 @@ def test_regularisation_does_not_change_k() -> None:
          for delta in (1e-8, 1e-6, 1e-4)]
     assert abs(k[0] - k[1]) < 1e-9
     assert abs(k[1] - k[2]) < 1e-6
+
+
+def test_problem_is_freed_by_reference_counting(case_a_coarse) -> None:
+    """No reference cycle holds the PETSc objects: they must be freed at the same line on every
+    rank (their destroy is collective), not whenever the cyclic collector runs on one of them."""
+    import gc
+    import weakref
+
+    g, mesh, facets = case_a_coarse
+    gc.disable()
+    try:
+        problem = CoreProblem(mesh, facets, g, Viscous(), d=0.01)
+        problem.solve()
+        solver = weakref.ref(problem.problem)
+        del problem
+        assert solver() is None
+    finally:
+        gc.enable()

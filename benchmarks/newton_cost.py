@@ -12,6 +12,7 @@ import time
 
 from mpi4py import MPI
 
+from hypoflow.errors import ConvergenceError
 from hypoflow.geometry import EllipseWithCore, build_mesh
 from hypoflow.media import Hypoplastic, Viscous
 from hypoflow.problem import CoreProblem
@@ -37,11 +38,19 @@ def main() -> None:
         }
         for name, make in media.items():
             problem = CoreProblem(mesh, facets, g, make(), d=d)
-            problem.solve()  # warm: JIT, sparsity, MUMPS analysis
+            try:
+                problem.solve()  # warm: JIT, sparsity, MUMPS analysis
+            except ConvergenceError:
+                pass
             for u in problem.problem.u:
                 u.x.array[:] = 0.0
             start = time.perf_counter()
-            result = problem.solve()
+            try:
+                result = problem.solve()
+            except ConvergenceError as exc:
+                if comm.rank == 0:
+                    print(f"h = {h:g}, {name:>18}: {problem.dofs:7d} DOFs: {str(exc)[:90]}", flush=True)
+                continue
             wall = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
             if comm.rank == 0:
                 its = result.newton.iterations

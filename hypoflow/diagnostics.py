@@ -87,16 +87,17 @@ def ellipticity_map(problem: CoreProblem, sigma33_mpa: float, samples: int = 180
     det, theta = sampled_min_det(C, samples)
 
     Q0 = dolfinx.fem.functionspace(mesh, ("DG", 0))
-    min_det = dolfinx.fem.Function(Q0, name="ellipticity_min_det")
-    normal = dolfinx.fem.Function(Q0, name="ellipticity_normal_deg")
-    min_det.x.array[: cells.size] = det / sigma33_mpa**2
-    normal.x.array[: cells.size] = np.degrees(theta)
-    min_det.x.scatter_forward()
-    normal.x.scatter_forward()
+    dofs = Q0.dofmap.list[cells, 0]  # DG0 dofs are numbered by the dofmap, not by cell index
 
-    lost = dolfinx.fem.Function(Q0)
-    lost.x.array[: cells.size] = det <= 0
-    lost.x.scatter_forward()
+    def cellwise(values: np.ndarray, name: str | None = None) -> dolfinx.fem.Function:
+        f = dolfinx.fem.Function(Q0, name=name)
+        f.x.array[dofs] = values
+        f.x.scatter_forward()
+        return f
+
+    min_det = cellwise(det / sigma33_mpa**2, "ellipticity_min_det")
+    normal = cellwise(np.degrees(theta), "ellipticity_normal_deg")
+    lost = cellwise((det <= 0).astype(float))
     dx = ufl.dx(domain=mesh)
     area_lost = mesh.comm.allreduce(dolfinx.fem.assemble_scalar(dolfinx.fem.form(lost * dx)))
     area = mesh.comm.allreduce(dolfinx.fem.assemble_scalar(dolfinx.fem.form(1.0 * dx)))

@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
+import dolfinx
+import numpy as np
 from mpi4py import MPI
 
 from hypoflow.diagnostics import EllipticityMap, ellipticity_map, steadiness
@@ -14,10 +16,10 @@ from hypoflow.errors import InputError, check_range
 from hypoflow.geometry import EllipseWithCore, build_mesh
 from hypoflow.media import Hypoplastic, Viscous
 from hypoflow.plane import HomogeneousState
-from hypoflow.problem import CoreProblem, Loading
+from hypoflow.problem import CoreProblem, Loading, StepResult
 from hypoflow.steady import paper_initial_state, solve_steady_state
 
-__all__ = ["STUDY_CASES", "CaseParameters", "SolvedCase", "solve_case"]
+__all__ = ["STUDY_CASES", "CaseParameters", "SolvedCase", "initial_state", "make_problem", "solve_case", "summarise"]
 
 #: The cases of the study (spec §6): name → (a/b, r/b), b = 1.
 STUDY_CASES: dict[str, tuple[float, float]] = {"A": (1.1, 0.21), "B": (1.3, 0.21), "C": (1.1, 0.4)}
@@ -75,23 +77,46 @@ class SolvedCase:
     summary: dict
 
 
-def solve_case(p: CaseParameters, comm: MPI.Comm = MPI.COMM_WORLD) -> SolvedCase:
-    """Solve one load step of case ``p``; raises :class:`~hypoflow.errors.HypoflowError`."""
-    start = time.perf_counter()
-    geometry = p.geometry()
-    mesh, _, facets = build_mesh(geometry, comm)
+def initial_state(p: CaseParameters) -> HomogeneousState | None:
+    """The homogeneous state the medium starts from (spec §5); the liquid has none."""
+    if p.medium != "hypoplastic":
+        return None
     sigma33 = p.sigma33_kpa * 1e-3
-    state: HomogeneousState | None = None
+    return solve_steady_state(p.a_over_b, sigma33).state if p.initial == "steady" else paper_initial_state(sigma33)
+
+
+def make_problem(
+    p: CaseParameters,
+    mesh: dolfinx.mesh.Mesh,
+    facets: dolfinx.mesh.MeshTags,
+    state: HomogeneousState | None,
+    sigma: Any = None,
+    void_ratio: Any = None,
+) -> CoreProblem:
+    """The load-step problem of case ``p`` on ``mesh``.  The hypoplastic medium is taken about
+    ``sigma``/``void_ratio`` (UFL, e.g. the driver's state fields) or, when they are not given,
+    about the homogeneous ``state`` as mesh constants."""
+    geometry = p.geometry()
     if p.medium == "hypoplastic":
-        state = solve_steady_state(p.a_over_b, sigma33).state if p.initial == "steady" else paper_initial_state(sigma33)
-        medium = Hypoplastic.from_state(mesh, state, delta=p.delta_over_d * p.d / geometry.b,
-                                        length=p.l_over_b * geometry.b)
+        kwargs = dict(delta=p.delta_over_d * p.d / geometry.b, length=p.l_over_b * geometry.b)
+        if sigma is None:
+            medium = Hypoplastic.from_state(mesh, state, **kwargs)
+        else:
+            medium = Hypoplastic(sigma, void_ratio, **kwargs)
     else:
         medium = Viscous()
-    problem = CoreProblem(mesh, facets, geometry, medium, d=p.d, loading=p.loading,
-                          petsc_options=p.petsc_options, rtol=p.newton_rtol, atol=p.newton_atol)
-    result = problem.solve()
-    ellipticity = None
+    return CoreProblem(mesh, facets, geometry, medium, d=p.d, loading=p.loading,
+                       petsc_options=p.petsc_options, rtol=p.newton_rtol, atol=p.newton_atol)
+
+
+def summarise(
+    p: CaseParameters, problem: CoreProblem, result: StepResult, ellipticity_points: np.ndarray | None = None
+) -> tuple[dict, EllipticityMap | None]:
+    """The numbers of the step just solved (the keys of ``hypoflow solve --json``; collective).
+    ``core_moment`` needs the stress on the core's facets: it is None when the state is a
+    quadrature field (``ellipticity_points`` given), which lives at cell points only."""
+    mesh, comm = problem.mesh, problem.mesh.comm
+    geometry = problem.geometry
     summary = {
         "a_over_b": p.a_over_b,
         "r_over_b": p.r_over_b,
@@ -112,16 +137,29 @@ def solve_case(p: CaseParameters, comm: MPI.Comm = MPI.COMM_WORLD) -> SolvedCase
         "steadiness_max": None,
         "steadiness_median": None,
         "ellipticity_lost_fraction": None,
-        "core_moment": problem.core_moment(),
+        "core_moment": problem.core_moment() if ellipticity_points is None or p.medium != "hypoplastic" else None,
         "dofs": problem.dofs,
         "cells": mesh.topology.index_map(2).size_global,
         "ranks": comm.size,
     }
+    ellipticity = None
     if p.medium == "hypoplastic":
+        sigma33 = p.sigma33_kpa * 1e-3
         steady = steadiness(problem, sigma33)
-        ellipticity = ellipticity_map(problem, sigma33)
+        ellipticity = ellipticity_map(problem, sigma33, points=ellipticity_points)
         summary["steadiness_max"] = steady.max
         summary["steadiness_median"] = steady.median
         summary["ellipticity_lost_fraction"] = ellipticity.lost_fraction
+    return summary, ellipticity
+
+
+def solve_case(p: CaseParameters, comm: MPI.Comm = MPI.COMM_WORLD) -> SolvedCase:
+    """Solve one load step of case ``p``; raises :class:`~hypoflow.errors.HypoflowError`."""
+    start = time.perf_counter()
+    mesh, _, facets = build_mesh(p.geometry(), comm)
+    state = initial_state(p)
+    problem = make_problem(p, mesh, facets, state)
+    result = problem.solve()
+    summary, ellipticity = summarise(p, problem, result)
     summary["wall_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
     return SolvedCase(p, problem, state, ellipticity, summary)

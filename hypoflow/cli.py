@@ -7,6 +7,7 @@ and its accepted range, and exit status 2; nothing is written before the input i
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from collections.abc import Callable, Sequence
@@ -115,17 +116,13 @@ def _solve(args: argparse.Namespace) -> int:
 
     from hypoflow.case import CaseParameters, solve_case
 
-    params = CaseParameters(
-        a_over_b=args.a_over_b, r_over_b=args.r_over_b, medium=args.medium, h=args.h,
-        h_core=args.h_core, d=args.d, initial=args.initial, sigma33_kpa=args.sigma33_kpa,
-        delta_over_d=args.delta_over_d, l_over_b=args.l_over_b, loading=args.loading, newton_rtol=args.newton_rtol,
-        newton_atol=args.newton_atol, petsc_options=args.petsc,
-    )
+    params = CaseParameters(**{name: getattr(args, name) for name in CASE_DEFAULTS}, petsc_options=args.petsc)
     case = solve_case(params)
     if args.out is not None:
         from hypoflow.output import write_case
 
         write_case(case, args.out)
+    case.problem.destroy()
     if MPI.COMM_WORLD.rank != 0:
         return 0
     s = case.summary
@@ -144,6 +141,88 @@ def _solve(args: argparse.Namespace) -> int:
         print(f"  steadiness max|dsigma~/d~| = {s['steadiness_max']:.4g} (median {s['steadiness_median']:.4g}); "
               f"ellipticity lost in {100 * s['ellipticity_lost_fraction']:.1f} % of the area")
     print(f"  wall time {s['wall_s']:.2f} s" + (f"; results in {args.out}" if args.out else ""))
+    return 0
+
+
+#: the defaults of ``solve``; ``run`` has its own l/b (see its help)
+CASE_DEFAULTS = {"a_over_b": 1.1, "r_over_b": 0.21, "medium": "hypoplastic", "l_over_b": 0.0, "h": 0.1,
+                 "h_core": None, "d": 0.01, "initial": "steady", "sigma33_kpa": -20.0, "delta_over_d": 1e-6,
+                 "loading": "constant-speed", "newton_rtol": 1e-10, "newton_atol": 0.0}
+
+
+def _radius(text: str) -> float | None:
+    if text.lower() == "none":
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number or 'none' (got {text!r})") from None
+
+
+def _case_arguments(parser: argparse.ArgumentParser, defaults: dict, suppress: bool = False) -> None:
+    """The options of one case (:class:`hypoflow.case.CaseParameters`).  With ``suppress`` an
+    option not given is absent from the namespace (a restart must tell given from default)."""
+
+    def add(flag: str, help: str, **kwargs) -> None:
+        dest = flag[2:].replace("-", "_")
+        default = argparse.SUPPRESS if suppress else defaults[dest]
+        parser.add_argument(flag, default=default, help=f"{help} (default {defaults[dest]})", **kwargs)
+
+    add("--a-over-b", "ellipse axis ratio, >= 1", type=float)
+    add("--r-over-b", "core radius / b, in (0, 1); 'none': no core", type=_radius)
+    add("--medium", "the medium", choices=("hypoplastic", "viscous"))
+    add("--l-over-b", "internal length l/b of the nonlocal hypoplastic medium, in [0, 1); 0: local law",
+        type=float)
+    add("--h", "bulk element size / b", type=float)
+    add("--h-core", "element size on the core / b (None: h/4)", type=float)
+    add("--d", "loading parameter: boundary increment / b", type=float)
+    add("--initial", "initial state: computed steady state, or the paper's Eq. (14) literally",
+        choices=("steady", "paper"))
+    add("--sigma33-kpa", "out-of-plane stress, kPa, < 0", type=float)
+    add("--delta-over-d", "regularisation of ||D||, relative to d/b", type=float)
+    add("--loading", "Eq. (8), or the ideal Kepler condition, Eq. (1)", choices=("constant-speed", "kepler"))
+    add("--newton-rtol", "stop when max|F| <= rtol max|F0|", type=float)
+    add("--newton-atol", "or when max|F| <= atol (the paper: 1e-9 with --newton-rtol 0)", type=float)
+
+
+RUN_L_OVER_B = 0.05
+
+
+def _run(args: argparse.Namespace) -> int:
+    from mpi4py import MPI
+
+    from hypoflow.case import CaseParameters
+    from hypoflow.driver import RunControls
+    from hypoflow.run import restart_parameters, run
+
+    given = {name: getattr(args, name) for name in CASE_DEFAULTS if hasattr(args, name)}
+    if args.restart is not None:
+        params, frame = restart_parameters(args.restart, given, args.frame)
+        params = dataclasses.replace(params, petsc_options=args.petsc)
+    else:
+        params = CaseParameters(**{**CASE_DEFAULTS, "l_over_b": RUN_L_OVER_B if given.get("medium", "hypoplastic")
+                                   == "hypoplastic" else 0.0, **given}, petsc_options=args.petsc)
+        frame = args.frame or "paper"
+    controls = RunControls(steps=args.steps, steady_tol=args.steady_tol, frame=frame,
+                           checkpoint_every=args.checkpoint_every)
+    result = run(params, controls, args.out, restart=args.restart, progress=not args.json)
+    result.driver.destroy()
+    if MPI.COMM_WORLD.rank != 0:
+        return 0
+    s = result.summary
+    if args.json:
+        print(json.dumps(s))
+        return 0
+    medium = s["medium"] + (f" (l/b = {s['l_over_b']:g})" if s.get("l_over_b") else "")
+    print(f"{medium} medium, a/b = {s['a_over_b']:g}, r/b = {s['r_over_b']}, {s['frame']} frame: "
+          f"{s['steps']} steps ({s['stopped']}), {s['dofs']} DOFs on {s['ranks']} rank(s)")
+    print("  step        k   Newton  steadiness max   median     e min     e max  min|tr s| kPa")
+    for r in result.records:
+        steady = ("" if r["steadiness_max"] is None else
+                  f"{r['steadiness_max']:14.4g} {r['steadiness_median']:8.4g} {r['void_ratio_min']:9.6f} "
+                  f"{r['void_ratio_max']:9.6f} {r['trace_abs_min_kpa']:9.3f}")
+        print(f"  {r['step']:4d} {r['reduction_coefficient']:10.6f} {r['newton_iterations']:6d} {steady}")
+    print(f"  wall time {s['wall_s']:.2f} s; results in {result.out}")
     return 0
 
 
@@ -178,28 +257,33 @@ def _parser() -> argparse.ArgumentParser:
         "steady state; prints the core's reduction coefficient k. Extra arguments -hypoflow_* go "
         "to PETSc (e.g. -hypoflow_snes_monitor).",
     )
-    solve.add_argument("--a-over-b", type=float, default=1.1, help="ellipse axis ratio, >= 1 (default 1.1)")
-    solve.add_argument("--r-over-b", type=float, default=0.21, help="core radius / b, in (0, 1) (default 0.21)")
-    solve.add_argument("--medium", choices=("hypoplastic", "viscous"), default="hypoplastic")
-    solve.add_argument("--l-over-b", type=float, default=0.0,
-                       help="internal length l/b of the nonlocal hypoplastic medium, in [0, 1); 0: local law")
-    solve.add_argument("--h", type=float, default=0.1, help="bulk element size / b (default 0.1)")
-    solve.add_argument("--h-core", type=float, default=None, help="element size on the core / b (default h/4)")
-    solve.add_argument("--d", type=float, default=0.01, help="loading parameter: boundary increment / b (default 0.01)")
-    solve.add_argument("--initial", choices=("steady", "paper"), default="steady",
-                       help="initial state: computed steady state, or the paper's Eq. (14) literally")
-    solve.add_argument("--sigma33-kpa", type=float, default=-20.0, help="out-of-plane stress, kPa (default -20)")
-    solve.add_argument("--delta-over-d", type=float, default=1e-6,
-                       help="regularisation of ||D||, relative to d/b (default 1e-6)")
-    solve.add_argument("--loading", choices=("constant-speed", "kepler"), default="constant-speed",
-                       help="Eq. (8) (default) or the ideal Kepler condition, Eq. (1)")
-    solve.add_argument("--newton-rtol", type=float, default=1e-10,
-                       help="stop when max|F| <= rtol max|F0| (default 1e-10)")
-    solve.add_argument("--newton-atol", type=float, default=0.0,
-                       help="or when max|F| <= atol (the paper: 1e-9 with --newton-rtol 0)")
+    _case_arguments(solve, CASE_DEFAULTS)
     solve.add_argument("--out", type=Path, default=None, help="directory for fields, du.png and summary.json")
     solve.add_argument("--json", action="store_true", help="print one JSON object")
     solve.set_defaults(run=_solve)
+
+    run = sub.add_parser(
+        "run",
+        help="load steps of Eq. (13) until steady or N steps: state, checkpoints, time series (spec §4)",
+        description="Iterates the load step, promoting the state after each converged step, with "
+        "checkpoints every K steps and a restart. Defaults as 'solve', except l/b = "
+        f"{RUN_L_OVER_B} (the local law's second step does not converge; --l-over-b 0 runs it until "
+        "it fails). Extra arguments -hypoflow_* go to PETSc.",
+    )
+    _case_arguments(run, {**CASE_DEFAULTS, "l_over_b": RUN_L_OVER_B}, suppress=True)
+    run.add_argument("--steps", type=int, required=True,
+                     help="total number of steps, >= 1 (a restarted run continues up to it)")
+    run.add_argument("--steady-tol", type=float, default=None,
+                     help="stop once the steadiness max|dsigma~/d~| is below this (> 0)")
+    run.add_argument("--frame", default=None,
+                     help="paper: Eq. (13) at fixed points; lagrangian: the mesh moves with the material "
+                     "(default paper, or the checkpoint's)")
+    run.add_argument("--checkpoint-every", type=int, default=10, help="checkpoint every K steps, >= 1 (default 10)")
+    run.add_argument("--restart", type=Path, default=None,
+                     help="continue from the newest checkpoint of this run directory (OUT or OUT.partial)")
+    run.add_argument("--out", type=Path, required=True, help="result directory")
+    run.add_argument("--json", action="store_true", help="print one JSON object at the end (no progress bar)")
+    run.set_defaults(run=_run)
     return parser
 
 
@@ -207,8 +291,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = _parser()
     rest, petsc = _split_petsc_options(sys.argv[1:] if argv is None else list(argv))
     args = parser.parse_args(rest)
-    if petsc and args.command != "solve":
-        parser.error(f"PETSc options ({_PETSC_PREFIX}...) are for 'solve' only")
+    if petsc and args.command not in ("solve", "run"):
+        parser.error(f"PETSc options ({_PETSC_PREFIX}...) are for 'solve' and 'run' only")
     args.petsc = petsc
     run: Callable[[argparse.Namespace], int] = args.run
     try:

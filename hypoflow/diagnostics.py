@@ -16,9 +16,9 @@ from mpi4py import MPI
 
 from hypoflow.media import Hypoplastic
 from hypoflow.plane import sampled_min_det
-from hypoflow.problem import CoreProblem
+from hypoflow.problem import QUADRATURE_DEGREE, CoreProblem
 
-__all__ = ["EllipticityMap", "Steadiness", "ellipticity_map", "steadiness"]
+__all__ = ["EllipticityMap", "Steadiness", "SteadinessProbe", "ellipticity_map", "steadiness"]
 
 
 def _local_cells(mesh: dolfinx.mesh.Mesh) -> np.ndarray:
@@ -38,20 +38,30 @@ class Steadiness:
     median: float
 
 
-def steadiness(problem: CoreProblem, sigma33_mpa: float, quadrature_degree: int = 4) -> Steadiness:
-    """Steadiness of the step just solved (hypoplastic media; the liquid has no state to keep)."""
-    medium = problem.medium
-    if not isinstance(medium, Hypoplastic):
-        raise TypeError("steadiness is defined for the hypoplastic medium")
-    mesh = problem.mesh
-    points, _ = basix.make_quadrature(basix.CellType.triangle, quadrature_degree)
-    increment = medium.stress(problem.grad_du, problem.extras)
-    compiled = dolfinx.fem.Expression(increment, points)
-    values = compiled.eval(mesh, _local_cells(mesh)).reshape(-1, 2, 2)
-    components = np.stack([values[:, 0, 0], values[:, 1, 1], values[:, 0, 1]], axis=1).ravel()
-    scaled = np.abs(components) / abs(sigma33_mpa) / (problem.d / problem.geometry.b)
-    everything = _gather(mesh.comm, scaled)
-    return Steadiness(max=float(everything.max()), median=float(np.median(everything)))
+class SteadinessProbe:
+    """Steadiness of the step last solved by ``problem`` (hypoplastic media; the liquid has no
+    state to keep), compiled once and evaluated after every step."""
+
+    def __init__(self, problem: CoreProblem, sigma33_mpa: float, quadrature_degree: int = QUADRATURE_DEGREE) -> None:
+        medium = problem.medium
+        if not isinstance(medium, Hypoplastic):
+            raise TypeError("steadiness is defined for the hypoplastic medium")
+        self.problem = problem
+        self.scale = abs(sigma33_mpa) * (problem.d / problem.geometry.b)
+        points, _ = basix.make_quadrature(basix.CellType.triangle, quadrature_degree)
+        self._increment = dolfinx.fem.Expression(medium.stress(problem.grad_du, problem.extras), points)
+
+    def __call__(self) -> Steadiness:
+        mesh = self.problem.mesh
+        values = self._increment.eval(mesh, _local_cells(mesh)).reshape(-1, 2, 2)
+        components = np.stack([values[:, 0, 0], values[:, 1, 1], values[:, 0, 1]], axis=1).ravel()
+        everything = _gather(mesh.comm, np.abs(components) / self.scale)
+        return Steadiness(max=float(everything.max()), median=float(np.median(everything)))
+
+
+def steadiness(problem: CoreProblem, sigma33_mpa: float, quadrature_degree: int = QUADRATURE_DEGREE) -> Steadiness:
+    """Steadiness of the step just solved (compiles its expression; see :class:`SteadinessProbe`)."""
+    return SteadinessProbe(problem, sigma33_mpa, quadrature_degree)()
 
 
 @dataclass(frozen=True)
@@ -63,8 +73,12 @@ class EllipticityMap:
     lost_fraction: float  # area fraction of the cells with min det ≤ 0
 
 
-def ellipticity_map(problem: CoreProblem, sigma33_mpa: float, samples: int = 180) -> EllipticityMap:
-    """Strong ellipticity of the tangent of the step just solved, at each cell's midpoint.
+def ellipticity_map(
+    problem: CoreProblem, sigma33_mpa: float, samples: int = 180, points: np.ndarray | None = None
+) -> EllipticityMap:
+    """Strong ellipticity of the tangent of the step just solved: per cell, the least over
+    ``points`` (reference coordinates; default the midpoint, and the state's quadrature points
+    when the state is a quadrature field, which can be evaluated nowhere else).
 
     The tangent is ``dΔσ/d∇Δu`` with the spin terms, linearised about the solved increment,
     and Δε33 condensed by the plane-stress condition (as in :func:`hypoflow.plane.condensed_tangent`,
@@ -78,13 +92,16 @@ def ellipticity_map(problem: CoreProblem, sigma33_mpa: float, samples: int = 180
     L = ufl.variable(problem.grad_du)
     d33 = ufl.variable(problem.extras[0])
     increment = medium.increment(L, d33)
-    midpoint = np.array([[1.0 / 3.0, 1.0 / 3.0]])
+    points = np.array([[1.0 / 3.0, 1.0 / 3.0]]) if points is None else points
     cells = _local_cells(mesh)
-    dL = dolfinx.fem.Expression(ufl.diff(increment, L), midpoint).eval(mesh, cells).reshape(-1, 3, 3, 2, 2)
-    d3 = dolfinx.fem.Expression(ufl.diff(increment, d33), midpoint).eval(mesh, cells).reshape(-1, 3, 3)
+    dL = dolfinx.fem.Expression(ufl.diff(increment, L), points).eval(mesh, cells).reshape(-1, 3, 3, 2, 2)
+    d3 = dolfinx.fem.Expression(ufl.diff(increment, d33), points).eval(mesh, cells).reshape(-1, 3, 3)
     dd33_dL = -dL[:, 2, 2] / d3[:, 2, 2][:, None, None]
     C = dL[:, :2, :2] + np.einsum("cij,ckl->cijkl", d3[:, :2, :2], dd33_dL)
-    det, theta = sampled_min_det(C, samples)
+    det_at_points, theta_at_points = sampled_min_det(C, samples)
+    worst = np.argmin(det_at_points.reshape(len(cells), -1), axis=1)
+    det = det_at_points.reshape(len(cells), -1)[np.arange(len(cells)), worst]
+    theta = theta_at_points.reshape(len(cells), -1)[np.arange(len(cells)), worst]
 
     Q0 = dolfinx.fem.functionspace(mesh, ("DG", 0))
     dofs = Q0.dofmap.list[cells, 0]  # DG0 dofs are numbered by the dofmap, not by cell index

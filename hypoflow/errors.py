@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["HypoflowError", "InputError", "ConvergenceError", "check_finite", "check_range"]
+__all__ = ["HypoflowError", "InputError", "ConvergenceError", "InadmissibleStateError", "check_finite", "check_range"]
 
 
 class HypoflowError(Exception):
@@ -17,6 +17,10 @@ class InputError(HypoflowError, ValueError):
 
 class ConvergenceError(HypoflowError, ArithmeticError):
     """A nonlinear solve that did not converge."""
+
+
+class InadmissibleStateError(HypoflowError, ArithmeticError):
+    """A state outside the law's range: tr σ ≥ 0 (tension) or e ≤ 0 somewhere."""
 
 
 def check_finite(name: str, value: float) -> float:

@@ -90,7 +90,8 @@ class Hypoplastic:
         """Full 3×3 ``Δσ`` of Eq. (7); ``norm`` replaces the local ‖D‖ when given."""
         return stress_increment(self.sigma, self.e, grad_du, d33, self.params, UFL, self.delta, norm)
 
-    def _increment(self, grad_du: Any, extras: Sequence[Any]) -> Any:
+    def full_increment(self, grad_du: Any, extras: Sequence[Any]) -> Any:
+        """Full 3×3 ``Δσ`` for ``∇Δu`` and the extra unknowns ([Δε33] or [Δε33, λ])."""
         return self.increment(grad_du, extras[0], extras[1] if self.nonlocal_ else None)
 
     def local_norm(self, grad_du: Any, d33: Any) -> Any:
@@ -98,10 +99,10 @@ class Hypoplastic:
         return strain_rate_norm(D, UFL, self.delta)
 
     def stress(self, grad_du, extras):
-        return _in_plane(self._increment(grad_du, extras))
+        return _in_plane(self.full_increment(grad_du, extras))
 
     def extra_residuals(self, grad_du, extras, tests):
-        residuals = [self._increment(grad_du, extras)[2, 2] * tests[0]]
+        residuals = [self.full_increment(grad_du, extras)[2, 2] * tests[0]]
         if self.nonlocal_:
             lam, q = extras[1], tests[1]
             residuals.append(

@@ -28,9 +28,13 @@ from hypoflow.errors import InputError, check_range
 from hypoflow.geometry import CORE, OUTER, EllipseWithCore, outer_tangent
 from hypoflow.kepler import kepler_velocity
 from hypoflow.media import Medium
-from hypoflow.solver import BlockedNonlinearProblem, NewtonReport
+from hypoflow.solver import BlockedNonlinearProblem, LinearSolve, NewtonReport
 
-__all__ = ["CoreProblem", "Loading", "Lift", "StepResult"]
+__all__ = ["QUADRATURE_DEGREE", "CoreProblem", "Loading", "Lift", "StepResult"]
+
+#: Degree of the cell quadrature of every form: the points where the law is evaluated and where
+#: the load-step driver keeps the state (:mod:`hypoflow.state`).
+QUADRATURE_DEGREE = 4
 
 Loading = Literal["constant-speed", "kepler"]
 Lift = Literal["harmonic", "boundary"]
@@ -100,6 +104,7 @@ class CoreProblem:
         self.g = dolfinx.fem.Function(self.V, name="outer_increment")
         self.g.interpolate(self._outer_increment)
         bcs = [dolfinx.fem.dirichletbc(self.g, outer_dofs)]
+        self._lift: tuple | None = None
 
         du = self.w
         unknowns = [self.w, *self.extras]
@@ -116,7 +121,7 @@ class CoreProblem:
         self.grad_du = ufl.grad(du)
 
         sigma = medium.stress(self.grad_du, self.extras)
-        dx = ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": 4})
+        dx = ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": QUADRATURE_DEGREE})
         F = [ufl.inner(sigma, ufl.grad(v)) * dx]
         F += [r * dx for r in medium.extra_residuals(self.grad_du, self.extras, extra_tests)]
         if self.has_core:
@@ -152,27 +157,50 @@ class CoreProblem:
         """ψ = (−x2, x1) on the core, 0 on the outer boundary.
 
         ``harmonic``: the vector-Laplace extension; ``boundary``: nonzero on the core's own
-        degrees of freedom only (a one-element-thick bump).
+        degrees of freedom only (a one-element-thick bump).  Kept (compiled) so that
+        :meth:`refresh_geometry` can recompute ψ on a moved mesh.
         """
+        if lift not in ("harmonic", "boundary"):
+            raise InputError(f"lift must be 'harmonic' or 'boundary' (got {lift!r})")
         rotation = dolfinx.fem.Function(self.V)
-        rotation.interpolate(lambda x: np.vstack([-x[1], x[0]]))
         psi = dolfinx.fem.Function(self.V, name="psi")
         on_core = dolfinx.fem.dirichletbc(rotation, core_dofs)
-        if lift == "boundary":
+        laplace = None
+        if lift == "harmonic":
+            zero = dolfinx.fem.dirichletbc(np.zeros(2), outer_dofs, self.V)
+            p, t = ufl.TrialFunction(self.V), ufl.TestFunction(self.V)
+            f = dolfinx.fem.Constant(self.mesh, np.zeros(2))
+            laplace = LinearSolve(ufl.inner(ufl.grad(p), ufl.grad(t)) * ufl.dx, ufl.inner(f, t) * ufl.dx, psi,
+                                  bcs=[on_core, zero])
+        self._lift = (rotation, on_core, laplace)
+        self._update_lift(psi)
+        return psi
+
+    def _update_lift(self, psi: dolfinx.fem.Function) -> None:
+        rotation, on_core, laplace = self._lift
+        rotation.interpolate(lambda x: np.vstack([-x[1], x[0]]))
+        if laplace is None:
+            psi.x.array[:] = 0.0
             on_core.set(psi.x.array)
             psi.x.scatter_forward()
-            return psi
-        if lift != "harmonic":
-            raise InputError(f"lift must be 'harmonic' or 'boundary' (got {lift!r})")
-        zero = dolfinx.fem.dirichletbc(np.zeros(2), outer_dofs, self.V)
-        p, t = ufl.TrialFunction(self.V), ufl.TestFunction(self.V)
-        f = dolfinx.fem.Constant(self.mesh, np.zeros(2))
-        laplace = dolfinx.fem.petsc.LinearProblem(
-            ufl.inner(ufl.grad(p), ufl.grad(t)) * ufl.dx, ufl.inner(f, t) * ufl.dx, bcs=[on_core, zero], u=psi,
-            petsc_options={"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"},
-        )
-        laplace.solve()
-        return psi
+        else:
+            laplace.solve()
+
+    def destroy(self) -> None:
+        """Free the PETSc objects now; every rank at the same point (see :mod:`hypoflow.solver`)."""
+        self.problem.destroy()
+        if self._lift is not None and self._lift[2] is not None:
+            self._lift[2].destroy()
+
+    def refresh_geometry(self) -> None:
+        """Recompute the boundary data and ψ after the mesh has moved (Lagrangian frame).
+
+        The forms read the mesh coordinates at assembly, so nothing is recompiled; only the
+        fields interpolated from coordinates are out of date.
+        """
+        self.g.interpolate(self._outer_increment)
+        if self.has_core:
+            self._update_lift(self.psi)
 
     def _pressure_nullspace(self, unknowns) -> PETSc.NullSpace:
         """The constant pressure: the viscous problem's only null vector (all velocities given)."""
@@ -185,17 +213,34 @@ class CoreProblem:
         return PETSc.NullSpace().create(vectors=[null], comm=self.mesh.comm)
 
     # -- solving
-    def solve(self) -> StepResult:
-        report = self.problem.solve("load step")
+    def solve(self, what: str = "load step", warm: bool = False) -> StepResult:
+        """Newton from the current unknowns; ``warm``: they are the previous step's answer
+        (see :meth:`hypoflow.solver.BlockedNonlinearProblem.solve`)."""
+        report = self.problem.solve(what, warm)
         return StepResult(omega=self.omega_value, d=self.d, cycle_steps=self.cycle_steps, newton=report)
 
-    def increment(self) -> dolfinx.fem.Function:
-        """Δu = w + ω ψ as a P2 function."""
-        du = dolfinx.fem.Function(self.V, name="du")  # the name the field files carry
+    def increment(self, into: dolfinx.fem.Function | None = None) -> dolfinx.fem.Function:
+        """Δu = w + ω ψ as a P2 function (``into``, or a new one)."""
+        du = dolfinx.fem.Function(self.V, name="du") if into is None else into  # the name the field files carry
         du.x.array[:] = self.w.x.array
         if self.has_core:
             du.x.array[:] += self.omega_value * self.psi.x.array
         return du
+
+    def mesh_unknowns(self) -> list[dolfinx.fem.Function]:
+        """The Newton unknowns that are fields of the mesh (all but ω), e.g. for checkpoints."""
+        return [self.w, *self.extras]
+
+    def reset_unknowns(self) -> None:
+        """Zero every unknown: the next solve starts as the first step did."""
+        for f in self.mesh_unknowns():
+            f.x.array[:] = 0.0
+        self.set_omega(0.0)
+
+    def set_omega(self, value: float) -> None:
+        """Set ω, e.g. the initial guess of a restarted run (every rank holds the one value)."""
+        if self.has_core:
+            self.omega.x.array[:] = value
 
     @property
     def omega_value(self) -> float:

@@ -5,6 +5,13 @@
 petsc_options=...)`` so that moving to 0.10 is small; with 0.9 it assembles with
 ``assemble_vector_block`` / ``assemble_matrix_block``.
 
+:class:`LinearSolve` is the linear counterpart (auxiliary fields: the rotation lift, projections).
+
+Both own their PETSc objects and free them in ``destroy()``, which every rank must call at the
+same point: freeing MUMPS is collective, and left to Python's object lifetimes it can happen at
+different moments on different ranks (an exception caught on one rank only keeps its caller's
+frame, and the objects there, alive until the cyclic collector runs): a hang under mpirun.
+
 Convergence is measured in the max norm of the residual, as in the paper (``max_i |F_i| < ε``):
 converged when ``‖F‖∞ ≤ max(atol, rtol ‖F₀‖∞)``.  The default is relative (``rtol = 1e-10``,
 ``atol = 0``) because the residual scales with the load parameter d; the paper's absolute
@@ -24,7 +31,7 @@ from petsc4py import PETSc
 
 from hypoflow.errors import ConvergenceError
 
-__all__ = ["BlockedNonlinearProblem", "NewtonReport", "DEFAULT_PETSC_OPTIONS"]
+__all__ = ["BlockedNonlinearProblem", "LinearSolve", "NewtonReport", "DEFAULT_PETSC_OPTIONS"]
 
 DEFAULT_PETSC_OPTIONS: dict[str, object] = {
     "snes_type": "newtonls",
@@ -103,6 +110,7 @@ class BlockedNonlinearProblem:
         self.snes.setConvergenceTest(lambda snes, it, norms: me()._converged(snes, it, norms))
         self.snes.setFromOptions()
         self._report = NewtonReport(0)
+        self._reference: float | None = None
 
     # -- the blocks of the PETSc vector <-> the functions
     def _functions_to_vec(self, x: PETSc.Vec) -> None:
@@ -144,25 +152,25 @@ class BlockedNonlinearProblem:
             return PETSc.SNES.ConvergedReason.DIVERGED_FNORM_NAN
         if fnorm <= self.atol:
             return PETSc.SNES.ConvergedReason.CONVERGED_FNORM_ABS
-        if it > 0 and fnorm <= self.rtol * self._report.residuals[0]:
+        reference = self._reference if self._reference is not None else self._report.residuals[0]
+        if (it > 0 or self._reference is not None) and fnorm <= self.rtol * reference:
             return PETSc.SNES.ConvergedReason.CONVERGED_FNORM_RELATIVE
         if it >= snes.getTolerances()[3]:
             return PETSc.SNES.ConvergedReason.DIVERGED_MAX_IT
         return PETSc.SNES.ConvergedReason.ITERATING
 
-    def solve(self, what: str = "load step") -> NewtonReport:
+    def solve(self, what: str = "load step", warm: bool = False) -> NewtonReport:
         """Newton from the current values of ``u``, with the Dirichlet values imposed first.
 
+        The relative criterion is ``max|F| <= rtol max|F_ref|``: ``F_ref`` is the first residual,
+        or with ``warm`` (the current values are a guess from a previous solve) the residual of
+        the zero guess, the load of this solve.  A warm guess that already meets it takes 0
+        iterations; measured from the guess itself the criterion would ask for the impossible.
         Raises :class:`ConvergenceError` with the residual history if SNES does not converge.
         """
         self._report = NewtonReport(0)
-        # start from Dirichlet-satisfying values, so that ‖F₀‖ measures equilibrium, not the
-        # boundary rows, and the relative criterion means what it says
-        for ui in self.u:
-            for bc in self.bcs:
-                if ui.function_space._cpp_object.contains(bc.function_space):
-                    bc.set(ui.x.array)
-            ui.x.scatter_forward()
+        self._reference = self._zero_guess_residual() if warm else None
+        self._impose_dirichlet()
         self._functions_to_vec(self.x)
         self.snes.solve(None, self.x)
         self._report.reason = int(self.snes.getConvergedReason())
@@ -175,7 +183,68 @@ class BlockedNonlinearProblem:
             )
         return self._report
 
+    def _impose_dirichlet(self) -> None:
+        # start from Dirichlet-satisfying values, so that ‖F₀‖ measures equilibrium, not the
+        # boundary rows, and the relative criterion means what it says
+        for ui in self.u:
+            for bc in self.bcs:
+                if ui.function_space._cpp_object.contains(bc.function_space):
+                    bc.set(ui.x.array)
+            ui.x.scatter_forward()
+
+    def _zero_guess_residual(self) -> float:
+        saved = [ui.x.array.copy() for ui in self.u]
+        for ui in self.u:
+            ui.x.array[:] = 0.0
+        self._impose_dirichlet()
+        x, b = self.x.duplicate(), self.b.duplicate()
+        self._functions_to_vec(x)
+        self._F(self.snes, x, b)
+        norm = float(b.norm(PETSc.NormType.NORM_INFINITY))
+        for ui, values in zip(self.u, saved):
+            ui.x.array[:] = values
+        x.destroy()
+        b.destroy()
+        return norm
+
     def destroy(self) -> None:
         """Free the PETSc objects now (collective); otherwise they go with this object."""
         for obj in (self.snes, self.A, self.b, self.x):
+            obj.destroy()
+
+
+class LinearSolve:
+    """``a(u, v) = L(v)`` with Dirichlet ``bcs``, by MUMPS LU; reassembled at every solve (the
+    coefficients or the mesh may have changed), compiled once."""
+
+    def __init__(self, a: ufl.Form, L: ufl.Form, u: dolfinx.fem.Function,
+                 bcs: Sequence[dolfinx.fem.DirichletBC] = ()) -> None:
+        self.a, self.L = dolfinx.fem.form(a), dolfinx.fem.form(L)
+        self.u, self.bcs = u, list(bcs)
+        self.A = dolfinx.fem.petsc.create_matrix(self.a)
+        self.b = dolfinx.fem.petsc.create_vector(self.L)
+        self.ksp = PETSc.KSP().create(u.function_space.mesh.comm)
+        self.ksp.setOperators(self.A)
+        self.ksp.setType("preonly")
+        self.ksp.getPC().setType("lu")
+        self.ksp.getPC().setFactorSolverType("mumps")
+
+    def solve(self) -> dolfinx.fem.Function:
+        self.A.zeroEntries()
+        dolfinx.fem.petsc.assemble_matrix(self.A, self.a, bcs=self.bcs)
+        self.A.assemble()
+        with self.b.localForm() as b_local:
+            b_local.set(0.0)
+        dolfinx.fem.petsc.assemble_vector(self.b, self.L)
+        dolfinx.fem.petsc.apply_lifting(self.b, [self.a], bcs=[self.bcs])
+        self.b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        dolfinx.fem.petsc.set_bc(self.b, self.bcs)
+        self.ksp.setOperators(self.A)  # the pattern is fixed; a new factorisation each solve
+        self.ksp.solve(self.b, self.u.x.petsc_vec)
+        self.u.x.scatter_forward()
+        return self.u
+
+    def destroy(self) -> None:
+        """Free the PETSc objects now (collective)."""
+        for obj in (self.ksp, self.A, self.b):
             obj.destroy()

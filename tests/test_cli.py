@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 
+import numpy as np
 import pytest
+from run_state import sorted_final_state
 
 from hypoflow.steady import solve_steady_state
 
@@ -116,3 +119,103 @@ def test_solve_nonlocal_json() -> None:
     result = json.loads(run.stdout)
     assert result["l_over_b"] == 0.1 and result["converged"]
     assert result["newton_iterations"] <= 7
+
+
+RUN_CASE = ["--h", "0.2"]  # case A, the nonlocal medium (run's default l/b = 0.05), a coarse mesh
+
+
+def test_run_json_files_and_restart(tmp_path) -> None:
+    out = tmp_path / "run"
+    first = hypoflow("run", *RUN_CASE, "--steps", "2", "--checkpoint-every", "1", "--out", str(out), "--json")
+    assert first.returncode == 0, first.stderr
+    assert first.stderr == ""  # no progress bar with --json
+    result = json.loads(first.stdout)
+    for key in (*SOLVE_KEYS, "steps", "steadiness_history", "frame", "stopped"):
+        assert key in result, key
+    assert result["steps"] == 2 and len(result["steadiness_history"]) == 2 and result["l_over_b"] == 0.05
+    assert {p.name for p in out.iterdir()} == {"checkpoints", "displacement.bp", "state.bp", "steps.csv",
+                                               "steps.json", "steadiness.png", "summary.json"}
+    assert json.loads((out / "checkpoints" / "manifest.json").read_text())["checkpoints"] == [0, 1, 2]
+    assert len((out / "steps.csv").read_text().splitlines()) == 3
+    # --steps is the total: the restart does steps 3 and 4, into the same directory
+    more = hypoflow("run", "--steps", "4", "--restart", str(out), "--out", str(out), "--json")
+    assert more.returncode == 0, more.stderr
+    continued = json.loads(more.stdout)
+    assert continued["steps"] == 4 and continued["steadiness_history"][:2] == result["steadiness_history"]
+    assert json.loads((out / "checkpoints" / "manifest.json").read_text())["checkpoints"] == [2, 4]
+
+
+def test_run_stops_when_steady(tmp_path) -> None:
+    run = hypoflow("run", "--r-over-b", "none", "--loading", "kepler", "--h", "0.25", "--steps", "5",
+                   "--steady-tol", "1e-4", "--out", str(tmp_path / "kepler"), "--json")
+    assert run.returncode == 0, run.stderr
+    result = json.loads(run.stdout)
+    assert result["stopped"] == "steady" and result["steps"] == 1
+
+
+@pytest.mark.parametrize(
+    ("args", "name"),
+    [
+        (["--steps", "0"], "steps must"),
+        (["--steps", "2", "--frame", "eulerian"], "frame must"),
+        (["--steps", "2", "--checkpoint-every", "0"], "checkpoint_every"),
+        (["--steps", "2", "--steady-tol", "-1"], "steady_tol"),
+        (["--steps", "2", "--l-over-b", "1.5"], "l_over_b"),
+        (["--steps", "2", "--restart", "nowhere"], "restart: no checkpoint"),
+        (["--steps", "x"], "--steps"),
+    ],
+)
+def test_run_bad_input_one_line_no_files(args, name, tmp_path) -> None:
+    assert_one_line_error(hypoflow("run", *args, "--out", str(tmp_path / "out"), cwd=tmp_path), name, tmp_path)
+
+
+def test_run_restart_must_match_checkpoint(tmp_path) -> None:
+    out = tmp_path / "a"
+    assert hypoflow("run", *RUN_CASE, "--steps", "1", "--out", str(out), "--json").returncode == 0
+    for args, name in ((["--steps", "3", "--a-over-b", "1.3"], "a_over_b = 1.3 differs"),
+                       (["--steps", "3", "--frame", "lagrangian"], "frame = 'lagrangian' differs"),
+                       (["--steps", "1"], "steps must be > 1")):
+        run = hypoflow("run", *args, "--restart", str(out), "--out", str(tmp_path / "b"))
+        assert run.returncode == 2 and len(run.stderr.splitlines()) == 1 and name in run.stderr, run.stderr
+        assert not (tmp_path / "b").exists() and not (tmp_path / "b.partial").exists()
+
+
+def test_run_inadmissible_state_keeps_checkpoint(tmp_path) -> None:
+    """d = 0.05 b: the first step puts the stress near the core into tension."""
+    out = tmp_path / "run"
+    run = hypoflow("run", *RUN_CASE, "--d", "0.05", "--steps", "3", "--out", str(out))
+    assert run.returncode == 2
+    (line,) = run.stderr.splitlines()[-1:]
+    assert "step 1: the state left the admissible range: tr sigma = +" in line and "(x1, x2) = (" in line
+    assert "last good checkpoint: step 0" in line and "Traceback" not in run.stderr
+    x1, x2 = (float(v) for v in line.split("(x1, x2) = (")[1].split(")")[0].split(","))
+    assert math.hypot(x1, x2) < 0.3  # beside the core (r = 0.21)
+    assert not out.exists()
+    manifest = json.loads((tmp_path / "run.partial" / "checkpoints" / "manifest.json").read_text())
+    assert manifest["checkpoints"] == [0]
+    state = sorted_final_state(tmp_path / "run.partial")
+    steady = solve_steady_state(1.1, -0.020).state
+    assert np.all(state[:, 4] == steady.void_ratio) and np.all(state[:, 0] == steady.sigma11_mpa)
+
+
+def test_run_newton_failure_keeps_checkpoint(tmp_path) -> None:
+    """d = 0.03 b: the second step's Newton does not converge; step 1 is kept and is the state a
+    one-step run reaches."""
+    out = tmp_path / "run"
+    run = hypoflow("run", *RUN_CASE, "--d", "0.03", "--steps", "3", "--checkpoint-every", "1", "--out", str(out))
+    assert run.returncode == 2
+    line = run.stderr.splitlines()[-1]
+    assert "step 2: Newton did not converge" in line and "last good checkpoint: step 1" in line
+    assert not out.exists()
+    one = hypoflow("run", *RUN_CASE, "--d", "0.03", "--steps", "1", "--out", str(tmp_path / "one"), "--json")
+    assert one.returncode == 0, one.stderr
+    assert np.array_equal(sorted_final_state(tmp_path / "run.partial"), sorted_final_state(tmp_path / "one"))
+
+
+@pytest.mark.mpi
+def test_run_error_under_mpi_is_one_line(tmp_path) -> None:
+    run = subprocess.run(["mpirun", "-n", "2", sys.executable, "-m", "hypoflow", "run", *RUN_CASE, "--d", "0.05",
+                          "--steps", "2", "--out", str(tmp_path / "run")], capture_output=True, text=True, timeout=300)
+    assert run.returncode != 0
+    errors = [line for line in run.stderr.splitlines() if line.startswith("hypoflow run: error:")]
+    assert len(errors) == 1 and "step 1" in errors[0]

@@ -1,0 +1,170 @@
+"""A run: the load-step driver with its checkpoints, restart and result files.
+
+Everything is written into ``OUT.partial`` and renamed to ``OUT`` when the run ends well.  A
+run that fails (Newton, an inadmissible state, a folded mesh) leaves ``OUT.partial`` with its
+checkpoints, and says which is the last good one; ``--restart OUT.partial`` continues from it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from mpi4py import MPI
+
+from hypoflow.case import CaseParameters, summarise
+from hypoflow.checkpoint import CheckpointStore, find_checkpoints
+from hypoflow.driver import LoadStepDriver, RunControls
+from hypoflow.errors import HypoflowError, InputError
+from hypoflow.geometry import build_mesh
+from hypoflow.series import TimeSeries, plot_step_log, write_step_log
+
+__all__ = ["RunResult", "run", "restart_parameters"]
+
+
+@dataclass
+class RunResult:
+    """The run's summary and step log, and its driver (the final state), whose PETSc objects
+    the caller frees with ``driver.destroy()`` on every rank."""
+
+    summary: dict
+    records: list[dict]
+    out: Path
+    driver: LoadStepDriver
+
+
+def restart_parameters(restart: Path, given: dict, frame: str | None, comm: MPI.Comm = MPI.COMM_WORLD
+                       ) -> tuple[CaseParameters, str]:
+    """The case and frame stored in a checkpoint; ``given`` (explicit options) must agree."""
+    store = CheckpointStore.open(find_checkpoints(restart), comm)
+    stored = store.parameters
+    for name, value in given.items():
+        if stored["case"].get(name) != value:
+            raise InputError(f"{name} = {value!r} differs from the checkpoint's {stored['case'].get(name)!r} "
+                             f"(a restart continues the stored case; omit {name})")
+    if frame is not None and frame != stored["frame"]:
+        raise InputError(f"frame = {frame!r} differs from the checkpoint's {stored['frame']!r}")
+    return CaseParameters(**stored["case"]), stored["frame"]
+
+
+def _progress(total: int, initial: int, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, unit="step", disable=not enabled, dynamic_ncols=True)
+
+
+def run(p: CaseParameters, controls: RunControls, out: Path, restart: Path | None = None,
+        comm: MPI.Comm = MPI.COMM_WORLD, progress: bool = True) -> RunResult:
+    """Run case ``p`` up to ``controls.steps`` steps (collective).  With ``restart`` (a run's
+    output or checkpoint directory), continue from its newest checkpoint; ``p`` and the frame
+    must then be the stored ones (:func:`restart_parameters`)."""
+    start = time.perf_counter()
+    out = Path(out)
+    partial = out.with_name(out.name + ".partial")
+    source = find_checkpoints(restart) if restart is not None else None
+    keep = source is not None and source.resolve() == (partial / "checkpoints").resolve()
+    if source is not None:
+        source_store = CheckpointStore.open(source, comm)
+        if controls.steps <= source_store.last_step:
+            raise InputError(f"steps must be > {source_store.last_step}, the step of the checkpoint in {source} "
+                             f"(got {controls.steps})")
+    if comm.rank == 0 and not keep:
+        shutil.rmtree(partial, ignore_errors=True)
+        partial.mkdir(parents=True)
+    comm.barrier()
+
+    if source is None:
+        mesh, _, facets = build_mesh(p.geometry(), comm)
+        store = CheckpointStore.create(partial / "checkpoints", comm, mesh, facets,
+                                       {"case": dataclasses.asdict(p), "frame": controls.frame})
+    elif keep:
+        store = source_store
+    else:
+        store = source_store.copy_to(partial / "checkpoints", source_store.last_step)
+    mesh, facets = store.read_mesh()  # the run always computes on the checkpoint's mesh
+    driver = LoadStepDriver(p, mesh, facets, controls.frame)
+    try:
+        if source is None:
+            records: list[dict] = []
+            store.write(0, driver.checkpoint_functions(), {"omega": 0.0}, records)
+        else:
+            attributes, records = store.read(store.last_step, driver.checkpoint_functions())
+            driver.restore(store.last_step, attributes["omega"])
+        stopped = _advance(driver, controls, store, records, partial, progress and comm.rank == 0)
+        summary = _summary(driver, controls, records, stopped, restart)
+    except BaseException:
+        driver.destroy()
+        raise
+    summary["wall_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
+    if comm.rank == 0:
+        _write_results(p, controls, records, summary, partial, out)
+    comm.barrier()
+    return RunResult(summary, records, out, driver)
+
+
+def _advance(driver: LoadStepDriver, controls: RunControls, store: CheckpointStore, records: list[dict],
+             partial: Path, progress: bool) -> str:
+    """Steps until ``controls.steps`` or steady; appends to ``records``; why it stopped."""
+    series = TimeSeries(driver, partial)
+    series.write(driver.step_index)
+    bar = _progress(controls.steps, driver.step_index, progress)
+    try:
+        while driver.step_index < controls.steps:
+            try:
+                record = driver.step().as_dict()
+            except HypoflowError as exc:
+                if driver.comm.rank == 0:
+                    write_step_log(records, partial)  # what happened before, beside the checkpoints
+                raise type(exc)(f"{exc}; last good checkpoint: step {store.last_step} in {store.directory} "
+                                f"(continue with --restart {partial})") from None
+            records.append(record)
+            n = record["step"]
+            series.write(n)
+            steady = (controls.steady_tol is not None and record["steadiness_max"] is not None
+                      and record["steadiness_max"] < controls.steady_tol)
+            if n % controls.checkpoint_every == 0 or n == controls.steps or steady:
+                store.write(n, driver.checkpoint_functions(), {"omega": driver.problem.omega_value}, records)
+            bar.set_postfix(omega=f"{record['omega']:.4e}", newton=record["newton_iterations"],
+                            steadiness="-" if record["steadiness_max"] is None else f"{record['steadiness_max']:.3g}")
+            bar.update(1)
+            if steady:
+                return "steady"
+        return "steps"
+    finally:
+        bar.close()
+        series.close()
+
+
+def _summary(driver: LoadStepDriver, controls: RunControls, records: list[dict], stopped: str,
+             restart: Path | None) -> dict:
+    """The keys of ``hypoflow solve --json`` for the last step, and the run's own."""
+    points = driver.state.points if driver.state is not None else None
+    summary, _ = summarise(driver.parameters, driver.problem, driver.last, ellipticity_points=points)
+    last = records[-1]
+    # the steadiness of the last step is that of its increment about the state *before* it was
+    # promoted (the step log's value); recomputed now it would mix the new state and the old Δu
+    summary["steadiness_max"], summary["steadiness_median"] = last["steadiness_max"], last["steadiness_median"]
+    summary.update(
+        steps=driver.step_index, frame=controls.frame, stopped=stopped, steady_tol=controls.steady_tol,
+        steadiness_history=[r["steadiness_max"] for r in records],
+        reduction_coefficient_history=[r["reduction_coefficient"] for r in records],
+        void_ratio_min=last["void_ratio_min"], void_ratio_max=last["void_ratio_max"],
+        trace_abs_min_kpa=last["trace_abs_min_kpa"], restarted_from=str(restart) if restart else None,
+    )
+    return summary
+
+
+def _write_results(p: CaseParameters, controls: RunControls, records: list[dict], summary: dict,
+                   partial: Path, out: Path) -> None:
+    """The step log, its plot and the summary; then ``OUT.partial`` becomes ``OUT`` (rank 0)."""
+    write_step_log(records, partial)
+    medium = p.medium + (f", l/b = {p.l_over_b:g}" if p.l_over_b else "")
+    plot_step_log(records, partial / "steadiness.png",
+                  f"{medium}, a/b = {p.a_over_b:g}, r/b = {p.r_over_b}, {controls.frame} frame")
+    (partial / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    shutil.rmtree(out, ignore_errors=True)
+    partial.rename(out)

@@ -1,0 +1,194 @@
+"""The evolving state of the medium: stress and void ratio at the quadrature points (Eq. 13).
+
+The law (Eq. 3) is evaluated only at the cell quadrature points of the forms
+(:data:`hypoflow.problem.QUADRATURE_DEGREE`), so that is where the state is kept: a quadrature
+space holds ``(σ11, σ22, σ12, σ33)`` and another ``e``.  Updating there is Eq. (13) exactly,
+with no projection between steps; a discontinuous polynomial space would smear the state each
+step (Δσ is a nonlinear function of the DG1 strains of P2 displacements, not a DG1 field).
+For ParaView the state is L²-projected onto DG1 (:class:`StateProjection`), output only.
+
+Units: MPa (tension positive), as in :mod:`hypoflow.model`.  By plane symmetry σ13 = σ23 = 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import basix.ufl
+import dolfinx
+import numpy as np
+import ufl
+from mpi4py import MPI
+
+from hypoflow.media import Hypoplastic
+from hypoflow.model import void_ratio_rate
+from hypoflow.plane import HomogeneousState, kinematics, stress_tensor
+from hypoflow.algebra import UFL
+from hypoflow.problem import QUADRATURE_DEGREE, CoreProblem
+from hypoflow.solver import LinearSolve
+
+__all__ = ["COMPONENTS", "Admissibility", "MaterialState", "StateIncrement", "StateProjection", "WorstPoint", "state_extremes"]
+
+#: order of the stored stress components
+COMPONENTS = ("sigma11", "sigma22", "sigma12", "sigma33")
+
+
+class MaterialState:
+    """σ and e as quadrature functions on ``mesh`` (the coefficients of the compiled forms)."""
+
+    def __init__(self, mesh: dolfinx.mesh.Mesh) -> None:
+        cell = mesh.basix_cell()
+        self.mesh = mesh
+        self.sigma = dolfinx.fem.Function(
+            dolfinx.fem.functionspace(
+                mesh, basix.ufl.quadrature_element(cell, value_shape=(4,), degree=QUADRATURE_DEGREE)
+            ),
+            name="sigma",
+        )
+        self.void_ratio = dolfinx.fem.Function(
+            dolfinx.fem.functionspace(mesh, basix.ufl.quadrature_element(cell, value_shape=(), degree=QUADRATURE_DEGREE)),
+            name="void_ratio",
+        )
+
+    @property
+    def points(self) -> np.ndarray:
+        """Reference coordinates of the quadrature points of one cell."""
+        return self.void_ratio.function_space.element.interpolation_points()
+
+    def tensor(self) -> ufl.core.expr.Expr:
+        s = self.sigma
+        return stress_tensor(s[0], s[1], s[2], s[3], UFL)
+
+    def set_homogeneous(self, state: HomogeneousState) -> None:
+        self.sigma.x.array.reshape(-1, 4)[:] = [state.sigma11_mpa, state.sigma22_mpa, state.sigma12_mpa, state.sigma33_mpa]
+        self.void_ratio.x.array[:] = state.void_ratio
+
+    def functions(self) -> list[dolfinx.fem.Function]:
+        return [self.sigma, self.void_ratio]
+
+
+@dataclass(frozen=True)
+class WorstPoint:
+    """Where a quantity is worst over all ranks: its value and the point (x1, x2)."""
+
+    value: float
+    x: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Admissibility:
+    """Of a candidate state: the largest tr σ (must be < 0) and the smallest e (must be > 0)."""
+
+    max_trace: WorstPoint  # MPa
+    min_void_ratio: WorstPoint
+
+    @property
+    def admissible(self) -> bool:
+        return self.max_trace.value < 0 and self.min_void_ratio.value > 0
+
+
+def _worst(comm: MPI.Comm, values: np.ndarray, coords: np.ndarray, largest: bool) -> WorstPoint:
+    """Global extreme of ``values`` with the coordinates where it occurs (collective)."""
+    if values.size:
+        i = int(np.argmax(values) if largest else np.argmin(values))
+        local = (float(values[i]), float(coords[i, 0]), float(coords[i, 1]))
+    else:
+        local = (-np.inf if largest else np.inf, np.nan, np.nan)
+    candidates = comm.allgather(local)
+    value, x1, x2 = (max if largest else min)(candidates, key=lambda c: c[0])
+    return WorstPoint(value, (x1, x2))
+
+
+class StateIncrement:
+    """Δσ (Eq. 7, with Δσ13 = Δσ23 = 0) and Δe (Eq. 4) of the step just solved, at the quadrature
+    points of the state, compiled once for the problem; promotes them (Eq. 13)."""
+
+    def __init__(self, problem: CoreProblem, state: MaterialState) -> None:
+        medium = problem.medium
+        if not isinstance(medium, Hypoplastic):
+            raise TypeError("a material state evolves in the hypoplastic medium only")
+        self.problem, self.state = problem, state
+        mesh = problem.mesh
+        increment = medium.full_increment(problem.grad_du, problem.extras)
+        D, _ = kinematics(problem.grad_du, problem.extras[0], UFL)
+        points = state.points
+        self._dsigma = dolfinx.fem.Expression(
+            ufl.as_vector([increment[0, 0], increment[1, 1], increment[0, 1], increment[2, 2]]), points
+        )
+        self._de = dolfinx.fem.Expression(void_ratio_rate(state.void_ratio, D, UFL), points)
+        self._x = dolfinx.fem.Expression(ufl.SpatialCoordinate(mesh), points)
+        self.dsigma = dolfinx.fem.Function(state.sigma.function_space, name="dsigma")
+        self.de = dolfinx.fem.Function(state.void_ratio.function_space, name="de")
+        self.n_owned = mesh.topology.index_map(mesh.topology.dim).size_local
+
+    def evaluate(self) -> None:
+        self.dsigma.interpolate(self._dsigma)
+        self.de.interpolate(self._de)
+
+    def _owned(self, f: dolfinx.fem.Function, bs: int) -> np.ndarray:
+        n = f.function_space.dofmap.index_map.size_local
+        return f.x.array.reshape(-1, bs)[:n]
+
+    def coordinates(self) -> np.ndarray:
+        """Physical coordinates of the owned quadrature points, in the state's dof order."""
+        cells = np.arange(self.n_owned, dtype=np.int32)
+        x = self._x.eval(self.problem.mesh, cells).reshape(-1, 2)
+        # a quadrature space numbers its dofs cell by cell, point by point
+        dofs = self.state.void_ratio.function_space.dofmap.list[cells].ravel()
+        out = np.empty_like(x)
+        out[dofs] = x
+        return out
+
+    def check(self) -> Admissibility:
+        """Admissibility of σ + Δσ, e + Δe (collective), before anything is promoted."""
+        s = self._owned(self.state.sigma, 4) + self._owned(self.dsigma, 4)
+        e = self._owned(self.state.void_ratio, 1)[:, 0] + self._owned(self.de, 1)[:, 0]
+        x = self.coordinates()
+        comm = self.problem.mesh.comm
+        trace = s[:, 0] + s[:, 1] + s[:, 3]
+        return Admissibility(_worst(comm, trace, x, largest=True), _worst(comm, e, x, largest=False))
+
+    def promote(self) -> None:
+        """σ ← σ + Δσ, e ← e + Δe (Eq. 13)."""
+        self.state.sigma.x.array[:] += self.dsigma.x.array
+        self.state.void_ratio.x.array[:] += self.de.x.array
+
+
+def state_extremes(state: MaterialState) -> dict[str, float]:
+    """min/max e and min |tr σ| (kPa) over all quadrature points (collective)."""
+    comm = state.mesh.comm
+    n = state.void_ratio.function_space.dofmap.index_map.size_local
+    e = state.void_ratio.x.array[:n]
+    s = state.sigma.x.array.reshape(-1, 4)[:n]
+    trace = np.abs(s[:, 0] + s[:, 1] + s[:, 3])
+    big = np.inf
+    return {
+        "void_ratio_min": comm.allreduce(float(e.min()) if n else big, op=MPI.MIN),
+        "void_ratio_max": comm.allreduce(float(e.max()) if n else -big, op=MPI.MAX),
+        "trace_abs_min_kpa": 1e3 * comm.allreduce(float(trace.min()) if n else big, op=MPI.MIN),
+    }
+
+
+class StateProjection:
+    """L² projection of the state onto DG1 for ParaView (σ in kPa), compiled once."""
+
+    def __init__(self, state: MaterialState) -> None:
+        mesh = state.mesh
+        dx = ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": QUADRATURE_DEGREE})
+        T = dolfinx.fem.functionspace(mesh, ("DG", 1, (4,)))
+        S = dolfinx.fem.functionspace(mesh, ("DG", 1))
+        self.sigma_kpa = dolfinx.fem.Function(T, name="sigma_kpa")  # sigma11, sigma22, sigma12, sigma33
+        self.void_ratio = dolfinx.fem.Function(S, name="void_ratio")
+        self._solves = []
+        for target, source in ((self.sigma_kpa, 1e3 * state.sigma), (self.void_ratio, state.void_ratio)):
+            p, q = ufl.TrialFunction(target.function_space), ufl.TestFunction(target.function_space)
+            self._solves.append(LinearSolve(ufl.inner(p, q) * dx, ufl.inner(source, q) * dx, target))
+
+    def update(self) -> list[dolfinx.fem.Function]:
+        for solve in self._solves:
+            solve.solve()
+        return [self.sigma_kpa, self.void_ratio]
+
+    def destroy(self) -> None:
+        for solve in self._solves:
+            solve.destroy()

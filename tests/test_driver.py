@@ -1,0 +1,161 @@
+"""The load-step driver (Eq. 13): the exact steady Kepler flow, frames, restart, compiled-once forms,
+and what a failed step leaves behind."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import dolfinx.jit
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from hypoflow.case import CaseParameters, solve_case
+from hypoflow.driver import LoadStepDriver, RunControls
+from hypoflow.errors import InputError
+from hypoflow.geometry import build_mesh
+from hypoflow.run import run
+from run_state import sorted_final_state
+
+KEPLER = CaseParameters(a_over_b=1.1, r_over_b=None, h=0.25, loading="kepler", newton_rtol=1e-13)
+
+
+def driver_for(p: CaseParameters, frame: str) -> LoadStepDriver:
+    mesh, _, facets = build_mesh(p.geometry(), MPI.COMM_WORLD)
+    return LoadStepDriver(p, mesh, facets, frame)
+
+
+@pytest.mark.parametrize("frame", ["paper", "lagrangian"])
+def test_homogeneous_kepler_flow_stays_steady(frame) -> None:
+    """From the steady state, without a core, Eq. (13) keeps σ and e: 20 steps, both frames.
+
+    The drift is set by Newton's tolerance (rtol 1e-13 here: about 2e-12 |σ33| per step; with the
+    default 1e-10 it is 5e-9 per step), so the bound is tied to it, not to the number of steps.
+    """
+    driver = driver_for(KEPLER, frame)
+    sigma0 = driver.state.sigma.x.array.copy()
+    e0 = driver.state.void_ratio.x.array.copy()
+    outer_before = driver.mesh.geometry.x[driver.motion._outer, :2].copy() if driver.motion else None
+    for _ in range(20):
+        record = driver.step()
+    sigma33 = abs(KEPLER.sigma33_kpa) * 1e-3
+    assert np.abs(driver.state.sigma.x.array - sigma0).max() / sigma33 < 1e-9
+    assert np.abs(driver.state.void_ratio.x.array - e0).max() < 1e-10
+    assert record.steadiness_max < 1e-7
+    if frame == "lagrangian":
+        # the mesh moved with the flow: x + (d/b) K x, put back on the ellipse, turns a boundary
+        # point's parametric angle by exactly atan(d/b) per step
+        g = KEPLER.geometry()
+        after = driver.mesh.geometry.x[driver.motion._outer, :2]
+        turned = np.angle((after[:, 0] / g.a + 1j * after[:, 1] / g.b)
+                          / (outer_before[:, 0] / g.a + 1j * outer_before[:, 1] / g.b))
+        assert np.allclose(turned, 20 * math.atan(KEPLER.d / g.b), atol=1e-12)
+        assert np.allclose((after[:, 0] / g.a) ** 2 + (after[:, 1] / g.b) ** 2, 1.0, atol=1e-14)
+    driver.destroy()
+
+
+def test_first_step_is_the_single_solve() -> None:
+    """The driver's first step from the homogeneous state is `hypoflow solve` (state as quadrature
+    values instead of constants; the checkpoint's mesh numbering differs from the gmsh one)."""
+    p = CaseParameters(h=0.2, l_over_b=0.05)
+    driver = driver_for(p, "paper")
+    record = driver.step()
+    single = solve_case(p)
+    assert record.reduction_coefficient == pytest.approx(single.summary["reduction_coefficient"], rel=1e-10)
+    assert record.newton_iterations == single.summary["newton_iterations"]
+    assert record.steadiness_max == pytest.approx(single.summary["steadiness_max"], rel=1e-8)
+    single.problem.destroy()
+    driver.destroy()
+
+
+def test_forms_are_compiled_once(monkeypatch) -> None:
+    """After the first step no form or expression is compiled (nor fetched from the JIT cache)."""
+    driver = driver_for(CaseParameters(h=0.2, l_over_b=0.05), "lagrangian")
+    driver.step()
+    calls = []
+    original = dolfinx.jit.ffcx_jit
+    monkeypatch.setattr(dolfinx.jit, "ffcx_jit", lambda *a, **k: calls.append(1) or original(*a, **k))
+    for _ in range(2):
+        driver.step()
+    assert calls == []
+    driver.destroy()
+
+
+def test_frames_differ_only_by_convection() -> None:
+    """Case A, 3 steps: the two frames agree on the first step and then part (by the convection of
+    the state's gradients, which the paper frame drops); the same mesh and law."""
+    p = CaseParameters(h=0.2, l_over_b=0.05)
+    ks = {}
+    for frame in ("paper", "lagrangian"):
+        driver = driver_for(p, frame)
+        ks[frame] = [driver.step().reduction_coefficient for _ in range(3)]
+        driver.destroy()
+    assert ks["paper"][0] == ks["lagrangian"][0]
+    assert abs(ks["paper"][2] - ks["lagrangian"][2]) > 1e-6
+
+
+def test_viscous_liquid_runs_and_repeats() -> None:
+    """The liquid has no state: in the paper frame every step is the same problem."""
+    driver = driver_for(CaseParameters(medium="viscous", h=0.2), "paper")
+    k = [driver.step().reduction_coefficient for _ in range(3)]
+    assert k[0] == pytest.approx(k[2], rel=1e-12) and driver.state is None
+    driver.destroy()
+
+
+def read_log(out: Path) -> list[dict]:
+    """The step log without the timings."""
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in json.loads((out / "steps.json").read_text())]
+
+
+def test_restart_reproduces_uninterrupted_run(tmp_path) -> None:
+    """4 steps at once = 2 steps, restart, 2 more: bit for bit in serial, in both frames."""
+    p = CaseParameters(h=0.2, l_over_b=0.05)
+    for frame in ("paper", "lagrangian"):
+        whole = run(p, RunControls(steps=4, frame=frame, checkpoint_every=2), tmp_path / f"whole_{frame}",
+                    progress=False)
+        whole.driver.destroy()
+        half = run(p, RunControls(steps=2, frame=frame, checkpoint_every=2), tmp_path / f"half_{frame}",
+                   progress=False)
+        half.driver.destroy()
+        rest = run(p, RunControls(steps=4, frame=frame, checkpoint_every=2), tmp_path / f"rest_{frame}",
+                   restart=tmp_path / f"half_{frame}", progress=False)
+        rest.driver.destroy()
+        assert read_log(tmp_path / f"rest_{frame}") == read_log(tmp_path / f"whole_{frame}")
+        a = sorted_final_state(tmp_path / f"whole_{frame}")
+        b = sorted_final_state(tmp_path / f"rest_{frame}")
+        assert np.array_equal(a, b)
+
+
+@pytest.mark.mpi
+def test_restart_under_two_ranks(tmp_path) -> None:
+    """The same under mpirun -n 2, to 1e-12 |σ33| (a fresh run may partition differently)."""
+    script = Path(__file__).with_name("run_state.py")
+    result = subprocess.run(["mpirun", "-n", "2", sys.executable, str(script), str(tmp_path)],
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    report = json.loads(result.stdout.strip().splitlines()[-1])
+    assert report["ranks"] == 2
+    for frame in ("paper", "lagrangian"):
+        assert report[frame]["state_difference"] / 0.020 < 1e-12
+        assert report[frame]["k_difference"] < 1e-12
+    # and the two-rank run is the serial one
+    serial = read_log_k(tmp_path, "paper")
+    assert serial == pytest.approx(report["paper"]["k"], rel=1e-10)
+
+
+def read_log_k(tmp_path: Path, frame: str) -> list[float]:
+    p = CaseParameters(h=0.2, l_over_b=0.05)
+    result = run(p, RunControls(steps=4, frame=frame, checkpoint_every=2), tmp_path / "serial", progress=False)
+    result.driver.destroy()
+    return [r["reduction_coefficient"] for r in result.records]
+
+
+def test_run_controls_checked() -> None:
+    for kwargs, name in (({"steps": 0}, "steps"), ({"frame": "eulerian"}, "frame"),
+                         ({"checkpoint_every": 0}, "checkpoint_every"), ({"steady_tol": -1.0}, "steady_tol")):
+        with pytest.raises(InputError, match=name):
+            RunControls(**kwargs)

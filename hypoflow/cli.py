@@ -111,9 +111,23 @@ def _is_number(text: str) -> bool:
     return True
 
 
-def _solve(args: argparse.Namespace) -> int:
+def _headline(s: dict, as_json: bool, details: str) -> bool:
+    """Print the summary as JSON, or the first line of the text report; whether the text goes on
+    (False on ranks other than 0 and with --json)."""
     from mpi4py import MPI
 
+    if MPI.COMM_WORLD.rank != 0:
+        return False
+    if as_json:
+        print(json.dumps(s))
+        return False
+    medium = s["medium"] + (f" (l/b = {s['l_over_b']:g})" if s.get("l_over_b") else "")
+    print(f"{medium} medium, a/b = {s['a_over_b']:g}, r/b = {s['r_over_b']}, {details}: "
+          f"{s['dofs']} DOFs on {s['ranks']} rank(s)")
+    return True
+
+
+def _solve(args: argparse.Namespace) -> int:
     from hypoflow.case import CaseParameters, solve_case
 
     params = CaseParameters(**{name: getattr(args, name) for name in CASE_DEFAULTS}, petsc_options=args.petsc)
@@ -123,15 +137,9 @@ def _solve(args: argparse.Namespace) -> int:
 
         write_case(case, args.out)
     case.problem.destroy()
-    if MPI.COMM_WORLD.rank != 0:
-        return 0
     s = case.summary
-    if args.json:
-        print(json.dumps(s))
+    if not _headline(s, args.json, f"h = {s['h']:g}, h_core = {s['h_core']:g}"):
         return 0
-    medium = s["medium"] + (f" (l/b = {s['l_over_b']:g})" if s.get("l_over_b") else "")
-    print(f"{medium} medium, a/b = {s['a_over_b']:g}, r/b = {s['r_over_b']:g}, h = {s['h']:g}, "
-          f"h_core = {s['h_core']:g}: {s['dofs']} DOFs on {s['ranks']} rank(s)")
     print(f"  core rotation per step omega = {s['omega']:.6e} for d = {s['d']:g}; perimeter P = {s['perimeter']:.6f}")
     print(f"  reduction coefficient k = omega P / (2 pi d) = {s['reduction_coefficient']:.6f}; "
           f"lag {s['lag_deg_per_cycle']:.3f} deg per loading cycle")
@@ -189,8 +197,6 @@ RUN_L_OVER_B = 0.05
 
 
 def _run(args: argparse.Namespace) -> int:
-    from mpi4py import MPI
-
     from hypoflow.case import CaseParameters
     from hypoflow.driver import RunControls
     from hypoflow.run import restart_parameters, run
@@ -207,15 +213,9 @@ def _run(args: argparse.Namespace) -> int:
                            checkpoint_every=args.checkpoint_every)
     result = run(params, controls, args.out, restart=args.restart, progress=not args.json)
     result.driver.destroy()
-    if MPI.COMM_WORLD.rank != 0:
-        return 0
     s = result.summary
-    if args.json:
-        print(json.dumps(s))
+    if not _headline(s, args.json, f"{s['frame']} frame, {s['steps']} steps ({s['stopped']})"):
         return 0
-    medium = s["medium"] + (f" (l/b = {s['l_over_b']:g})" if s.get("l_over_b") else "")
-    print(f"{medium} medium, a/b = {s['a_over_b']:g}, r/b = {s['r_over_b']}, {s['frame']} frame: "
-          f"{s['steps']} steps ({s['stopped']}), {s['dofs']} DOFs on {s['ranks']} rank(s)")
     print("  step        k   Newton  steadiness max   median     e min     e max  min|tr s| kPa")
     for r in result.records:
         steady = ("" if r["steadiness_max"] is None else

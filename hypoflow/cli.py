@@ -173,6 +173,8 @@ def _case_arguments(parser: argparse.ArgumentParser, defaults: dict, suppress: b
 
     def add(flag: str, help: str, **kwargs) -> None:
         dest = flag[2:].replace("-", "_")
+        if dest not in defaults:  # the caller has its own (e.g. the lists of a sweep)
+            return
         default = argparse.SUPPRESS if suppress else defaults[dest]
         parser.add_argument(flag, default=default, help=f"{help} (default {defaults[dest]})", **kwargs)
 
@@ -223,6 +225,66 @@ def _run(args: argparse.Namespace) -> int:
                   f"{r['void_ratio_max']:9.6f} {r['trace_abs_min_kpa']:9.3f}")
         print(f"  {r['step']:4d} {r['reduction_coefficient']:10.6f} {r['newton_iterations']:6d} {steady}")
     print(f"  wall time {s['wall_s']:.2f} s; results in {result.out}")
+    return 0
+
+
+def _float_list(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers (got {text!r})") from None
+    if not values:
+        raise argparse.ArgumentTypeError(f"expected at least one number (got {text!r})")
+    return values
+
+
+def _paper(args: argparse.Namespace) -> int:
+    from mpi4py import MPI
+
+    from hypoflow.paper import run_paper
+
+    media = [m.strip() for m in args.media.split(",") if m.strip()]
+    check_range("l_over_b", args.l_over_b, gt=0.0, lt=1.0)
+    check_range("points", args.points, ge=2)
+    rows = run_paper(args.out, media=media, l_over_b=args.l_over_b, h=args.h, points=args.points,
+                     integrator=args.integrator, progress=not args.json)
+    if MPI.COMM_WORLD.rank != 0:
+        return 0
+    if args.json:
+        print(json.dumps(rows))
+        return 0
+    print(f"{'case':4} {'medium':12} {'loading':15} {'k':>10} {'lag deg/cycle':>14} {'steadiness max':>15} "
+          f"{'Newton':>6} {'DOFs':>7} {'lost':>4}")
+    for r in rows:
+        if r.get("error"):
+            print(f"{r['case']:4} {r['medium']:12} {r['loading']:15} failed: {r['error']}")
+            continue
+        steadiness = "-" if r["steadiness_max"] is None else f"{r['steadiness_max']:.4g}"
+        medium = r["medium"] + (f" {r['l_over_b']:g}" if r.get("l_over_b") else "")
+        print(f"{r['case']:4} {medium:12} {r['loading']:15} {r['reduction_coefficient']:10.6f} "
+              f"{r['lag_deg_per_cycle']:14.3f} {steadiness:>15} {r['newton_iterations']:6d} {r['dofs']:7d} "
+              f"{r['lost']:4d}")
+    print(f"results in {args.out}")
+    return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from mpi4py import MPI
+
+    from hypoflow.sweep import run_sweep
+
+    base = {name: getattr(args, name) for name in CASE_DEFAULTS if name not in ("a_over_b", "r_over_b")}
+    rows = run_sweep(args.out, args.a_over_b, args.r_over_b, {**base, "petsc_options": args.petsc},
+                     ranks_per_case=args.ranks_per_case)
+    if MPI.COMM_WORLD.rank != 0:
+        return 0
+    if args.json:
+        print(json.dumps(rows))
+        return 0
+    for r in rows:
+        k = "failed: " + r["error"] if r.get("error") else f"k = {r['reduction_coefficient']:.6f}"
+        print(f"a/b = {r['a_over_b']:g}, r/b = {r['r_over_b']:g}: {k}")
+    print(f"results in {args.out}")
     return 0
 
 
@@ -284,6 +346,40 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--out", type=Path, required=True, help="result directory")
     run.add_argument("--json", action="store_true", help="print one JSON object at the end (no progress bar)")
     run.set_defaults(run=_run)
+
+    paper = sub.add_parser(
+        "paper",
+        help="the study of spec §6: cases A, B, C per medium, material points over cycles, figures",
+        description="Solves cases A, B, C for each medium, follows the points of the major semi-axis "
+        "in the steady increment field over the paper's cycles (A: 3 and 15, B: 1, C: 6), compares "
+        "the loading conditions (8) and (1) for case A, and writes the table and the figures.",
+    )
+    paper.add_argument("--out", type=Path, required=True, help="result directory")
+    paper.add_argument("--media", default=",".join(("hypoplastic", "nonlocal", "viscous")),
+                       help="comma-separated, among hypoplastic (l = 0, the paper's), nonlocal, viscous "
+                       "(default all three)")
+    paper.add_argument("--l-over-b", type=float, default=0.05, help="l/b of the nonlocal medium, in (0, 1) (default 0.05)")
+    paper.add_argument("--h", type=float, default=0.1, help="bulk element size / b (default 0.1)")
+    paper.add_argument("--points", type=int, default=41, help="points on the major semi-axis, >= 2 (default 41)")
+    paper.add_argument("--integrator", choices=("euler", "rk4"), default="euler",
+                       help="explicit Euler, one load step per step (the paper's; default), or RK4")
+    paper.add_argument("--json", action="store_true", help="print the table as JSON (no progress bar)")
+    paper.set_defaults(run=_paper)
+
+    sweep = sub.add_parser(
+        "sweep",
+        help="the map k(a/b, r/b): one load step per case, cases in parallel under mpirun",
+        description="Solves one load step for every (a/b, r/b) and writes sweep.csv, sweep.json and a "
+        "contour plot of k. Under mpirun the ranks split into groups of --ranks-per-case.",
+    )
+    sweep.add_argument("--a-over-b", type=_float_list, required=True, help="comma-separated a/b values")
+    sweep.add_argument("--r-over-b", type=_float_list, required=True, help="comma-separated r/b values")
+    _case_arguments(sweep, {name: value for name, value in CASE_DEFAULTS.items()
+                            if name not in ("a_over_b", "r_over_b")})
+    sweep.add_argument("--ranks-per-case", type=int, default=1, help="ranks of each group (default 1)")
+    sweep.add_argument("--out", type=Path, required=True, help="result directory")
+    sweep.add_argument("--json", action="store_true", help="print the rows as JSON")
+    sweep.set_defaults(run=_sweep)
     return parser
 
 
@@ -291,8 +387,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = _parser()
     rest, petsc = _split_petsc_options(sys.argv[1:] if argv is None else list(argv))
     args = parser.parse_args(rest)
-    if petsc and args.command not in ("solve", "run"):
-        parser.error(f"PETSc options ({_PETSC_PREFIX}...) are for 'solve' and 'run' only")
+    if petsc and args.command not in ("solve", "run", "sweep"):
+        parser.error(f"PETSc options ({_PETSC_PREFIX}...) are for 'solve', 'run' and 'sweep' only")
     args.petsc = petsc
     run: Callable[[argparse.Namespace], int] = args.run
     try:

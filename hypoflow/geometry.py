@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import dolfinx
 import numpy as np
 from mpi4py import MPI
 from scipy.special import ellipe
@@ -112,7 +113,11 @@ def build_mesh(geometry: EllipseWithCore, comm: MPI.Comm = MPI.COMM_WORLD):
     try:
         if comm.rank == 0:
             _define(geometry, gmsh)
-        return gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=2)[:3]
+        # ghost cells around each rank's cells, down to those sharing a vertex: a material point
+        # within a step (d << h) of a rank's cells is in one of its local cells
+        # (hypoflow.trajectories)
+        partitioner = dolfinx.mesh.create_cell_partitioner(dolfinx.mesh.GhostMode.shared_vertex)
+        return gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=2, partitioner=partitioner)[:3]
     finally:
         gmsh.model.remove()
         if initialised_here:

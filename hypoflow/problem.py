@@ -20,7 +20,6 @@ from typing import Literal
 import dolfinx
 import dolfinx.fem.petsc
 import numpy as np
-import scifem
 import ufl
 from petsc4py import PETSc
 
@@ -28,6 +27,7 @@ from hypoflow.errors import InputError, check_range
 from hypoflow.geometry import CORE, OUTER, EllipseWithCore, outer_tangent
 from hypoflow.kepler import kepler_velocity
 from hypoflow.media import Medium
+from hypoflow.realspace import real_functionspace
 from hypoflow.solver import BlockedNonlinearProblem, LinearSolve, NewtonReport
 
 __all__ = ["QUADRATURE_DEGREE", "CoreProblem", "Loading", "Lift", "StepResult"]
@@ -112,7 +112,7 @@ class CoreProblem:
             core_dofs = dolfinx.fem.locate_dofs_topological(self.V, fdim, facet_tags.find(CORE))
             bcs.append(dolfinx.fem.dirichletbc(np.zeros(2), core_dofs, self.V))
             self.psi = self._rotation_lift(lift, outer_dofs, core_dofs)
-            R = scifem.create_real_functionspace(mesh)
+            R = real_functionspace(mesh)
             self.omega = dolfinx.fem.Function(R, name="omega")
             mu = ufl.TestFunction(R)
             du = self.w + self.omega * self.psi

@@ -1,0 +1,118 @@
+"""Figures of the study (rank 0 only; matplotlib without a display)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from hypoflow.geometry import EllipseWithCore
+from hypoflow.study import TrajectoryResult
+
+__all__ = ["plot_core_angle", "plot_sweep", "plot_trajectories"]
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _outline(ax, g: EllipseWithCore) -> None:
+    t = np.linspace(0, 2 * np.pi, 400)
+    ax.plot(g.a * np.cos(t), g.b * np.sin(t), "k", lw=1)
+    if g.r_over_b is not None:
+        ax.fill(g.r * np.cos(t), g.r * np.sin(t), color="0.8", zorder=0)
+    ax.set_aspect("equal")
+    ax.set_xlim(-1.05 * g.a, 1.05 * g.a)
+    ax.set_ylim(-1.05 * g.b, 1.05 * g.b)
+
+
+def draw_trajectories(ax, result: TrajectoryResult, g: EllipseWithCore, title: str) -> None:
+    """Paths (grey), the initially straight line of points and its images at each snapshot, and a
+    radius of the core at each snapshot's core angle."""
+    _outline(ax, g)
+    paths = result.paths
+    for i in range(paths.shape[1]):
+        ax.plot(paths[:, i, 0], paths[:, i, 1], color="0.55", lw=0.4)
+    colours = ["C0", "C3", "C2", "C1"]
+    ax.plot(result.initial[:, 0], result.initial[:, 1], "o-", color="k", ms=2.5, lw=1, label="start")
+    for (cycle, x), colour in zip(sorted(result.snapshots.items()), colours):
+        ax.plot(x[:, 0], x[:, 1], "o-", color=colour, ms=2.5, lw=1, label=f"after {cycle} cycle(s)")
+        if g.r_over_b is not None:
+            angle = result.core_angle[cycle]
+            ax.plot([0, g.r * math.cos(angle)], [0, g.r * math.sin(angle)], color=colour, lw=2)
+    if g.r_over_b is not None:
+        ax.plot([0, g.r], [0, 0], color="k", lw=2)
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, loc="lower left")
+
+
+def plot_trajectories(results: Sequence[tuple[TrajectoryResult, EllipseWithCore, str]], path: Path,
+                      columns: int | None = None) -> None:
+    """One panel per result, ``columns`` to a row (default: all in one row)."""
+    plt = _pyplot()
+    columns = columns or len(results)
+    rows = -(-len(results) // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(5.2 * columns, 4.6 * rows), squeeze=False)
+    for ax, (result, g, title) in zip(axes.ravel(), results):
+        draw_trajectories(ax, result, g, title)
+    for ax in axes.ravel()[len(results):]:
+        ax.set_visible(False)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_core_angle(results: Sequence[tuple[TrajectoryResult, str]], path: Path) -> None:
+    """The core's angle against the boundary's, in revolutions, cycle by cycle (slope k)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    longest = 1
+    for result, label in results:
+        cycles = np.array(sorted(result.core_angle))
+        ax.plot(cycles, [result.core_angle[c] / (2 * math.pi) for c in cycles], "o-", ms=3, label=label)
+        longest = max(longest, cycles.max())
+    ax.plot([0, longest], [0, longest], color="0.5", lw=0.8, ls="--", label="boundary (k = 1)")
+    ax.set_xlabel("boundary's angle, revolutions (= loading cycles)")
+    ax.set_ylabel("core's angle, revolutions")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_sweep(rows: Sequence[dict], path: Path, title: str) -> None:
+    """k(a/b, r/b): filled contours when both lists have two or more values, else a line."""
+    plt = _pyplot()
+    a = sorted({r["a_over_b"] for r in rows})
+    rr = sorted({r["r_over_b"] for r in rows})
+    k = np.full((len(rr), len(a)), np.nan)
+    for r in rows:
+        if r.get("reduction_coefficient") is not None:
+            k[rr.index(r["r_over_b"]), a.index(r["a_over_b"])] = r["reduction_coefficient"]
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    if len(a) > 1 and len(rr) > 1:
+        shade = ax.contourf(a, rr, k, levels=20, cmap="viridis")
+        lines = ax.contour(a, rr, k, levels=10, colors="k", linewidths=0.5)
+        ax.clabel(lines, fontsize=7)
+        fig.colorbar(shade, ax=ax, label="k")
+        failed = np.isnan(k)
+        A, R = np.meshgrid(a, rr)
+        ax.plot(A[failed], R[failed], "rx", label="failed")
+        ax.set_xlabel("a/b")
+        ax.set_ylabel("r/b")
+    else:
+        x, label = (a, "a/b") if len(a) > 1 else (rr, "r/b")
+        ax.plot(x, k.ravel(), "o-")
+        ax.set_xlabel(label)
+        ax.set_ylabel("k")
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -247,14 +247,14 @@ def _paper(args: argparse.Namespace) -> int:
     check_range("l_over_b", args.l_over_b, gt=0.0, lt=1.0)
     check_range("points", args.points, ge=2)
     rows = run_paper(args.out, media=media, l_over_b=args.l_over_b, h=args.h, points=args.points,
-                     integrator=args.integrator, progress=not args.json)
+                     progress=not args.json)
     if MPI.COMM_WORLD.rank != 0:
         return 0
     if args.json:
         print(json.dumps(rows))
         return 0
     print(f"{'case':4} {'medium':12} {'loading':15} {'k':>10} {'lag deg/cycle':>14} {'steadiness max':>15} "
-          f"{'Newton':>6} {'DOFs':>7} {'lost':>4}")
+          f"{'Newton':>6} {'DOFs':>7} {'drift Euler':>11} {'drift RK4':>9}")
     for r in rows:
         if r.get("error"):
             print(f"{r['case']:4} {r['medium']:12} {r['loading']:15} failed: {r['error']}")
@@ -263,7 +263,7 @@ def _paper(args: argparse.Namespace) -> int:
         medium = r["medium"] + (f" {r['l_over_b']:g}" if r.get("l_over_b") else "")
         print(f"{r['case']:4} {medium:12} {r['loading']:15} {r['reduction_coefficient']:10.6f} "
               f"{r['lag_deg_per_cycle']:14.3f} {steadiness:>15} {r['newton_iterations']:6d} {r['dofs']:7d} "
-              f"{r['lost']:4d}")
+              f"{r['radial_drift_euler']:11.4f} {r['radial_drift_rk4']:9.2e}")
     print(f"results in {args.out}")
     return 0
 
@@ -349,7 +349,7 @@ def _parser() -> argparse.ArgumentParser:
 
     paper = sub.add_parser(
         "paper",
-        help="the study of spec §6: cases A, B, C per medium, material points over cycles, figures",
+        help="the study of spec §6: cases A, B, C per medium, material points over cycles (Euler and RK4), figures",
         description="Solves cases A, B, C for each medium, follows the points of the major semi-axis "
         "in the steady increment field over the paper's cycles (A: 3 and 15, B: 1, C: 6), compares "
         "the loading conditions (8) and (1) for case A, and writes the table and the figures.",
@@ -361,8 +361,6 @@ def _parser() -> argparse.ArgumentParser:
     paper.add_argument("--l-over-b", type=float, default=0.05, help="l/b of the nonlocal medium, in (0, 1) (default 0.05)")
     paper.add_argument("--h", type=float, default=0.1, help="bulk element size / b (default 0.1)")
     paper.add_argument("--points", type=int, default=41, help="points on the major semi-axis, >= 2 (default 41)")
-    paper.add_argument("--integrator", choices=("euler", "rk4"), default="euler",
-                       help="explicit Euler, one load step per step (the paper's; default), or RK4")
     paper.add_argument("--json", action="store_true", help="print the table as JSON (no progress bar)")
     paper.set_defaults(run=_paper)
 

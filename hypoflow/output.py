@@ -16,7 +16,23 @@ import numpy as np
 
 from hypoflow.case import SolvedCase
 
-__all__ = ["write_case", "plot_increment"]
+__all__ = ["partial_directory", "plot_increment", "publish", "write_case"]
+
+
+def partial_directory(out: Path, comm, keep: bool = False) -> Path:
+    """``OUT.partial``, made empty (unless ``keep``) before anything is written (collective)."""
+    partial = Path(out).with_name(Path(out).name + ".partial")
+    if comm.rank == 0 and not keep:
+        shutil.rmtree(partial, ignore_errors=True)
+        partial.mkdir(parents=True)
+    comm.barrier()
+    return partial
+
+
+def publish(partial: Path, out: Path) -> None:
+    """``OUT.partial`` becomes ``OUT``, replacing it (rank 0 only)."""
+    shutil.rmtree(out, ignore_errors=True)
+    Path(partial).rename(out)
 
 
 def _fields(case: SolvedCase, du: dolfinx.fem.Function, out: Path) -> None:
@@ -87,17 +103,11 @@ def plot_increment(case: SolvedCase, path: Path, du: dolfinx.fem.Function | None
 def write_case(case: SolvedCase, out: Path) -> None:
     """Write ``summary.json``, the fields and ``du.png`` into ``out`` (collective)."""
     comm = case.problem.mesh.comm
-    out = Path(out)
-    partial = out.with_name(out.name + ".partial")
-    if comm.rank == 0:
-        shutil.rmtree(partial, ignore_errors=True)
-        partial.mkdir(parents=True)
-    comm.barrier()
+    partial = partial_directory(out, comm)
     du = case.problem.increment()
     _fields(case, du, partial)
     plot_increment(case, partial / "du.png", du)
     if comm.rank == 0:
         (partial / "summary.json").write_text(json.dumps(case.summary, indent=2) + "\n")
-        shutil.rmtree(out, ignore_errors=True)
-        partial.rename(out)
+        publish(partial, Path(out))
     comm.barrier()

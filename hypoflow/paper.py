@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import csv
 import json
-import shutil
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -21,9 +20,9 @@ from mpi4py import MPI
 from hypoflow.case import STUDY_CASES, solve_case
 from hypoflow.errors import HypoflowError
 from hypoflow.figures import plot_core_angle, plot_trajectories
-from hypoflow.output import write_case
-from hypoflow.study import MEDIA, PAPER_CYCLES, case_parameters, follow_points
-from hypoflow.trajectories import Integrator
+from hypoflow.output import partial_directory, publish, write_case
+from hypoflow.study import MEDIA, PAPER_CYCLES, case_parameters, follow_points, solve_columns
+from hypoflow.trajectories import INTEGRATORS
 
 __all__ = ["run_paper", "write_table"]
 
@@ -46,17 +45,13 @@ def _label(medium: str, l_over_b: float) -> str:
 
 
 def run_paper(out: Path, media: Sequence[str] = MEDIA, l_over_b: float = 0.05, h: float = 0.1,
-              points: int = 41, integrator: Integrator = "euler", comm: MPI.Comm = MPI.COMM_WORLD,
+              points: int = 41, comm: MPI.Comm = MPI.COMM_WORLD,
               progress: bool = True) -> list[dict]:
-    """The study (collective); returns the table's rows."""
+    """The study (collective); returns the table's rows.  The points are followed twice: with the
+    paper's explicit Euler and with RK4 (columns ``…_euler``, ``…_rk4``; both figures)."""
     for medium in media:
         case_parameters(STUDY_CASES["A"], medium, l_over_b, h=h)  # every input checked before any work
-    out = Path(out)
-    partial = out.with_name(out.name + ".partial")
-    if comm.rank == 0:
-        shutil.rmtree(partial, ignore_errors=True)
-        partial.mkdir(parents=True)
-    comm.barrier()
+    partial = partial_directory(out, comm)
     rows: list[dict] = []
     angles = []
     loading_figure = []
@@ -74,29 +69,34 @@ def run_paper(out: Path, media: Sequence[str] = MEDIA, l_over_b: float = 0.05, h
                     rows.append({"case": name, "medium": medium, "loading": loading, "error": str(exc)})
                     continue
                 try:
-                    result = follow_points(case, PAPER_CYCLES[name], points=points, integrator=integrator,
-                                           progress=progress)
+                    results = {integrator: follow_points(case, PAPER_CYCLES[name], points=points,
+                                                         integrator=integrator, progress=progress)
+                               for integrator in INTEGRATORS}
                     if name == "A" and loading == "constant-speed":
                         write_case(case, partial / f"fields_A_{medium}")
                 finally:
                     case.problem.destroy()
-                row = {"case": name, **result.table_row(), "wall_s": time.perf_counter() - start, "error": None}
+                g = p.geometry()
+                row = {"case": name, **solve_columns(case.summary)}
+                for result in results.values():
+                    row.update(result.table_row(g.a, g.b))
+                row.update(wall_s=time.perf_counter() - start, error=None)
                 rows.append(row)
                 title = f"{label}: k = {row['reduction_coefficient']:.4f}"
+                panels = [(results[i], g, f"{title} ({i})") for i in INTEGRATORS]
                 if loading == "constant-speed":
-                    figures.append((medium, (result, p.geometry(), title)))
-                    angles.append((result, label))
+                    figures.append((medium, panels))
+                    angles.append((results["rk4"], label))
                 if name == "A":
-                    loading_figure.append((result, p.geometry(), title))
+                    loading_figure.append(panels[-1])
         if comm.rank == 0:
-            for medium, panel in figures:
-                plot_trajectories([panel], partial / f"trajectories_{name}_{medium}.png")
+            for medium, panels in figures:
+                plot_trajectories(panels, partial / f"trajectories_{name}_{medium}.png")
     if comm.rank == 0:
         write_table(rows, partial, "results")
         plot_core_angle(angles, partial / "core_angle.png")
         if loading_figure:
-            plot_trajectories(loading_figure, partial / "loading_A.png", columns=2)
-        shutil.rmtree(out, ignore_errors=True)
-        partial.rename(out)
+            plot_trajectories(loading_figure, partial / "loading_A.png", columns=2)  # RK4 paths
+        publish(partial, Path(out))
     comm.barrier()
     return rows

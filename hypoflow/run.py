@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +20,7 @@ from hypoflow.checkpoint import CheckpointStore, find_checkpoints
 from hypoflow.driver import LoadStepDriver, RunControls
 from hypoflow.errors import HypoflowError, InputError
 from hypoflow.geometry import build_mesh
+from hypoflow.output import partial_directory, publish
 from hypoflow.series import TimeSeries, plot_step_log, write_step_log
 
 __all__ = ["RunResult", "run", "restart_parameters"]
@@ -72,10 +72,7 @@ def run(p: CaseParameters, controls: RunControls, out: Path, restart: Path | Non
         if controls.steps <= source_store.last_step:
             raise InputError(f"steps must be > {source_store.last_step}, the step of the checkpoint in {source} "
                              f"(got {controls.steps})")
-    if comm.rank == 0 and not keep:
-        shutil.rmtree(partial, ignore_errors=True)
-        partial.mkdir(parents=True)
-    comm.barrier()
+    partial_directory(out, comm, keep=keep)
 
     if source is None:
         mesh, _, facets = build_mesh(p.geometry(), comm)
@@ -166,5 +163,4 @@ def _write_results(p: CaseParameters, controls: RunControls, records: list[dict]
     plot_step_log(records, partial / "steadiness.png",
                   f"{medium}, a/b = {p.a_over_b:g}, r/b = {p.r_over_b}, {controls.frame} frame")
     (partial / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    shutil.rmtree(out, ignore_errors=True)
-    partial.rename(out)
+    publish(partial, out)

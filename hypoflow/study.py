@@ -8,7 +8,7 @@ condition); the core turns by ω per step, so after n steps its angle is n ω an
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from mpi4py import MPI
@@ -18,7 +18,8 @@ from hypoflow.case import CaseParameters, SolvedCase
 from hypoflow.errors import InputError
 from hypoflow.trajectories import Integrator, PointCounts, Tracers, major_semi_axis_points
 
-__all__ = ["MEDIA", "PAPER_CYCLES", "MediumChoice", "TrajectoryResult", "case_parameters", "follow_points"]
+__all__ = ["MEDIA", "PAPER_CYCLES", "MediumChoice", "TrajectoryResult", "case_parameters", "follow_points",
+           "solve_columns"]
 
 #: cycles after which the paper shows the points of each case (spec §6)
 PAPER_CYCLES: dict[str, tuple[int, ...]] = {"A": (3, 15), "B": (1,), "C": (6,)}
@@ -52,21 +53,34 @@ class TrajectoryResult:
     integrator: str
     steps: int
     trajectory_wall_s: float
-    extra: dict = field(default_factory=dict)
+    on_core: np.ndarray  # (N,) points that ended in the core
 
-    def table_row(self) -> dict:
-        s = self.summary
-        return {
-            "a_over_b": s["a_over_b"], "r_over_b": s["r_over_b"], "medium": s["medium"], "l_over_b": s["l_over_b"],
-            "loading": s["loading"], "reduction_coefficient": s["reduction_coefficient"],
-            "lag_deg_per_cycle": s["lag_deg_per_cycle"], "steadiness_max": s["steadiness_max"],
-            "steadiness_median": s["steadiness_median"], "newton_iterations": s["newton_iterations"],
-            "h": s["h"], "h_core": s["h_core"], "cells": s["cells"], "dofs": s["dofs"], "solve_wall_s": s["wall_s"],
-            "cycles": max(self.snapshots), "steps": self.steps, "integrator": self.integrator,
-            "points": len(self.initial), "captured_by_core": self.counts.captured_by_core,
+    def radial_drift(self, a: float, b: float) -> float:
+        """Largest change of a point's elliptic radius √(x1²/a² + x2²/b²) from its start to the
+        last snapshot: 0 for exact orbits of the Kepler flow; Euler's chords spiral outward."""
+        def radius(x: np.ndarray) -> np.ndarray:
+            return np.sqrt((x[:, 0] / a) ** 2 + (x[:, 1] / b) ** 2)
+
+        free = ~self.on_core
+        last = self.snapshots[max(self.snapshots)]
+        return float(np.abs(radius(last[free]) - radius(self.initial[free])).max()) if free.any() else 0.0
+
+    def table_row(self, a: float, b: float) -> dict:
+        """The trajectory columns of the study's table, suffixed by the integrator."""
+        suffix = f"_{self.integrator}"
+        return {f"{key}{suffix}": value for key, value in {
+            "cycles": max(self.snapshots), "steps": self.steps, "points": len(self.initial),
+            "captured_by_core": self.counts.captured_by_core,
             "put_back_on_boundary": self.counts.put_back_on_boundary, "lost": self.counts.lost,
-            "trajectory_wall_s": self.trajectory_wall_s,
-        }
+            "radial_drift": self.radial_drift(a, b), "trajectory_wall_s": self.trajectory_wall_s,
+        }.items()}
+
+
+def solve_columns(summary: dict) -> dict:
+    """The solve columns of the study's table."""
+    keys = ("a_over_b", "r_over_b", "medium", "l_over_b", "loading", "reduction_coefficient", "lag_deg_per_cycle",
+            "steadiness_max", "steadiness_median", "newton_iterations", "h", "h_core", "cells", "dofs")
+    return {**{k: summary[k] for k in keys}, "solve_wall_s": summary["wall_s"]}
 
 
 def follow_points(case: SolvedCase, cycles: tuple[int, ...], points: int = 41, integrator: Integrator = "euler",
@@ -98,4 +112,4 @@ def follow_points(case: SolvedCase, cycles: tuple[int, ...], points: int = 41, i
     bar.close()
     wall = comm.allreduce(time.perf_counter() - begin, op=MPI.MAX)
     return TrajectoryResult(case.summary, start, snapshots, core_angle, np.array(paths), tracers.counts,
-                            integrator, tracers.steps, wall)
+                            integrator, tracers.steps, wall, tracers.flags()[0])

@@ -8,7 +8,6 @@ cases g, g + G, g + 2G, … on its own communicator, and the rows meet on rank 0
 from __future__ import annotations
 
 import itertools
-import shutil
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -17,6 +16,7 @@ from mpi4py import MPI
 from hypoflow.case import CaseParameters, solve_case
 from hypoflow.errors import HypoflowError, InputError
 from hypoflow.figures import plot_sweep
+from hypoflow.output import partial_directory, publish
 from hypoflow.paper import write_table
 
 __all__ = ["run_sweep", "sweep_rows"]
@@ -57,15 +57,11 @@ def run_sweep(out: Path, a_over_b: Sequence[float], r_over_b: Sequence[float], b
               comm: MPI.Comm = MPI.COMM_WORLD, ranks_per_case: int = 1) -> list[dict]:
     """The rows, ``sweep.csv``/``sweep.json`` and ``sweep.png`` in ``out`` (written at the end)."""
     rows = sweep_rows(a_over_b, r_over_b, base, comm, ranks_per_case)
+    partial = partial_directory(out, comm)
     if comm.rank == 0:
-        out = Path(out)
-        partial = out.with_name(out.name + ".partial")
-        shutil.rmtree(partial, ignore_errors=True)
-        partial.mkdir(parents=True)
         write_table(rows, partial, "sweep")
         medium = base.get("medium", "hypoplastic") + (f", l/b = {base['l_over_b']:g}" if base.get("l_over_b") else "")
         plot_sweep(rows, partial / "sweep.png", f"k(a/b, r/b): {medium}, h = {base.get('h', 0.1):g}")
-        shutil.rmtree(out, ignore_errors=True)
-        partial.rename(out)
+        publish(partial, Path(out))
     comm.barrier()
     return rows

@@ -116,47 +116,53 @@ class Tracers:
     def _xyz(x: np.ndarray) -> np.ndarray:
         return np.hstack([x, np.zeros((len(x), 1))])
 
-    def _colliding(self, x: np.ndarray) -> np.ndarray:
-        """For each point the local cell that contains it, or -1.  The bounding-box collisions of
-        the whole array, then the colliding cells; where several cells collide (a point near an
-        edge: the test is on each cell's node hull, which for a P2 cell exceeds the cell), the
-        one with the largest least barycentric coordinate, so that serial and parallel runs
-        pick the same cell."""
+    def _most_inside(self, x: np.ndarray, offsets: np.ndarray, links: np.ndarray, which: np.ndarray) -> np.ndarray:
+        """For the points ``which``, the one of their listed cells with the largest least
+        barycentric coordinate (of its vertices' triangle): the cell that contains the point, or
+        the nearest when none does.  Vectorised over all pairs."""
+        counts = offsets[which + 1] - offsets[which]
+        starts = np.cumsum(counts) - counts
+        pairs = np.arange(counts.sum())
+        group = np.repeat(np.arange(len(which)), counts)
+        candidates = links[np.repeat(offsets[which], counts) + pairs - np.repeat(starts, counts)]
+        vertices = self.mesh.geometry.x[self.mesh.geometry.dofmap[candidates, :3], :2]  # (m, 3, 2)
+        e1, e2 = vertices[:, 1] - vertices[:, 0], vertices[:, 2] - vertices[:, 0]
+        rel = x[which][group] - vertices[:, 0]
+        det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+        l1 = (rel[:, 0] * e2[:, 1] - rel[:, 1] * e2[:, 0]) / det
+        l2 = (e1[:, 0] * rel[:, 1] - e1[:, 1] * rel[:, 0]) / det
+        inside = np.minimum(np.minimum(l1, l2), 1 - l1 - l2)
+        order = np.lexsort((-inside, group))
+        return candidates[order[starts]]
+
+    def _local_cells(self, x: np.ndarray) -> np.ndarray:
+        """The local cell (owned or ghost) of each point, or -1 if it is in none, for the whole
+        array at once: bounding-box collisions, then the colliding cells.  Where several cells
+        collide (a point near an edge: the test is on each cell's node hull, which for a P2 cell
+        exceeds the cell) the one the point is most inside, so that serial and parallel runs pick
+        the same.  A point just outside the curved P2 boundary (within ``BOUNDARY_TOLERANCE`` of
+        the ellipse or the circle: put back on the exact curve) gets the nearest of its
+        bounding-box candidates, or the closest cell."""
+        if len(x) == 0:
+            return np.empty(0, dtype=np.int32)
         xyz = self._xyz(x)
-        colliding = dolfinx.geometry.compute_colliding_cells(
-            self.mesh, dolfinx.geometry.compute_collisions_points(self._tree, xyz), xyz)
+        candidates = dolfinx.geometry.compute_collisions_points(self._tree, xyz)
+        colliding = dolfinx.geometry.compute_colliding_cells(self.mesh, candidates, xyz)
         offsets, links = colliding.offsets, colliding.array
         counts = offsets[1:] - offsets[:-1]
         cells = np.full(len(x), -1, dtype=np.int32)
-        cells[counts > 0] = links[offsets[:-1][counts > 0]]
+        cells[counts == 1] = links[offsets[:-1][counts == 1]]
         several = np.flatnonzero(counts > 1)
         if several.size:
-            point = np.repeat(several, counts[several])
-            candidates = np.concatenate([links[offsets[i]:offsets[i + 1]] for i in several])
-            vertices = self.mesh.geometry.x[self.mesh.geometry.dofmap[candidates, :3], :2]  # (m, 3, 2)
-            e1, e2 = vertices[:, 1] - vertices[:, 0], vertices[:, 2] - vertices[:, 0]
-            rel = x[point] - vertices[:, 0]
-            det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-            l1 = (rel[:, 0] * e2[:, 1] - rel[:, 1] * e2[:, 0]) / det
-            l2 = (e1[:, 0] * rel[:, 1] - e1[:, 1] * rel[:, 0]) / det
-            inside = np.minimum(np.minimum(l1, l2), 1 - l1 - l2)
-            start = 0
-            for i, n in zip(several, counts[several]):
-                cells[i] = candidates[start + int(np.argmax(inside[start:start + n]))]
-                start += n
-        return cells
-
-    def _local_cells(self, x: np.ndarray) -> np.ndarray:
-        """The local cell (owned or ghost) of each point, or -1 if it is in none.  A point just
-        outside the curved P2 boundary (within ``BOUNDARY_TOLERANCE`` of the ellipse or the
-        circle: put back on the exact curve) gets its closest cell."""
-        if len(x) == 0:
-            return np.empty(0, dtype=np.int32)
-        cells = self._colliding(x)
+            cells[several] = self._most_inside(x, offsets, links, several)
         near = (cells < 0) & self._near_boundary(x)
-        if near.any():
-            cells[near] = dolfinx.geometry.compute_closest_entity(self._tree, self._midpoints, self.mesh,
-                                                                 self._xyz(x[near]))
+        boxed = near & (candidates.offsets[1:] > candidates.offsets[:-1])
+        if boxed.any():
+            cells[boxed] = self._most_inside(x, candidates.offsets, candidates.array, np.flatnonzero(boxed))
+        unboxed = near & ~boxed
+        if unboxed.any():
+            cells[unboxed] = dolfinx.geometry.compute_closest_entity(self._tree, self._midpoints, self.mesh,
+                                                                    xyz[unboxed])
         return cells
 
     def _near_boundary(self, x: np.ndarray) -> np.ndarray:

@@ -26,10 +26,13 @@ def test_paper_table_and_figures(tmp_path) -> None:
     rows = json.loads(run.stdout)
     assert [(r["case"], r["loading"]) for r in rows] == [("A", "constant-speed"), ("A", "kepler"),
                                                          ("B", "constant-speed"), ("C", "constant-speed")]
-    assert all(r["error"] is None and r["lost"] == 0 for r in rows)
-    assert [r["cycles"] for r in rows] == [15, 15, 1, 6]
+    assert all(r["error"] is None and r["lost_euler"] == 0 and r["lost_rk4"] == 0 for r in rows)
+    assert [r["cycles_rk4"] for r in rows] == [15, 15, 1, 6]
     # steps of a cycle: P/d for condition (8), 2π b/d for (1)
-    assert rows[0]["steps"] == round(15 * 6.601085094137697 / 0.01) and rows[1]["steps"] == round(15 * 200 * 3.141592653589793)
+    assert rows[0]["steps_euler"] == round(15 * 6.601085094137697 / 0.01)
+    assert rows[1]["steps_rk4"] == round(15 * 200 * 3.141592653589793)
+    # Euler's chords spiral outward; RK4 keeps the orbits
+    assert rows[0]["radial_drift_rk4"] < 0.1 * rows[0]["radial_drift_euler"]
     names = {p.name for p in out.iterdir()}
     assert {"results.json", "results.csv", "core_angle.png", "loading_A.png", "trajectories_A_viscous.png",
             "trajectories_B_viscous.png", "trajectories_C_viscous.png", "fields_A_viscous"} <= names

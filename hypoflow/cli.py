@@ -288,6 +288,14 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _outputs(parser: argparse.ArgumentParser, run: Callable[[argparse.Namespace], int], out_help: str,
+             json_help: str, required: bool = True) -> None:
+    """--out and --json, and the function the subcommand runs."""
+    parser.add_argument("--out", type=Path, required=required, default=None, help=out_help)
+    parser.add_argument("--json", action="store_true", help=json_help)
+    parser.set_defaults(run=run)
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="hypoflow",
@@ -320,9 +328,7 @@ def _parser() -> argparse.ArgumentParser:
         "to PETSc (e.g. -hypoflow_snes_monitor).",
     )
     _case_arguments(solve, CASE_DEFAULTS)
-    solve.add_argument("--out", type=Path, default=None, help="directory for fields, du.png and summary.json")
-    solve.add_argument("--json", action="store_true", help="print one JSON object")
-    solve.set_defaults(run=_solve)
+    _outputs(solve, _solve, "directory for fields, du.png and summary.json", "print one JSON object", required=False)
 
     run = sub.add_parser(
         "run",
@@ -343,9 +349,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--checkpoint-every", type=int, default=10, help="checkpoint every K steps, >= 1 (default 10)")
     run.add_argument("--restart", type=Path, default=None,
                      help="continue from the newest checkpoint of this run directory (OUT or OUT.partial)")
-    run.add_argument("--out", type=Path, required=True, help="result directory")
-    run.add_argument("--json", action="store_true", help="print one JSON object at the end (no progress bar)")
-    run.set_defaults(run=_run)
+    _outputs(run, _run, "result directory", "print one JSON object at the end (no progress bar)")
 
     paper = sub.add_parser(
         "paper",
@@ -354,15 +358,13 @@ def _parser() -> argparse.ArgumentParser:
         "in the steady increment field over the paper's cycles (A: 3 and 15, B: 1, C: 6), compares "
         "the loading conditions (8) and (1) for case A, and writes the table and the figures.",
     )
-    paper.add_argument("--out", type=Path, required=True, help="result directory")
     paper.add_argument("--media", default=",".join(("hypoplastic", "nonlocal", "viscous")),
                        help="comma-separated, among hypoplastic (l = 0, the paper's), nonlocal, viscous "
                        "(default all three)")
     paper.add_argument("--l-over-b", type=float, default=0.05, help="l/b of the nonlocal medium, in (0, 1) (default 0.05)")
     paper.add_argument("--h", type=float, default=0.1, help="bulk element size / b (default 0.1)")
     paper.add_argument("--points", type=int, default=41, help="points on the major semi-axis, >= 2 (default 41)")
-    paper.add_argument("--json", action="store_true", help="print the table as JSON (no progress bar)")
-    paper.set_defaults(run=_paper)
+    _outputs(paper, _paper, "result directory", "print the table as JSON (no progress bar)")
 
     sweep = sub.add_parser(
         "sweep",
@@ -375,9 +377,7 @@ def _parser() -> argparse.ArgumentParser:
     _case_arguments(sweep, {name: value for name, value in CASE_DEFAULTS.items()
                             if name not in ("a_over_b", "r_over_b")})
     sweep.add_argument("--ranks-per-case", type=int, default=1, help="ranks of each group (default 1)")
-    sweep.add_argument("--out", type=Path, required=True, help="result directory")
-    sweep.add_argument("--json", action="store_true", help="print the rows as JSON")
-    sweep.set_defaults(run=_sweep)
+    _outputs(sweep, _sweep, "result directory", "print the rows as JSON")
     return parser
 
 

@@ -3,8 +3,8 @@
 A checkpoint directory holds::
 
     mesh.bp              the mesh and its facet tags, with the partition it was computed on
-    step_000010/         one per checkpoint: state.bp (functions at time = step, and ω as an
-                         attribute) and log.json (the step log up to that step)
+    step_000010/         one per checkpoint: state.bp (functions at time = step) and log.json
+                         (the step log up to that step)
     manifest.json        the run's parameters and the completed checkpoints, newest last
 
 A step directory is written as ``step_…partial`` and renamed when complete, and the manifest is
@@ -26,7 +26,6 @@ from typing import Any
 
 import adios4dolfinx
 import dolfinx
-import numpy as np
 from mpi4py import MPI
 
 from hypoflow.errors import InputError
@@ -119,8 +118,7 @@ class CheckpointStore:
         facets = adios4dolfinx.read_meshtags(self.directory / MESH, mesh, meshtag_name=FACETS)
         return mesh, facets
 
-    def write(self, step: int, functions: list[dolfinx.fem.Function], attributes: dict[str, float],
-              log: list[dict]) -> Path:
+    def write(self, step: int, functions: list[dolfinx.fem.Function], log: list[dict]) -> Path:
         final = self._step_dir(step)
         partial = final.with_name(final.name + ".partial")
         if self.comm.rank == 0:
@@ -131,8 +129,6 @@ class CheckpointStore:
         for f in functions:
             # numbered as the cells of mesh.bp, the order every run's mesh is read from
             adios4dolfinx.write_function_on_input_mesh(state, f, time=float(step))
-        adios4dolfinx.write_attributes(state, self.comm, "run", {k: np.array([v], dtype=np.float64)
-                                                                   for k, v in attributes.items()})
         if self.comm.rank == 0:
             _write_json(partial / "log.json", log)
             shutil.rmtree(final, ignore_errors=True)
@@ -142,11 +138,10 @@ class CheckpointStore:
         self._save_manifest()
         return final
 
-    def read(self, step: int, functions: list[dolfinx.fem.Function]) -> tuple[dict[str, float], list[dict]]:
-        """Fill ``functions`` (matched by name) from checkpoint ``step``; its attributes and log."""
+    def read(self, step: int, functions: list[dolfinx.fem.Function]) -> list[dict]:
+        """Fill ``functions`` (matched by name) from checkpoint ``step``; its step log."""
         state = self._step_dir(step) / "state.bp"
         for f in functions:
             adios4dolfinx.read_function(state, f, time=float(step))
-        raw = adios4dolfinx.read_attributes(state, self.comm, "run")
         text = (self._step_dir(step) / "log.json").read_text() if self.comm.rank == 0 else None
-        return {k: float(np.asarray(v).ravel()[0]) for k, v in raw.items()}, json.loads(self.comm.bcast(text, root=0))
+        return json.loads(self.comm.bcast(text, root=0))

@@ -18,7 +18,7 @@ from hypoflow.media import Hypoplastic
 from hypoflow.plane import sampled_min_det
 from hypoflow.problem import QUADRATURE_DEGREE, CoreProblem
 
-__all__ = ["EllipticityMap", "Steadiness", "SteadinessProbe", "ellipticity_map", "steadiness"]
+__all__ = ["EllipticityMap", "Steadiness", "ellipticity_map", "steadiness", "steadiness_of"]
 
 
 def _local_cells(mesh: dolfinx.mesh.Mesh) -> np.ndarray:
@@ -38,30 +38,25 @@ class Steadiness:
     median: float
 
 
-class SteadinessProbe:
-    """Steadiness of the step last solved by ``problem`` (hypoplastic media; the liquid has no
-    state to keep), compiled once and evaluated after every step."""
-
-    def __init__(self, problem: CoreProblem, sigma33_mpa: float, quadrature_degree: int = QUADRATURE_DEGREE) -> None:
-        medium = problem.medium
-        if not isinstance(medium, Hypoplastic):
-            raise TypeError("steadiness is defined for the hypoplastic medium")
-        self.problem = problem
-        self.scale = abs(sigma33_mpa) * (problem.d / problem.geometry.b)
-        points, _ = basix.make_quadrature(basix.CellType.triangle, quadrature_degree)
-        self._increment = dolfinx.fem.Expression(medium.stress(problem.grad_du, problem.extras), points)
-
-    def __call__(self) -> Steadiness:
-        mesh = self.problem.mesh
-        values = self._increment.eval(mesh, _local_cells(mesh)).reshape(-1, 2, 2)
-        components = np.stack([values[:, 0, 0], values[:, 1, 1], values[:, 0, 1]], axis=1).ravel()
-        everything = _gather(mesh.comm, np.abs(components) / self.scale)
-        return Steadiness(max=float(everything.max()), median=float(np.median(everything)))
+def steadiness_of(in_plane: np.ndarray, sigma33_mpa: float, d_over_b: float, comm: MPI.Comm) -> Steadiness:
+    """Steadiness of increments ``in_plane`` (rows Δσ11, Δσ22, Δσ12 at this rank's points;
+    collective)."""
+    everything = _gather(comm, np.abs(np.asarray(in_plane)).ravel() / (abs(sigma33_mpa) * d_over_b))
+    return Steadiness(max=float(everything.max()), median=float(np.median(everything)))
 
 
 def steadiness(problem: CoreProblem, sigma33_mpa: float, quadrature_degree: int = QUADRATURE_DEGREE) -> Steadiness:
-    """Steadiness of the step just solved (compiles its expression; see :class:`SteadinessProbe`)."""
-    return SteadinessProbe(problem, sigma33_mpa, quadrature_degree)()
+    """Steadiness of the step just solved, at the quadrature points of the forms (hypoplastic
+    media; the liquid has no state to keep)."""
+    medium = problem.medium
+    if not isinstance(medium, Hypoplastic):
+        raise TypeError("steadiness is defined for the hypoplastic medium")
+    mesh = problem.mesh
+    points, _ = basix.make_quadrature(basix.CellType.triangle, quadrature_degree)
+    increment = dolfinx.fem.Expression(medium.stress(problem.grad_du, problem.extras), points)
+    values = increment.eval(mesh, _local_cells(mesh)).reshape(-1, 2, 2)
+    in_plane = np.stack([values[:, 0, 0], values[:, 1, 1], values[:, 0, 1]], axis=1)
+    return steadiness_of(in_plane, sigma33_mpa, problem.d / problem.geometry.b, mesh.comm)
 
 
 @dataclass(frozen=True)

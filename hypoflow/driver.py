@@ -19,11 +19,11 @@ import dolfinx
 from mpi4py import MPI
 
 from hypoflow.case import CaseParameters, initial_state, make_problem
-from hypoflow.diagnostics import SteadinessProbe
+from hypoflow.diagnostics import steadiness_of
 from hypoflow.errors import HypoflowError, InadmissibleStateError, InputError, check_range
 from hypoflow.frames import FRAMES, Frame, MeshMotion
 from hypoflow.problem import StepResult
-from hypoflow.state import MaterialState, StateIncrement, state_extremes
+from hypoflow.state import MaterialState, StateIncrement, owned_values, state_extremes
 
 __all__ = ["LoadStepDriver", "RunControls", "StepRecord"]
 
@@ -84,7 +84,6 @@ class LoadStepDriver:
             self.state.set_homogeneous(self.initial)
             self.problem = make_problem(p, mesh, facets, self.initial, self.state.tensor(), self.state.void_ratio)
             self.increment = StateIncrement(self.problem, self.state)
-            self.steadiness = SteadinessProbe(self.problem, p.sigma33_kpa * 1e-3)
         else:
             self.problem = make_problem(p, mesh, facets, None)
         V = self.problem.V
@@ -105,19 +104,19 @@ class LoadStepDriver:
 
     # -- what a checkpoint holds
     def checkpoint_functions(self) -> list[dolfinx.fem.Function]:
-        """Everything a restart needs besides ω: state, u, Newton's last increment, node positions."""
+        """Everything a restart needs: the state, u and (Lagrangian frame) the node positions; each
+        step's Newton starts from zero, so nothing of the last increment is needed."""
         functions = self.state.functions() if self.state is not None else []
-        functions += [self.u, *self.problem.mesh_unknowns()]
+        functions.append(self.u)
         if self.motion is not None:
             functions.append(self.motion.positions(self._positions))
         return functions
 
-    def restore(self, step: int, omega: float) -> None:
+    def restore(self, step: int) -> None:
         """After the checkpoint functions were filled from a checkpoint of ``step``."""
         if self.motion is not None:
             self.motion.set_positions(self._positions)
             self.problem.refresh_geometry()
-        self.problem.set_omega(omega)
         self.step_index = step
 
     # -- the step
@@ -135,7 +134,10 @@ class LoadStepDriver:
             check = self.increment.check()
             if not check.admissible:
                 raise InadmissibleStateError(self._inadmissible(n, check))
-            steadiness = self.steadiness()
+            # spec §4, from the Δσ just evaluated at the state's points (the forms' quadrature)
+            p = self.parameters
+            steadiness = steadiness_of(owned_values(self.increment.dsigma)[:, :3], p.sigma33_kpa * 1e-3,
+                                       p.d / self.problem.geometry.b, self.comm)
             self.increment.promote()
             record.update(steadiness_max=steadiness.max, steadiness_median=steadiness.median,
                           **state_extremes(self.state))

@@ -213,10 +213,8 @@ class CoreProblem:
         return PETSc.NullSpace().create(vectors=[null], comm=self.mesh.comm)
 
     # -- solving
-    def solve(self, what: str = "load step", warm: bool = False) -> StepResult:
-        """Newton from the current unknowns; ``warm``: they are the previous step's answer
-        (see :meth:`hypoflow.solver.BlockedNonlinearProblem.solve`)."""
-        report = self.problem.solve(what, warm)
+    def solve(self, what: str = "load step") -> StepResult:
+        report = self.problem.solve(what)
         return StepResult(omega=self.omega_value, d=self.d, cycle_steps=self.cycle_steps, newton=report)
 
     def increment(self, into: dolfinx.fem.Function | None = None) -> dolfinx.fem.Function:
@@ -227,20 +225,10 @@ class CoreProblem:
             du.x.array[:] += self.omega_value * self.psi.x.array
         return du
 
-    def mesh_unknowns(self) -> list[dolfinx.fem.Function]:
-        """The Newton unknowns that are fields of the mesh (all but ω), e.g. for checkpoints."""
-        return [self.w, *self.extras]
-
     def reset_unknowns(self) -> None:
         """Zero every unknown: the next solve starts as the first step did."""
-        for f in self.mesh_unknowns():
+        for f in [self.w, *self.extras] + ([self.omega] if self.has_core else []):
             f.x.array[:] = 0.0
-        self.set_omega(0.0)
-
-    def set_omega(self, value: float) -> None:
-        """Set ω, e.g. the initial guess of a restarted run (every rank holds the one value)."""
-        if self.has_core:
-            self.omega.x.array[:] = value
 
     @property
     def omega_value(self) -> float:

@@ -87,10 +87,10 @@ def run(p: CaseParameters, controls: RunControls, out: Path, restart: Path | Non
     try:
         if source is None:
             records: list[dict] = []
-            store.write(0, driver.checkpoint_functions(), {"omega": 0.0}, records)
+            store.write(0, driver.checkpoint_functions(), records)
         else:
-            attributes, records = store.read(store.last_step, driver.checkpoint_functions())
-            driver.restore(store.last_step, attributes["omega"])
+            records = store.read(store.last_step, driver.checkpoint_functions())
+            driver.restore(store.last_step)
         stopped = _advance(driver, controls, store, records, partial, progress and comm.rank == 0)
         summary = _summary(driver, controls, records, stopped, restart)
     except BaseException:
@@ -124,7 +124,7 @@ def _advance(driver: LoadStepDriver, controls: RunControls, store: CheckpointSto
             steady = (controls.steady_tol is not None and record["steadiness_max"] is not None
                       and record["steadiness_max"] < controls.steady_tol)
             if n % controls.checkpoint_every == 0 or n == controls.steps or steady:
-                store.write(n, driver.checkpoint_functions(), {"omega": driver.problem.omega_value}, records)
+                store.write(n, driver.checkpoint_functions(), records)
             bar.set_postfix(omega=f"{record['omega']:.4e}", newton=record["newton_iterations"],
                             steadiness="-" if record["steadiness_max"] is None else f"{record['steadiness_max']:.3g}")
             bar.update(1)

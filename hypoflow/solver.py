@@ -110,7 +110,6 @@ class BlockedNonlinearProblem:
         self.snes.setConvergenceTest(lambda snes, it, norms: me()._converged(snes, it, norms))
         self.snes.setFromOptions()
         self._report = NewtonReport(0)
-        self._reference: float | None = None
 
     # -- the blocks of the PETSc vector <-> the functions
     def _functions_to_vec(self, x: PETSc.Vec) -> None:
@@ -152,24 +151,18 @@ class BlockedNonlinearProblem:
             return PETSc.SNES.ConvergedReason.DIVERGED_FNORM_NAN
         if fnorm <= self.atol:
             return PETSc.SNES.ConvergedReason.CONVERGED_FNORM_ABS
-        reference = self._reference if self._reference is not None else self._report.residuals[0]
-        if (it > 0 or self._reference is not None) and fnorm <= self.rtol * reference:
+        if it > 0 and fnorm <= self.rtol * self._report.residuals[0]:
             return PETSc.SNES.ConvergedReason.CONVERGED_FNORM_RELATIVE
         if it >= snes.getTolerances()[3]:
             return PETSc.SNES.ConvergedReason.DIVERGED_MAX_IT
         return PETSc.SNES.ConvergedReason.ITERATING
 
-    def solve(self, what: str = "load step", warm: bool = False) -> NewtonReport:
+    def solve(self, what: str = "load step") -> NewtonReport:
         """Newton from the current values of ``u``, with the Dirichlet values imposed first.
 
-        The relative criterion is ``max|F| <= rtol max|F_ref|``: ``F_ref`` is the first residual,
-        or with ``warm`` (the current values are a guess from a previous solve) the residual of
-        the zero guess, the load of this solve.  A warm guess that already meets it takes 0
-        iterations; measured from the guess itself the criterion would ask for the impossible.
         Raises :class:`ConvergenceError` with the residual history if SNES does not converge.
         """
         self._report = NewtonReport(0)
-        self._reference = self._zero_guess_residual() if warm else None
         self._impose_dirichlet()
         self._functions_to_vec(self.x)
         self.snes.solve(None, self.x)
@@ -191,21 +184,6 @@ class BlockedNonlinearProblem:
                 if ui.function_space._cpp_object.contains(bc.function_space):
                     bc.set(ui.x.array)
             ui.x.scatter_forward()
-
-    def _zero_guess_residual(self) -> float:
-        saved = [ui.x.array.copy() for ui in self.u]
-        for ui in self.u:
-            ui.x.array[:] = 0.0
-        self._impose_dirichlet()
-        x, b = self.x.duplicate(), self.b.duplicate()
-        self._functions_to_vec(x)
-        self._F(self.snes, x, b)
-        norm = float(b.norm(PETSc.NormType.NORM_INFINITY))
-        for ui, values in zip(self.u, saved):
-            ui.x.array[:] = values
-        x.destroy()
-        b.destroy()
-        return norm
 
     def destroy(self) -> None:
         """Free the PETSc objects now (collective); otherwise they go with this object."""

@@ -27,7 +27,7 @@ from hypoflow.algebra import UFL
 from hypoflow.problem import QUADRATURE_DEGREE, CoreProblem
 from hypoflow.solver import LinearSolve
 
-__all__ = ["COMPONENTS", "Admissibility", "MaterialState", "StateIncrement", "StateProjection", "WorstPoint", "state_extremes"]
+__all__ = ["COMPONENTS", "Admissibility", "MaterialState", "StateIncrement", "StateProjection", "WorstPoint", "owned_values", "state_extremes"]
 
 #: order of the stored stress components
 COMPONENTS = ("sigma11", "sigma22", "sigma12", "sigma33")
@@ -99,6 +99,12 @@ def _worst(comm: MPI.Comm, values: np.ndarray, coords: np.ndarray, largest: bool
     return WorstPoint(value, (x1, x2))
 
 
+def owned_values(f: dolfinx.fem.Function) -> np.ndarray:
+    """The values of a quadrature function at this rank's own points, one row a point."""
+    bs = f.function_space.dofmap.index_map_bs
+    return f.x.array.reshape(-1, bs)[: f.function_space.dofmap.index_map.size_local]
+
+
 class StateIncrement:
     """Δσ (Eq. 7, with Δσ13 = Δσ23 = 0) and Δe (Eq. 4) of the step just solved, at the quadrature
     points of the state, compiled once for the problem; promotes them (Eq. 13)."""
@@ -125,10 +131,6 @@ class StateIncrement:
         self.dsigma.interpolate(self._dsigma)
         self.de.interpolate(self._de)
 
-    def _owned(self, f: dolfinx.fem.Function, bs: int) -> np.ndarray:
-        n = f.function_space.dofmap.index_map.size_local
-        return f.x.array.reshape(-1, bs)[:n]
-
     def coordinates(self) -> np.ndarray:
         """Physical coordinates of the owned quadrature points, in the state's dof order."""
         cells = np.arange(self.n_owned, dtype=np.int32)
@@ -141,8 +143,8 @@ class StateIncrement:
 
     def check(self) -> Admissibility:
         """Admissibility of σ + Δσ, e + Δe (collective), before anything is promoted."""
-        s = self._owned(self.state.sigma, 4) + self._owned(self.dsigma, 4)
-        e = self._owned(self.state.void_ratio, 1)[:, 0] + self._owned(self.de, 1)[:, 0]
+        s = owned_values(self.state.sigma) + owned_values(self.dsigma)
+        e = owned_values(self.state.void_ratio)[:, 0] + owned_values(self.de)[:, 0]
         x = self.coordinates()
         comm = self.problem.mesh.comm
         trace = s[:, 0] + s[:, 1] + s[:, 3]
@@ -157,9 +159,9 @@ class StateIncrement:
 def state_extremes(state: MaterialState) -> dict[str, float]:
     """min/max e and min |tr σ| (kPa) over all quadrature points (collective)."""
     comm = state.mesh.comm
-    n = state.void_ratio.function_space.dofmap.index_map.size_local
-    e = state.void_ratio.x.array[:n]
-    s = state.sigma.x.array.reshape(-1, 4)[:n]
+    e = owned_values(state.void_ratio)[:, 0]
+    s = owned_values(state.sigma)
+    n = len(e)
     trace = np.abs(s[:, 0] + s[:, 1] + s[:, 3])
     big = np.inf
     return {

@@ -1,4 +1,4 @@
-"""Mesh study of one load step for the study cases (spec §6): k, lag, Newton, DOFs, wall time,
+"""Mesh study of one load step for the study cases (docs/model.md §6): k, lag, Newton, DOFs, wall time,
 ellipticity lost; writes CSV and a Markdown table (the README's).
 
     ./in-env python3 benchmarks/mesh_study.py --out results/mesh_study

@@ -69,7 +69,7 @@ if rank == 0:
 # The nonlocal medium replaces $\|D\|$ by $\lambda$ with $\lambda - \ell^2\Delta\lambda = \|D\|$:
 # waves much shorter than $\ell$ see only the linear and spin terms, which are elliptic, and
 # its $k$ converges under refinement (README).
-# The steadiness $\max|\Delta\tilde\sigma / \tilde d|$ (spec §4) says how far the step is from
+# The steadiness $\max|\Delta\tilde\sigma / \tilde d|$ (docs/model.md §4) says how far the step is from
 # leaving the state unchanged; the paper reports 0.07.
 
 # %%

@@ -10,7 +10,7 @@
 # # The homogeneous steady state of sand under the Kepler flow
 #
 # Before the rigid core enters, hypoflow needs the state from which every load step starts
-# (spec §5, Eq. 14 of Lavrikov 2002): the stress $\sigma$ and void ratio $e$ that the
+# (docs/model.md §5, Eq. 14 of Lavrikov 2002): the stress $\sigma$ and void ratio $e$ that the
 # *homogeneous* flow of the ellipse $x_1^2/a^2 + x_2^2/b^2 = 1$ leaves unchanged.
 #
 # The ideal (Kepler) loading moves every point along its own ellipse,

@@ -1,4 +1,4 @@
-"""One case of the study (spec §6), from its parameters to its numbers: geometry → mesh →
+"""One case of the study (docs/model.md §6), from its parameters to its numbers: geometry → mesh →
 initial state → medium → load step → diagnostics.  What ``hypoflow solve`` runs."""
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from hypoflow.steady import paper_initial_state, solve_steady_state
 
 __all__ = ["STUDY_CASES", "CaseParameters", "SolvedCase", "initial_state", "make_problem", "solve_case", "summarise"]
 
-#: The cases of the study (spec §6): name → (a/b, r/b), b = 1.
+#: The cases of the study (docs/model.md §6): name → (a/b, r/b), b = 1.
 STUDY_CASES: dict[str, tuple[float, float]] = {"A": (1.1, 0.21), "B": (1.3, 0.21), "C": (1.1, 0.4)}
 
 Initial = Literal["steady", "paper"]
@@ -78,7 +78,7 @@ class SolvedCase:
 
 
 def initial_state(p: CaseParameters) -> HomogeneousState | None:
-    """The homogeneous state the medium starts from (spec §5); the liquid has none."""
+    """The homogeneous state the medium starts from (docs/model.md §5); the liquid has none."""
     if p.medium != "hypoplastic":
         return None
     sigma33 = p.sigma33_kpa * 1e-3

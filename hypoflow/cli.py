@@ -55,7 +55,7 @@ def _steady(args: argparse.Namespace) -> int:
         print(json.dumps(result))
         return 0
     s = steady.state
-    print(f"Homogeneous steady state under the Kepler flow, a/b = {args.a_over_b:g} (spec §5)")
+    print(f"Homogeneous steady state under the Kepler flow, a/b = {args.a_over_b:g} (docs/model.md §5)")
     print(f"  sigma11 = {s.sigma11_mpa * 1e3:10.4f} kPa  ({s.sigma11_mpa / s33_mpa:.4f} sigma33)")
     print(f"  sigma22 = {s.sigma22_mpa * 1e3:10.4f} kPa  ({s.sigma22_mpa / s33_mpa:.4f} sigma33)")
     print(f"  sigma12 = {s.sigma12_mpa * 1e3:10.4f} kPa  ({s.sigma12_mpa / s33_mpa:.4f} sigma33)")
@@ -305,7 +305,7 @@ def _parser() -> argparse.ArgumentParser:
 
     steady = sub.add_parser(
         "steady",
-        help="homogeneous steady state under the Kepler flow (spec §5)",
+        help="homogeneous steady state under the Kepler flow (docs/model.md §5)",
         description="Stress and void ratio that the homogeneous Kepler flow of the ellipse leaves "
         "unchanged (Newton on the steady equations), and whether the tangent is elliptic there.",
     )
@@ -322,7 +322,7 @@ def _parser() -> argparse.ArgumentParser:
 
     solve = sub.add_parser(
         "solve",
-        help="one load step with the free rigid core: k, lag, fields (spec §2-4)",
+        help="one load step with the free rigid core: k, lag, fields (docs/model.md §2-4)",
         description="One incremental load step of the medium around the free rigid core, from the "
         "steady state; prints the core's reduction coefficient k. Extra arguments -hypoflow_* go "
         "to PETSc (e.g. -hypoflow_snes_monitor).",
@@ -332,7 +332,7 @@ def _parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser(
         "run",
-        help="load steps of Eq. (13) until steady or N steps: state, checkpoints, time series (spec §4)",
+        help="load steps of Eq. (13) until steady or N steps: state, checkpoints, time series (docs/model.md §4)",
         description="Iterates the load step, promoting the state after each converged step, with "
         "checkpoints every K steps and a restart. Defaults as 'solve', except l/b = "
         f"{RUN_L_OVER_B} (the local law's second step does not converge; --l-over-b 0 runs it until "
@@ -353,7 +353,7 @@ def _parser() -> argparse.ArgumentParser:
 
     paper = sub.add_parser(
         "paper",
-        help="the study of spec §6: cases A, B, C per medium, material points over cycles (Euler and RK4), figures",
+        help="the study of docs/model.md §6: cases A, B, C per medium, material points over cycles (Euler and RK4), figures",
         description="Solves cases A, B, C for each medium, follows the points of the major semi-axis "
         "in the steady increment field over the paper's cycles (A: 3 and 15, B: 1, C: 6), compares "
         "the loading conditions (8) and (1) for case A, and writes the table and the figures.",

@@ -1,4 +1,4 @@
-"""What a solved load step says about the medium: steadiness (spec §4) and strong ellipticity.
+"""What a solved load step says about the medium: steadiness (docs/model.md §4) and strong ellipticity.
 
 Both are evaluated from the UFL expressions of the law itself, compiled once per problem as
 :class:`dolfinx.fem.Expression` and evaluated at points of every local cell.
@@ -32,7 +32,7 @@ def _gather(comm: MPI.Comm, values: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class Steadiness:
     """``max`` and median over quadrature points and in-plane components of
-    ``|Δσ̃_ij / d̃|``, ``Δσ̃ = Δσ/|σ33|``, ``d̃ = d/b`` (spec §4)."""
+    ``|Δσ̃_ij / d̃|``, ``Δσ̃ = Δσ/|σ33|``, ``d̃ = d/b`` (docs/model.md §4)."""
 
     max: float
     median: float

@@ -1,5 +1,5 @@
 """The load-step driver: Eq. (13) iterated, each step the problem of :mod:`hypoflow.problem`
-solved from the current state (spec §4).
+solved from the current state (docs/model.md §4).
 
 One step: Newton for (Δu, Δε33[, λ], ω) with the state as coefficients of the forms compiled
 once; then Δσ, Δe at the quadrature points; the candidate state σ + Δσ, e + Δe checked
@@ -134,7 +134,7 @@ class LoadStepDriver:
             check = self.increment.check()
             if not check.admissible:
                 raise InadmissibleStateError(self._inadmissible(n, check))
-            # spec §4, from the Δσ just evaluated at the state's points (the forms' quadrature)
+            # docs/model.md §4, from the Δσ just evaluated at the state's points (the forms' quadrature)
             p = self.parameters
             steadiness = steadiness_of(owned_values(self.increment.dsigma)[:, :3], p.sigma33_kpa * 1e-3,
                                        p.d / self.problem.geometry.b, self.comm)

@@ -1,4 +1,4 @@
-"""The domain (spec §3): the ellipse x1²/a² + x2²/b² ≤ 1 minus the concentric core disc of radius r.
+"""The domain (docs/model.md §3): the ellipse x1²/a² + x2²/b² ≤ 1 minus the concentric core disc of radius r.
 
 One definition, built with the gmsh Python API on rank 0 and distributed by
 :mod:`dolfinx.io.gmshio`.  The element size grows from ``h_core`` on the core to ``h`` in the bulk

@@ -1,4 +1,4 @@
-"""The ideal loading of the ellipse, the homogeneous Kepler flow (spec §3, Eq. 1)."""
+"""The ideal loading of the ellipse, the homogeneous Kepler flow (docs/model.md §3, Eq. 1)."""
 
 from __future__ import annotations
 

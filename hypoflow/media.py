@@ -2,7 +2,7 @@
 
 A medium gives the in-plane stress increment of an increment gradient and extra scalar fields
 with their equations: the hypoplastic medium's out-of-plane strain Δε33 with the plane-stress
-condition Δσ33 = 0 (spec §2), and, when nonlocal, the field λ that replaces ‖D‖; the viscous
+condition Δσ33 = 0 (docs/model.md §2), and, when nonlocal, the field λ that replaces ‖D‖; the viscous
 liquid's pressure with incompressibility.  The
 problem (:mod:`hypoflow.problem`) is the same for both.
 """
@@ -46,7 +46,7 @@ class Hypoplastic:
     """The hypoplastic law of :mod:`hypoflow.model` about the state (σ, e), unchanged.
 
     ``sigma`` is the 3×3 initial stress and ``e`` the void ratio (UFL: Constants or Functions,
-    MPa); ``delta`` regularises ‖D‖ (spec §1).  The extra unknown Δε33 lives in DG1, the space
+    MPa); ``delta`` regularises ‖D‖ (docs/model.md §1).  The extra unknown Δε33 lives in DG1, the space
     of the strains of P2 displacements, and is fixed by ``Δσ33 = 0`` tested with DG1 (the
     condition holds in the L² sense per cell, pointwise for the P1 part).
 

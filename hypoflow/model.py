@@ -1,10 +1,10 @@
 """The hypoplastic law with internal variables (Kolymbas, Herle & von Wolffersdorff 1995).
 
-Spec: ``shared/spec/model.md`` §1, Eqs. (3)–(5) of Lavrikov (2002).  Tension is positive, stresses
+Model: ``docs/model.md`` §1, Eqs. (3)–(5) of Lavrikov (2002).  Tension is positive, stresses
 are in MPa, and every function here takes an :class:`~hypoflow.algebra.Algebra` so that the one
 definition serves UFL forms and NumPy evaluation alike.
 
-Decisions on the printed equations (spec §1):
+Decisions on the printed equations (docs/model.md §1):
 
 * the first term of Eq. (3) is ``C1 tr(T+S) D`` (the printed text lacks the ``D``);
 * ``p0`` is used as −0.729 MPa (printed 0.729) so that ``p/p0 > 0`` for compressive ``p = tr T``;
@@ -33,7 +33,7 @@ __all__ = [
 
 @dataclass(frozen=True)
 class HypoplasticParameters:
-    """Constants of Eqs. (3)–(5); stresses in MPa (spec §1 table)."""
+    """Constants of Eqs. (3)–(5); stresses in MPa (docs/model.md §1 table)."""
 
     C1: float = -103.01
     C2: float = -197.61
@@ -74,7 +74,7 @@ def deviator(T: Any, alg: Algebra) -> Any:
 
 
 def strain_rate_norm(D: Any, alg: Algebra, delta: float = 0.0) -> Any:
-    """``‖D‖ = √(tr D² + δ²)``: the regularised norm of spec §1 (``δ = 0``: exact)."""
+    """``‖D‖ = √(tr D² + δ²)``: the regularised norm of docs/model.md §1 (``δ = 0``: exact)."""
     return alg.sqrt(alg.tr(alg.dot(D, D)) + delta**2)
 
 

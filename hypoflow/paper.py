@@ -1,4 +1,4 @@
-"""`hypoflow paper`: cases A, B, C of spec §6 for each medium, with their material points.
+"""`hypoflow paper`: cases A, B, C of docs/model.md §6 for each medium, with their material points.
 
 Writes into ``OUT.partial`` (renamed to ``OUT`` at the end): ``results.json``/``results.csv`` (a
 row per case, medium and loading), per case and medium ``trajectories_<case>_<medium>.png``, the

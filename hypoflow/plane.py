@@ -1,4 +1,4 @@
-"""Plane reduction of the law (spec §2, Eqs. 6–7) and the incremental tangent of homogeneous states.
+"""Plane reduction of the law (docs/model.md §2, Eqs. 6–7) and the incremental tangent of homogeneous states.
 
 In-plane increments ``Δu = (Δu1, Δu2)`` give the in-plane gradient ``L = ∇Δu`` (2×2); the
 out-of-plane strain increment ``Δε33`` is an extra unknown fixed by the plane-stress condition
@@ -101,7 +101,7 @@ def plane_stress_d33(
     params: HypoplasticParameters,
     delta: float = 0.0,
 ) -> float:
-    """The ``Δε33`` that makes ``Δσ33 = 0`` for the in-plane gradient ``L`` (spec §2).
+    """The ``Δε33`` that makes ``Δσ33 = 0`` for the in-plane gradient ``L`` (docs/model.md §2).
 
     ``Δσ33`` is nonlinear in ``Δε33`` through ``‖D‖``; solved by Newton from ``Δε33 = 0``.
     """

@@ -1,4 +1,4 @@
-"""One load step of the medium around a free rigid core (spec §2–3, Eqs. 6–10).
+"""One load step of the medium around a free rigid core (docs/model.md §2–3, Eqs. 6–10).
 
 Unknowns: the increment ``Δu = w + ω ψ`` (P2) with ``w = d τ`` on the outer ellipse and ``w = 0``
 on the core, the medium's extra scalars (Δε33 and λ, or the pressure), the core's rotation increment
@@ -51,7 +51,7 @@ class StepResult:
 
     @property
     def reduction_coefficient(self) -> float:
-        """``k = ω · (steps per cycle) / 2π``: core revolutions per loading cycle (spec §6)."""
+        """``k = ω · (steps per cycle) / 2π``: core revolutions per loading cycle (docs/model.md §6)."""
         return self.omega * self.cycle_steps / (2 * math.pi)
 
     @property
@@ -148,7 +148,7 @@ class CoreProblem:
 
     @property
     def cycle_steps(self) -> float:
-        """Steps of one loading cycle: one revolution of a boundary point (spec §6)."""
+        """Steps of one loading cycle: one revolution of a boundary point (docs/model.md §6)."""
         if self.loading == "kepler":
             return 2 * math.pi / (self.d / self.geometry.b)  # the Kepler flow's angular rate is d/b
         return self.geometry.perimeter / self.d

@@ -1,4 +1,4 @@
-"""Newton's method for blocked nonlinear problems, by PETSc SNES (spec §4, Eqs. 11–12).
+"""Newton's method for blocked nonlinear problems, by PETSc SNES (docs/model.md §4, Eqs. 11–12).
 
 :class:`BlockedNonlinearProblem` keeps its signature close to DOLFINx 0.10's
 ``dolfinx.fem.petsc.NonlinearProblem(F, u, bcs=..., J=..., petsc_options_prefix=...,

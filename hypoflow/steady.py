@@ -1,9 +1,9 @@
-"""The homogeneous steady state of the medium under the Kepler flow (spec §5, Eq. 14).
+"""The homogeneous steady state of the medium under the Kepler flow (docs/model.md §5, Eq. 14).
 
 Under the homogeneous flow of the ellipse the stress and void ratio evolve by
 ``Ṫ = H(T, e; D) + W T − T W`` and ``ė = (1 + e) tr D`` with ``σ33`` held fixed, so that
 ``D33`` follows from the plane-stress condition ``Ṫ33 = 0`` (the same condition as in the
-boundary-value problem, spec §2).  The steady state is the fixed point: ``Ṫ = 0`` and ``ė = 0``;
+boundary-value problem, docs/model.md §2).  The steady state is the fixed point: ``Ṫ = 0`` and ``ė = 0``;
 ``ė = 0`` needs ``tr D = D33 = 0``, which leaves four equations ``Ṫ11 = Ṫ22 = Ṫ12 = Ṫ33 = 0`` for
 ``σ11, σ22, σ12, e``.  The law is rate independent, so the state depends on a/b, not on the speed.
 """
@@ -185,7 +185,7 @@ def solve_steady_state(
     tol: float = 1e-12,
     max_iter: int = 30,
 ) -> SteadyState:
-    """Newton on the four steady equations (spec §5), Jacobian by complex step of the law.
+    """Newton on the four steady equations (docs/model.md §5), Jacobian by complex step of the law.
 
     Without ``initial`` the start is the end of the homogeneous flow from an isotropic state
     (``σ = σ33 I``, ``e = 0.7``) over a strain of 1, which the flow drives close to the fixed point.

@@ -1,4 +1,4 @@
-"""The study of spec §6: each case and medium solved, its material points followed over cycles.
+"""The study of docs/model.md §6: each case and medium solved, its material points followed over cycles.
 
 One loading cycle is P/d steps (one revolution of a boundary point; 2π b/d for the Kepler
 condition); the core turns by ω per step, so after n steps its angle is n ω and the boundary's is
@@ -21,7 +21,7 @@ from hypoflow.trajectories import Integrator, PointCounts, Tracers, major_semi_a
 __all__ = ["MEDIA", "PAPER_CYCLES", "MediumChoice", "TrajectoryResult", "case_parameters", "follow_points",
            "solve_columns"]
 
-#: cycles after which the paper shows the points of each case (spec §6)
+#: cycles after which the paper shows the points of each case (docs/model.md §6)
 PAPER_CYCLES: dict[str, tuple[int, ...]] = {"A": (3, 15), "B": (1,), "C": (6,)}
 
 #: the media of the study: the paper's law (ℓ = 0), the regularised one, the liquid

@@ -1,4 +1,4 @@
-"""Material points carried by the steady increment field (spec §6): directional mass transfer.
+"""Material points carried by the steady increment field (docs/model.md §6): directional mass transfer.
 
 As the paper does, the increment Δu of a solved load step is taken as the steady flow, one load
 step per integration step: ``x_{n+1} = x_n + Δu(x_n)`` (explicit Euler, the paper's), or the classical
@@ -43,7 +43,7 @@ INTEGRATORS: tuple[str, ...] = ("euler", "rk4")
 
 
 def major_semi_axis_points(geometry: EllipseWithCore, count: int) -> np.ndarray:
-    """``count`` points evenly on the major semi-axis x1 ∈ [r, a], x2 = 0 (spec §6), ends included."""
+    """``count`` points evenly on the major semi-axis x1 ∈ [r, a], x2 = 0 (docs/model.md §6), ends included."""
     start = geometry.r if geometry.r_over_b is not None else 0.0
     x = np.zeros((count, 2))
     x[:, 0] = np.linspace(start, geometry.a, count)

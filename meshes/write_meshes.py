@@ -1,4 +1,4 @@
-"""Write the meshes of the study cases (spec §6) for ParaView, from the one geometry definition
+"""Write the meshes of the study cases (docs/model.md §6) for ParaView, from the one geometry definition
 in :mod:`hypoflow.geometry`.
 
     ./in-env python3 meshes/write_meshes.py --h 0.05 --out results/meshes

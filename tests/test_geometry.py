@@ -1,4 +1,4 @@
-"""The geometry (spec §3): area, boundary lengths, tags, refinement towards the core, bad input."""
+"""The geometry (docs/model.md §3): area, boundary lengths, tags, refinement towards the core, bad input."""
 
 from __future__ import annotations
 

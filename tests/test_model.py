@@ -1,4 +1,4 @@
-"""The hypoplastic law (spec §1, Eqs. 3–5): invariants and evaluation paths of the one definition."""
+"""The hypoplastic law (docs/model.md §1, Eqs. 3–5): invariants and evaluation paths of the one definition."""
 
 from __future__ import annotations
 

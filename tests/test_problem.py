@@ -1,4 +1,4 @@
-"""One load step around the core (spec §2–4): exact solutions, limits and invariants on small meshes."""
+"""One load step around the core (docs/model.md §2–4): exact solutions, limits and invariants on small meshes."""
 
 from __future__ import annotations
 
@@ -120,7 +120,7 @@ def test_viscous_k_converges_under_refinement() -> None:
 
 
 def test_regularisation_does_not_change_k() -> None:
-    """‖D‖ ≈ √(tr D² + δ²): k for δ = 1e-8, 1e-6 and 1e-4 times d agrees (spec §1)."""
+    """‖D‖ ≈ √(tr D² + δ²): k for δ = 1e-8, 1e-6 and 1e-4 times d agrees (docs/model.md §1)."""
     from hypoflow.case import CaseParameters, solve_case
 
     k = [solve_case(CaseParameters(h=0.15, h_core=0.04, delta_over_d=delta)).summary["reduction_coefficient"]

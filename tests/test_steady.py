@@ -1,4 +1,4 @@
-"""The homogeneous steady state under the Kepler flow (spec §5, Eq. 14)."""
+"""The homogeneous steady state under the Kepler flow (docs/model.md §5, Eq. 14)."""
 
 from __future__ import annotations
 

@@ -17,12 +17,15 @@ from hypoflow.geometry import EllipseWithCore, build_mesh
 from hypoflow.media import Hypoplastic, Viscous
 from hypoflow.plane import HomogeneousState
 from hypoflow.problem import CoreProblem, Loading, StepResult
-from hypoflow.steady import paper_initial_state, solve_steady_state
+from hypoflow.steady import check_sigma33_kpa, check_steady_a_over_b, paper_initial_state, solve_steady_state
 
 __all__ = ["STUDY_CASES", "CaseParameters", "SolvedCase", "initial_state", "make_problem", "solve_case", "summarise"]
 
 #: The cases of the study (docs/model.md §6): name → (a/b, r/b), b = 1.
 STUDY_CASES: dict[str, tuple[float, float]] = {"A": (1.1, 0.21), "B": (1.3, 0.21), "C": (1.1, 0.4)}
+
+#: the largest mesh a case builds unless told otherwise (cells; about 7 unknowns a cell)
+DEFAULT_MAX_CELLS = 1_000_000
 
 Initial = Literal["steady", "paper"]
 MediumName = Literal["hypoplastic", "viscous"]
@@ -44,12 +47,16 @@ class CaseParameters:
     newton_rtol: float = 1e-10
     newton_atol: float = 0.0
     petsc_options: dict = field(default_factory=dict)
+    max_cells: int = DEFAULT_MAX_CELLS  # a guard against meshes the machine cannot hold
 
     def __post_init__(self) -> None:
         check_range("a_over_b", self.a_over_b, ge=1.0)
+        if self.medium == "hypoplastic" and self.initial == "steady":
+            check_steady_a_over_b(self.a_over_b)
         check_range("d", self.d, gt=0.0)
-        check_range("sigma33_kpa", self.sigma33_kpa, lt=0.0)
-        check_range("delta_over_d", self.delta_over_d, gt=0.0)
+        check_sigma33_kpa(self.sigma33_kpa)
+        # δ must stay small against the increments (docs/model.md §1): k moves by 2e-4 at 1e-2
+        check_range("delta_over_d", self.delta_over_d, gt=0.0, le=0.1)
         check_range("l_over_b", self.l_over_b, ge=0.0, lt=1.0)
         if self.l_over_b > 0 and self.medium != "hypoplastic":
             raise InputError(f"l_over_b applies to the hypoplastic medium only (got {self.l_over_b:g} "
@@ -62,7 +69,13 @@ class CaseParameters:
             raise InputError(f"medium must be 'hypoplastic' or 'viscous' (got {self.medium!r})")
         if self.initial not in ("steady", "paper"):
             raise InputError(f"initial must be 'steady' or 'paper' (got {self.initial!r})")
-        self.geometry()  # checks r/b, h, h_core now, before any mesh is built
+        geometry = self.geometry()  # checks r/b, h, h_core now, before any mesh is built
+        check_range("max_cells", self.max_cells, ge=1)
+        cells = geometry.estimated_cells()
+        if cells > self.max_cells:
+            raise InputError(f"max_cells: h = {self.h:g} and h_core = {geometry.core_size:g} would make about "
+                             f"{cells:,} cells, above the cap of {self.max_cells:,} (about 7 unknowns a cell); raise "
+                             "max_cells if the machine holds that many", "max_cells")
 
     def geometry(self) -> EllipseWithCore:
         return EllipseWithCore(self.a_over_b, self.r_over_b, h=self.h, h_core=self.h_core)

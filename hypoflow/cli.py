@@ -1,18 +1,23 @@
 """The ``hypoflow`` command: one subcommand per computation.
 
-Errors in the input or in a solve end the command with one line on stderr naming the parameter
-and its accepted range, and exit status 2; nothing is written before the input is checked.
+Errors in the input or in a solve end the command with one line on stderr naming the option and
+its accepted range, and exit status 2 (130 after Ctrl-C); nothing is written before the input and
+the output directory are checked (:mod:`hypoflow.resultdir`).  Under ``mpirun`` every error is met
+by every rank (:mod:`hypoflow.collective`); an unexpected one on a single rank aborts the run
+rather than leave the others waiting.  ``--json`` prints exactly one strict JSON document.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
+import os
+import re
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from hypoflow import __version__, strictjson
 from hypoflow.errors import HypoflowError, check_range
 
 __all__ = ["main"]
@@ -32,9 +37,10 @@ def _state_argument(text: str) -> tuple[float, float, float, float]:
 
 def _steady(args: argparse.Namespace) -> int:
     from hypoflow.plane import HomogeneousState
-    from hypoflow.steady import homogeneous_flow, paper_initial_state, solve_steady_state, steady_residual
+    from hypoflow.steady import (check_sigma33_kpa, homogeneous_flow, paper_initial_state, solve_steady_state,
+                                 steady_residual)
 
-    s33_mpa = check_range("sigma33_kpa", args.sigma33_kpa, lt=0.0) * 1e-3
+    s33_mpa = check_sigma33_kpa(args.sigma33_kpa) * 1e-3
     steady = solve_steady_state(args.a_over_b, s33_mpa)
     result = steady.as_dict()
     paper = paper_initial_state(s33_mpa)
@@ -52,7 +58,7 @@ def _steady(args: argparse.Namespace) -> int:
             abs(end.void_ratio - steady.state.void_ratio),
         )
     if args.json:
-        print(json.dumps(result))
+        print(strictjson.dumps(result))
         return 0
     s = steady.state
     print(f"Homogeneous steady state under the Kepler flow, a/b = {args.a_over_b:g} (docs/model.md §5)")
@@ -73,7 +79,14 @@ def _steady(args: argparse.Namespace) -> int:
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with its usage errors on one line (the usage itself is in ``--help``)."""
+    """argparse with its usage errors on one line (the usage itself is in ``--help``), and
+    negative numbers read as values: ``--sigma33-kpa -1e300``, ``--integrate-from -20,-20,0,0.7``
+    (argparse's own rule takes only ``-12`` and ``-1.5``; no option of hypoflow starts with a
+    digit, so nothing is lost)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(\.?\d|inf$|nan$)", re.IGNORECASE)
 
     def error(self, message: str):  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
@@ -119,7 +132,7 @@ def _headline(s: dict, as_json: bool, details: str) -> bool:
     if MPI.COMM_WORLD.rank != 0:
         return False
     if as_json:
-        print(json.dumps(s))
+        print(strictjson.dumps(s))
         return False
     medium = s["medium"] + (f" (l/b = {s['l_over_b']:g})" if s.get("l_over_b") else "")
     print(f"{medium} medium, a/b = {s['a_over_b']:g}, r/b = {s['r_over_b']}, {details}: "
@@ -127,22 +140,64 @@ def _headline(s: dict, as_json: bool, details: str) -> bool:
     return True
 
 
+def pace(lag_deg_per_cycle: float) -> str:
+    """``the core lags by 1.616° per loading cycle`` / ``leads by …``: the sign in words."""
+    if lag_deg_per_cycle > 0:
+        return f"the core lags by {lag_deg_per_cycle:.3f}° per loading cycle"
+    if lag_deg_per_cycle < 0:
+        return f"the core leads by {-lag_deg_per_cycle:.3f}° per loading cycle"
+    return "the core keeps pace with the loading"
+
+
+def _case(values: dict, petsc: dict):
+    """The case of the options given: the hypoplastic medium is the regularised one
+    (l/b = :data:`DEFAULT_L_OVER_B`) unless ``--l-over-b`` says otherwise; PETSc's options
+    checked."""
+    from hypoflow.case import CaseParameters
+    from hypoflow.solver import check_petsc_options
+
+    values = dict(values)
+    if values.get("l_over_b") is None:
+        values["l_over_b"] = DEFAULT_L_OVER_B if values.get("medium", "hypoplastic") == "hypoplastic" else 0.0
+    params = CaseParameters(**values, petsc_options=petsc)
+    check_petsc_options(petsc)
+    return params
+
+
+def _warn(command: str, message: str) -> None:
+    if _rank() == 0:
+        print(f"hypoflow {command}: warning: {message}", file=sys.stderr)
+
+
 def _solve(args: argparse.Namespace) -> int:
-    from hypoflow.case import CaseParameters, solve_case
+    from mpi4py import MPI
 
-    params = CaseParameters(**{name: getattr(args, name) for name in CASE_DEFAULTS}, petsc_options=args.petsc)
-    case = solve_case(params)
+    from hypoflow.case import solve_case
+    from hypoflow.resultdir import ResultDirectory
+
+    params = _case({name: getattr(args, name) for name in CASE_DEFAULTS}, args.petsc)
+    target = None
     if args.out is not None:
-        from hypoflow.output import write_case
+        target = ResultDirectory(args.out, MPI.COMM_WORLD, command="solve", overwrite=args.overwrite)
+        target.check()
+    case = solve_case(params)
+    try:
+        if target is not None:
+            from hypoflow.output import write_case
 
-        write_case(case, args.out)
-    case.problem.destroy()
+            write_case(case, target)
+    finally:
+        case.problem.destroy()
     s = case.summary
+    if params.medium == "hypoplastic" and params.l_over_b == 0:
+        _warn("solve", f"the local law (--l-over-b 0) loses ellipticity in "
+              f"{100 * s['ellipticity_lost_fraction']:.1f} % of the area: k then depends on the mesh "
+              f"(--l-over-b {DEFAULT_L_OVER_B:g} is mesh-independent)")
     if not _headline(s, args.json, f"h = {s['h']:g}, h_core = {s['h_core']:g}"):
         return 0
     print(f"  core rotation per step omega = {s['omega']:.6e} for d = {s['d']:g}; perimeter P = {s['perimeter']:.6f}")
-    print(f"  reduction coefficient k = omega P / (2 pi d) = {s['reduction_coefficient']:.6f}; "
-          f"lag {s['lag_deg_per_cycle']:.3f} deg per loading cycle")
+    print(f"  reduction coefficient k = omega P / (2 pi d) = {s['reduction_coefficient']:.6f}: "
+          f"{pace(s['lag_deg_per_cycle'])}")
     print(f"  Newton: {s['newton_iterations']} iterations, max-norm residuals "
           + ", ".join(f"{r:.1e}" for r in s["newton_residuals"]))
     if s["steadiness_max"] is not None:
@@ -152,10 +207,15 @@ def _solve(args: argparse.Namespace) -> int:
     return 0
 
 
-#: the defaults of ``solve``; ``run`` has its own l/b (see its help)
-CASE_DEFAULTS = {"a_over_b": 1.1, "r_over_b": 0.21, "medium": "hypoplastic", "l_over_b": 0.0, "h": 0.1,
+#: the internal length l/b of the hypoplastic medium unless --l-over-b is given (the local law,
+#: l = 0, is not strongly elliptic at the steady state and its k depends on the mesh)
+DEFAULT_L_OVER_B = 0.05
+
+#: the defaults of a case's options (l_over_b None: DEFAULT_L_OVER_B for the hypoplastic medium)
+CASE_DEFAULTS = {"a_over_b": 1.1, "r_over_b": 0.21, "medium": "hypoplastic", "l_over_b": None, "h": 0.1,
                  "h_core": None, "d": 0.01, "initial": "steady", "sigma33_kpa": -20.0, "delta_over_d": 1e-6,
-                 "loading": "constant-speed", "newton_rtol": 1e-10, "newton_atol": 0.0}
+                 "loading": "constant-speed", "newton_rtol": 1e-10, "newton_atol": 0.0,
+                 "max_cells": 1_000_000}
 
 
 def _radius(text: str) -> float | None:
@@ -176,44 +236,46 @@ def _case_arguments(parser: argparse.ArgumentParser, defaults: dict, suppress: b
         if dest not in defaults:  # the caller has its own (e.g. the lists of a sweep)
             return
         default = argparse.SUPPRESS if suppress else defaults[dest]
-        parser.add_argument(flag, default=default, help=f"{help} (default {defaults[dest]})", **kwargs)
+        shown = defaults[dest] if defaults[dest] is not None or dest != "l_over_b" else (
+            f"{DEFAULT_L_OVER_B:g} for the hypoplastic medium")
+        parser.add_argument(flag, default=default, help=f"{help} (default {shown})", **kwargs)
 
-    add("--a-over-b", "ellipse axis ratio, >= 1", type=float)
+    add("--a-over-b", "ellipse axis ratio a/b: >= 1.001 for the hypoplastic medium from its steady state, "
+        ">= 1 otherwise", type=float)
     add("--r-over-b", "core radius / b, in (0, 1); 'none': no core", type=_radius)
     add("--medium", "the medium", choices=("hypoplastic", "viscous"))
-    add("--l-over-b", "internal length l/b of the nonlocal hypoplastic medium, in [0, 1); 0: local law",
-        type=float)
+    add("--l-over-b", "internal length l/b of the regularised hypoplastic medium, in [0, 1); 0: the paper's "
+        "local law (k then depends on the mesh)", type=float)
     add("--h", "bulk element size / b", type=float)
     add("--h-core", "element size on the core / b (None: h/4)", type=float)
     add("--d", "loading parameter: boundary increment / b", type=float)
     add("--initial", "initial state: computed steady state, or the paper's Eq. (14) literally",
         choices=("steady", "paper"))
-    add("--sigma33-kpa", "out-of-plane stress, kPa, < 0", type=float)
-    add("--delta-over-d", "regularisation of ||D||, relative to d/b", type=float)
+    add("--sigma33-kpa", "out-of-plane stress, kPa, in [-100000, -0.01]", type=float)
+    add("--delta-over-d", "regularisation of ||D||, relative to d/b, in (0, 0.1]", type=float)
     add("--loading", "Eq. (8), or the ideal Kepler condition, Eq. (1)", choices=("constant-speed", "kepler"))
     add("--newton-rtol", "stop when max|F| <= rtol max|F0|", type=float)
     add("--newton-atol", "or when max|F| <= atol (the paper: 1e-9 with --newton-rtol 0)", type=float)
-
-
-RUN_L_OVER_B = 0.05
+    add("--max-cells", "refuse a mesh estimated above this many cells (about 7 unknowns a cell), >= 1", type=int)
 
 
 def _run(args: argparse.Namespace) -> int:
-    from hypoflow.case import CaseParameters
     from hypoflow.driver import RunControls
     from hypoflow.run import restart_parameters, run
+    from hypoflow.solver import check_petsc_options
 
     given = {name: getattr(args, name) for name in CASE_DEFAULTS if hasattr(args, name)}
     if args.restart is not None:
         params, frame = restart_parameters(args.restart, given, args.frame)
         params = dataclasses.replace(params, petsc_options=args.petsc)
+        check_petsc_options(args.petsc)
     else:
-        params = CaseParameters(**{**CASE_DEFAULTS, "l_over_b": RUN_L_OVER_B if given.get("medium", "hypoplastic")
-                                   == "hypoplastic" else 0.0, **given}, petsc_options=args.petsc)
+        params = _case({**CASE_DEFAULTS, **given}, args.petsc)
         frame = args.frame or "paper"
     controls = RunControls(steps=args.steps, steady_tol=args.steady_tol, frame=frame,
                            checkpoint_every=args.checkpoint_every)
-    result = run(params, controls, args.out, restart=args.restart, progress=not args.json)
+    result = run(params, controls, args.out, restart=args.restart, progress=not args.json,
+                 overwrite=args.overwrite)
     result.driver.destroy()
     s = result.summary
     if not _headline(s, args.json, f"{s['frame']} frame, {s['steps']} steps ({s['stopped']})"):
@@ -243,26 +305,28 @@ def _paper(args: argparse.Namespace) -> int:
 
     from hypoflow.paper import run_paper
 
+    from hypoflow.study import medium_label
+
     media = [m.strip() for m in args.media.split(",") if m.strip()]
-    check_range("l_over_b", args.l_over_b, gt=0.0, lt=1.0)
-    check_range("points", args.points, ge=2)
     rows = run_paper(args.out, media=media, l_over_b=args.l_over_b, h=args.h, points=args.points,
-                     progress=not args.json)
+                     progress=not args.json, overwrite=args.overwrite)
     if MPI.COMM_WORLD.rank != 0:
         return 0
     if args.json:
-        print(json.dumps(rows))
+        print(strictjson.dumps(rows))
         return 0
-    print(f"{'case':4} {'medium':12} {'loading':15} {'k':>10} {'lag deg/cycle':>14} {'steadiness max':>15} "
+    print(f"{'case':4} {'medium':22} {'loading':15} {'k':>10} {'core, deg/cycle':>16} {'steadiness max':>15} "
           f"{'Newton':>6} {'DOFs':>7} {'drift Euler':>11} {'drift RK4':>9}")
     for r in rows:
+        medium = medium_label((r["medium"], r.get("l_over_b") or 0.0))
         if r.get("error"):
-            print(f"{r['case']:4} {r['medium']:12} {r['loading']:15} failed: {r['error']}")
+            print(f"{r['case']:4} {medium:22} {r['loading']:15} failed: {r['error']}")
             continue
         steadiness = "-" if r["steadiness_max"] is None else f"{r['steadiness_max']:.4g}"
-        medium = r["medium"] + (f" {r['l_over_b']:g}" if r.get("l_over_b") else "")
-        print(f"{r['case']:4} {medium:12} {r['loading']:15} {r['reduction_coefficient']:10.6f} "
-              f"{r['lag_deg_per_cycle']:14.3f} {steadiness:>15} {r['newton_iterations']:6d} {r['dofs']:7d} "
+        lag = r["lag_deg_per_cycle"]
+        core = f"{'lags' if lag > 0 else 'leads'} {abs(lag):.3f}"
+        print(f"{r['case']:4} {medium:22} {r['loading']:15} {r['reduction_coefficient']:10.6f} "
+              f"{core:>16} {steadiness:>15} {r['newton_iterations']:6d} {r['dofs']:7d} "
               f"{r['radial_drift_euler']:11.4f} {r['radial_drift_rk4']:9.2e}")
     print(f"results in {args.out}")
     return 0
@@ -273,16 +337,22 @@ def _sweep(args: argparse.Namespace) -> int:
 
     from hypoflow.sweep import run_sweep
 
+    from hypoflow.solver import check_petsc_options
+
     base = {name: getattr(args, name) for name in CASE_DEFAULTS if name not in ("a_over_b", "r_over_b")}
+    if base["l_over_b"] is None:
+        base["l_over_b"] = DEFAULT_L_OVER_B if base["medium"] == "hypoplastic" else 0.0
+    check_petsc_options(args.petsc)
     rows = run_sweep(args.out, args.a_over_b, args.r_over_b, {**base, "petsc_options": args.petsc},
-                     ranks_per_case=args.ranks_per_case)
+                     ranks_per_case=args.ranks_per_case, overwrite=args.overwrite)
     if MPI.COMM_WORLD.rank != 0:
         return 0
     if args.json:
-        print(json.dumps(rows))
+        print(strictjson.dumps(rows))
         return 0
     for r in rows:
-        k = "failed: " + r["error"] if r.get("error") else f"k = {r['reduction_coefficient']:.6f}"
+        k = ("failed: " + r["error"] if r.get("error") else
+             f"k = {r['reduction_coefficient']:.6f}: {pace(r['lag_deg_per_cycle'])}")
         print(f"a/b = {r['a_over_b']:g}, r/b = {r['r_over_b']:g}: {k}")
     print(f"results in {args.out}")
     return 0
@@ -291,7 +361,12 @@ def _sweep(args: argparse.Namespace) -> int:
 def _outputs(parser: argparse.ArgumentParser, run: Callable[[argparse.Namespace], int], out_help: str,
              json_help: str, required: bool = True) -> None:
     """--out and --json, and the function the subcommand runs."""
-    parser.add_argument("--out", type=Path, required=required, default=None, help=out_help)
+    parser.add_argument("--out", type=Path, required=required, default=None,
+                        help=f"{out_help}; written as OUT.partial and renamed when complete; an existing OUT "
+                        "must be empty or an earlier hypoflow result")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace OUT if it holds an earlier hypoflow result (never anything else), and "
+                        "discard an unfinished run's OUT.partial")
     parser.add_argument("--json", action="store_true", help=json_help)
     parser.set_defaults(run=run)
 
@@ -301,6 +376,7 @@ def _parser() -> argparse.ArgumentParser:
         prog="hypoflow",
         description="Granular flow with a free rigid core under complex loading (Lavrikov 2002).",
     )
+    parser.add_argument("--version", action="version", version=f"hypoflow {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     steady = sub.add_parser(
@@ -309,9 +385,9 @@ def _parser() -> argparse.ArgumentParser:
         description="Stress and void ratio that the homogeneous Kepler flow of the ellipse leaves "
         "unchanged (Newton on the steady equations), and whether the tangent is elliptic there.",
     )
-    steady.add_argument("--a-over-b", type=float, default=1.1, help="ellipse axis ratio a/b > 1 (default 1.1)")
+    steady.add_argument("--a-over-b", type=float, default=1.1, help="ellipse axis ratio a/b >= 1.001 (default 1.1)")
     steady.add_argument("--sigma33-kpa", type=float, default=-20.0,
-                        help="fixed out-of-plane stress, kPa, < 0 (default -20)")
+                        help="fixed out-of-plane stress, kPa, in [-100000, -0.01] (default -20)")
     steady.add_argument("--integrate-from", type=_state_argument, metavar="S11,S22,S12,E",
                         help="also integrate the homogeneous flow from this state (kPa, kPa, kPa, void "
                         "ratio) and report its distance to the steady state")
@@ -322,10 +398,11 @@ def _parser() -> argparse.ArgumentParser:
 
     solve = sub.add_parser(
         "solve",
-        help="one load step with the free rigid core: k, lag, fields (docs/model.md §2-4)",
+        help="one load step with the free rigid core: k, lead or lag, fields (docs/model.md §2-4)",
         description="One incremental load step of the medium around the free rigid core, from the "
-        "steady state; prints the core's reduction coefficient k. Extra arguments -hypoflow_* go "
-        "to PETSc (e.g. -hypoflow_snes_monitor).",
+        f"steady state; prints the core's reduction coefficient k. The hypoplastic medium is the "
+        f"regularised one (l/b = {DEFAULT_L_OVER_B:g}) unless --l-over-b says otherwise. Extra arguments "
+        "-hypoflow_* go to PETSc (e.g. -hypoflow_snes_monitor).",
     )
     _case_arguments(solve, CASE_DEFAULTS)
     _outputs(solve, _solve, "directory for fields, du.png and summary.json", "print one JSON object", required=False)
@@ -334,11 +411,11 @@ def _parser() -> argparse.ArgumentParser:
         "run",
         help="load steps of Eq. (13) until steady or N steps: state, checkpoints, time series (docs/model.md §4)",
         description="Iterates the load step, promoting the state after each converged step, with "
-        "checkpoints every K steps and a restart. Defaults as 'solve', except l/b = "
-        f"{RUN_L_OVER_B} (the local law's second step does not converge; --l-over-b 0 runs it until "
-        "it fails). Extra arguments -hypoflow_* go to PETSc.",
+        "checkpoints every K steps and a restart. Defaults as 'solve' (the local law's second step "
+        "does not converge; --l-over-b 0 runs it until it fails). A run that fails or is interrupted "
+        "keeps OUT.partial with its checkpoints. Extra arguments -hypoflow_* go to PETSc.",
     )
-    _case_arguments(run, {**CASE_DEFAULTS, "l_over_b": RUN_L_OVER_B}, suppress=True)
+    _case_arguments(run, CASE_DEFAULTS, suppress=True)
     run.add_argument("--steps", type=int, required=True,
                      help="total number of steps, >= 1 (a restarted run continues up to it)")
     run.add_argument("--steady-tol", type=float, default=None,
@@ -353,15 +430,16 @@ def _parser() -> argparse.ArgumentParser:
 
     paper = sub.add_parser(
         "paper",
-        help="the study of docs/model.md §6: cases A, B, C per medium, material points over cycles (Euler and RK4), figures",
+        help="the study of docs/model.md §6: cases A, B, C per medium, material points over cycles, figures",
         description="Solves cases A, B, C for each medium, follows the points of the major semi-axis "
         "in the steady increment field over the paper's cycles (A: 3 and 15, B: 1, C: 6), compares "
         "the loading conditions (8) and (1) for case A, and writes the table and the figures.",
     )
-    paper.add_argument("--media", default=",".join(("hypoplastic", "nonlocal", "viscous")),
-                       help="comma-separated, among hypoplastic (l = 0, the paper's), nonlocal, viscous "
-                       "(default all three)")
-    paper.add_argument("--l-over-b", type=float, default=0.05, help="l/b of the nonlocal medium, in (0, 1) (default 0.05)")
+    paper.add_argument("--media", default="hypoplastic,viscous",
+                       help="comma-separated, among hypoplastic, viscous (default both)")
+    paper.add_argument("--l-over-b", type=_float_list, default=[DEFAULT_L_OVER_B, 0.0],
+                       help="comma-separated internal lengths l/b of the hypoplastic medium, each in [0, 1); "
+                       f"0: the paper's local law (default {DEFAULT_L_OVER_B:g},0)")
     paper.add_argument("--h", type=float, default=0.1, help="bulk element size / b (default 0.1)")
     paper.add_argument("--points", type=int, default=41, help="points on the major semi-axis, >= 2 (default 41)")
     _outputs(paper, _paper, "result directory", "print the table as JSON (no progress bar)")
@@ -392,11 +470,59 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return run(args)
     except HypoflowError as exc:
-        # every rank meets the same error (input checks and SNES reasons are collective): one
-        # prints it, all exit with the same status, none waits for another
+        # every rank meets the same error (input checks, broadcast file work, SNES reasons):
+        # one prints it, all exit with the same status, none waits for another
         if _rank() == 0:
-            print(f"hypoflow {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+            print(f"hypoflow {args.command}: error: {_in_user_terms(exc)}", file=sys.stderr)
+        return exc.exit_status
+    except KeyboardInterrupt:
+        if _rank() == 0:
+            print(f"hypoflow {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - a defect: one line, and no rank left waiting
+        if os.environ.get("HYPOFLOW_TRACEBACK"):
+            raise
+        print(f"hypoflow {args.command}: internal error (rank {_rank()}): {type(exc).__name__}: {exc} "
+              "(HYPOFLOW_TRACEBACK=1 shows where; please report it)", file=sys.stderr)
+        _abort_others(3)
+        return 3
+    finally:
+        _quiet_petsc()
+
+
+#: the parameters whose Python names the messages use, and the options a user typed
+_OPTION_NAMES = re.compile(r"(?<![-\w])(a_over_b|r_over_b|l_over_b|h_core|sigma33_kpa|sigma33_mpa|delta_over_d|"
+                           r"newton_rtol|newton_atol|max_cells|checkpoint_every|steady_tol|ranks_per_case|"
+                           r"integrate_from)(?![\w])")
+
+
+def _in_user_terms(exc: HypoflowError) -> str:
+    """The message with the parameters named as the options the user typed (``a_over_b`` →
+    ``--a-over-b``; a one-letter parameter only where the message starts with it)."""
+    message = _OPTION_NAMES.sub(lambda m: "--" + m.group(1).replace("_", "-").replace("_mpa", "_kpa"), str(exc))
+    parameter = getattr(exc, "parameter", None)
+    if parameter and "_" not in parameter:
+        message = re.sub(rf"(?<![-\w]){re.escape(parameter)}(?!\w)", "--" + parameter, message, count=1)
+    return message
+
+
+def _abort_others(status: int) -> None:
+    """Under mpirun, end every rank: the others may be waiting for this one."""
+    if "mpi4py" in sys.modules:
+        from mpi4py import MPI
+
+        if MPI.Is_initialized() and not MPI.Is_finalized() and MPI.COMM_WORLD.size > 1:
+            sys.stderr.flush()
+            MPI.COMM_WORLD.Abort(status)
+
+
+def _quiet_petsc() -> None:
+    """PETSc would list, at exit, the options no solver read (among them hypoflow's defaults for
+    solvers a failed command never built): noise after a one-line error or a JSON document."""
+    if "petsc4py.PETSc" in sys.modules:
+        from petsc4py import PETSc
+
+        PETSc.Options().setValue("options_left", "0")
 
 
 def _rank() -> int:

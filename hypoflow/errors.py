@@ -4,15 +4,34 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["HypoflowError", "InputError", "ConvergenceError", "InadmissibleStateError", "check_finite", "check_range"]
+__all__ = ["HypoflowError", "InputError", "ConvergenceError", "InadmissibleStateError", "Interrupted",
+           "check_finite", "check_range"]
 
 
 class HypoflowError(Exception):
-    """An error the command line reports as one line with a non-zero exit status."""
+    """An error the command line reports as one line with a non-zero exit status.
+
+    Raised on every rank alike (input checks are made on every rank or broadcast from rank 0 by
+    :func:`hypoflow.collective.on_rank0`; SNES reasons are collective), so that the command can
+    print it once and every rank exits with the same status, none waiting for another.
+    """
+
+    exit_status = 2
 
 
 class InputError(HypoflowError, ValueError):
-    """A parameter outside its accepted range."""
+    """A parameter outside its accepted range.  ``parameter`` names it (the Python name, which
+    the command line shows as its option, ``a_over_b`` → ``--a-over-b``)."""
+
+    def __init__(self, message: str, parameter: str | None = None) -> None:
+        super().__init__(message)
+        self.parameter = parameter
+
+
+class Interrupted(HypoflowError):
+    """The user stopped the command (Ctrl-C, SIGINT); the exit status of a shell's SIGINT."""
+
+    exit_status = 130
 
 
 class ConvergenceError(HypoflowError, ArithmeticError):
@@ -28,9 +47,9 @@ def check_finite(name: str, value: float) -> float:
     try:
         x = float(value)
     except (TypeError, ValueError):
-        raise InputError(f"{name} must be a finite number (got {value!r})") from None
+        raise InputError(f"{name} must be a finite number (got {value!r})", name) from None
     if not math.isfinite(x):
-        raise InputError(f"{name} must be a finite number (got {value!r})")
+        raise InputError(f"{name} must be a finite number (got {value!r})", name)
     return x
 
 
@@ -58,5 +77,5 @@ def check_range(
         and (le is None or x <= le)
     )
     if not ok:
-        raise InputError(f"{name} must be in {lower}, {upper} (got {value!r})")
+        raise InputError(f"{name} must be in {lower}, {upper} (got {value!r})", name)
     return x

@@ -31,6 +31,7 @@ CORE = 2  #: facet tag of the core's boundary (the circle)
 
 _MIN_ELEMENTS_AROUND_CORE = 12
 _MIN_ELEMENTS_ACROSS_GAP = 2
+_CELLS_PER_H2 = 2.45
 
 
 def ellipse_perimeter(a: float, b: float) -> float:
@@ -98,6 +99,29 @@ class EllipseWithCore:
     @property
     def perimeter(self) -> float:
         return ellipse_perimeter(self.a, self.b)
+
+    def size_at(self, rho: np.ndarray) -> np.ndarray:
+        """The element size the mesh asks for at distance ``rho`` from the centre: ``h_core``
+        on the core, growing linearly to ``h`` over the grading length (the gmsh field)."""
+        if self.r_over_b is None:
+            return np.full_like(rho, self.h)
+        grading = self.grading_length if self.grading_length is not None else 0.5 * (self.b - self.r)
+        t = np.clip((rho - self.r) / grading, 0.0, 1.0)
+        return self.core_size + t * (self.h - self.core_size)
+
+    def estimated_cells(self) -> int:
+        """Triangles the mesh will have, to about 10 %, before it is built: ``∫ dA / h(x)²``
+        times the cells per ``h²`` that gmsh makes (2.45, measured on the
+        study's meshes), by quadrature in elliptic polar coordinates."""
+        radius = np.linspace(0.0, 1.0, 801)[1:]
+        angle = np.linspace(0.0, 2 * np.pi, 721)[:-1]
+        R, A = np.meshgrid(0.5 * (radius[1:] + radius[:-1]), angle)
+        x1, x2 = self.a * R * np.cos(A), self.b * R * np.sin(A)
+        rho = np.hypot(x1, x2)
+        inside = rho >= self.r
+        jacobian = self.a * self.b * R * (radius[1] - radius[0]) * (angle[1] - angle[0])
+        density = np.where(inside, 1.0 / self.size_at(rho) ** 2, 0.0)
+        return int(round(_CELLS_PER_H2 * float(np.sum(density * jacobian))))
 
 
 def build_mesh(geometry: EllipseWithCore, comm: MPI.Comm = MPI.COMM_WORLD):

@@ -1,38 +1,29 @@
 """Result files of a solved case: fields for ParaView, a PNG of Δu, and the summary as JSON.
 
-Everything is written into ``DIR.partial`` and renamed to ``DIR`` once complete, so an
-interrupted or failed run never leaves a result directory that looks finished.
+Everything is written into ``DIR.partial`` and renamed to ``DIR`` once complete
+(:class:`hypoflow.resultdir.ResultDirectory`), so an interrupted or failed command never leaves a
+result directory that looks finished.
 """
 
 from __future__ import annotations
 
-import json
-import shutil
 from pathlib import Path
 
 import dolfinx
 import dolfinx.io
 import numpy as np
 
+from hypoflow import strictjson
 from hypoflow.case import SolvedCase
+from hypoflow.collective import on_rank0
+from hypoflow.resultdir import ResultDirectory
 
-__all__ = ["partial_directory", "plot_increment", "publish", "write_case"]
-
-
-def partial_directory(out: Path, comm, keep: bool = False) -> Path:
-    """``OUT.partial``, made empty (unless ``keep``) before anything is written (collective)."""
-    partial = Path(out).with_name(Path(out).name + ".partial")
-    if comm.rank == 0 and not keep:
-        shutil.rmtree(partial, ignore_errors=True)
-        partial.mkdir(parents=True)
-    comm.barrier()
-    return partial
+__all__ = ["plot_increment", "write_case", "write_json"]
 
 
-def publish(partial: Path, out: Path) -> None:
-    """``OUT.partial`` becomes ``OUT``, replacing it (rank 0 only)."""
-    shutil.rmtree(out, ignore_errors=True)
-    Path(partial).rename(out)
+def write_json(path: Path, value) -> None:
+    """``value`` as strict JSON in ``path`` (rank 0 only)."""
+    Path(path).write_text(strictjson.dumps(value, indent=2) + "\n")
 
 
 def _fields(case: SolvedCase, du: dolfinx.fem.Function, out: Path) -> None:
@@ -61,12 +52,6 @@ def _fields(case: SolvedCase, du: dolfinx.fem.Function, out: Path) -> None:
 
 def plot_increment(case: SolvedCase, path: Path, du: dolfinx.fem.Function | None = None) -> None:
     """|Δu|/d as colour and Δu as arrows, the core in grey (collective; rank 0 draws)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.tri import Triangulation
-
     problem = case.problem
     comm = problem.mesh.comm
     du = problem.increment() if du is None else du
@@ -74,8 +59,17 @@ def plot_increment(case: SolvedCase, path: Path, du: dolfinx.fem.Function | None
     xy = problem.V.tabulate_dof_coordinates()[:n_owned, :2]
     values = du.x.array.reshape(-1, 2)[:n_owned]
     gathered = comm.gather((xy, values), root=0)
-    if comm.rank != 0:
-        return
+    on_rank0(comm, _draw_increment, case, path, gathered)
+
+
+def _draw_increment(case: SolvedCase, path: Path, gathered: list) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.tri import Triangulation
+
+    problem = case.problem
     xy = np.concatenate([part[0] for part in gathered])
     values = np.concatenate([part[1] for part in gathered])
     g = problem.geometry
@@ -100,14 +94,14 @@ def plot_increment(case: SolvedCase, path: Path, du: dolfinx.fem.Function | None
     plt.close(fig)
 
 
-def write_case(case: SolvedCase, out: Path) -> None:
-    """Write ``summary.json``, the fields and ``du.png`` into ``out`` (collective)."""
+def write_case(case: SolvedCase, out: Path | ResultDirectory) -> None:
+    """Write ``summary.json``, the fields and ``du.png`` into ``out`` (collective).  ``out`` is
+    a path for a new directory, or the :class:`ResultDirectory` the command checked before it
+    computed."""
     comm = case.problem.mesh.comm
-    partial = partial_directory(out, comm)
-    du = case.problem.increment()
-    _fields(case, du, partial)
-    plot_increment(case, partial / "du.png", du)
-    if comm.rank == 0:
-        (partial / "summary.json").write_text(json.dumps(case.summary, indent=2) + "\n")
-        publish(partial, Path(out))
-    comm.barrier()
+    target = out if isinstance(out, ResultDirectory) else ResultDirectory(out, comm, command="solve")
+    with target as partial:
+        du = case.problem.increment()
+        _fields(case, du, partial)
+        plot_increment(case, partial / "du.png", du)
+        on_rank0(comm, write_json, partial / "summary.json", case.summary)

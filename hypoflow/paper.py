@@ -1,16 +1,16 @@
 """`hypoflow paper`: cases A, B, C of docs/model.md §6 for each medium, with their material points.
 
 Writes into ``OUT.partial`` (renamed to ``OUT`` at the end): ``results.json``/``results.csv`` (a
-row per case, medium and loading), per case and medium ``trajectories_<case>_<medium>.png``, the
-fields of case A for ParaView with its ``du.png`` (``fields_A_<medium>/``), ``core_angle.png`` and
-``loading_A.png`` (condition (8) against the ideal Kepler condition (1), same mesh and core).
-A case that fails is a row with its error; the others go on.
+row per case, medium and loading), per case and medium ``trajectories_<case>_<medium>.png``
+(``<medium>``: ``hypoplastic-l0.05``, ``hypoplastic-local``, ``viscous``), the fields of case A
+for ParaView with its ``du.png`` (``fields_A_<medium>/``), ``core_angle.png`` and ``loading_A.png``
+(condition (8) against the ideal Kepler condition (1), same mesh and core).  Every case is checked
+before any work; a case whose solve fails is a row with its error, and the others go on.
 """
 
 from __future__ import annotations
 
 import csv
-import json
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -18,10 +18,14 @@ from pathlib import Path
 from mpi4py import MPI
 
 from hypoflow.case import STUDY_CASES, solve_case
-from hypoflow.errors import HypoflowError
+from hypoflow import strictjson
+from hypoflow.collective import on_rank0
+from hypoflow.errors import HypoflowError, check_range
 from hypoflow.figures import plot_core_angle, plot_trajectories
-from hypoflow.output import partial_directory, publish, write_case
-from hypoflow.study import MEDIA, PAPER_CYCLES, case_parameters, follow_points, solve_columns
+from hypoflow.output import write_case
+from hypoflow.resultdir import ResultDirectory
+from hypoflow.study import (MEDIA, PAPER_CYCLES, case_parameters, follow_points, media_variants, medium_label,
+                            medium_tag, solve_columns)
 from hypoflow.trajectories import INTEGRATORS
 
 __all__ = ["run_paper", "write_table"]
@@ -32,7 +36,7 @@ def write_table(rows: Sequence[dict], directory: Path, name: str) -> None:
     columns: list[str] = []
     for row in rows:
         columns += [k for k in row if k not in columns]
-    (directory / f"{name}.json").write_text(json.dumps(list(rows), indent=1) + "\n")
+    (directory / f"{name}.json").write_text(strictjson.dumps(list(rows), indent=1) + "\n")
     with open(directory / f"{name}.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=columns)
         writer.writeheader()
@@ -40,40 +44,44 @@ def write_table(rows: Sequence[dict], directory: Path, name: str) -> None:
             writer.writerow({k: "" if row.get(k) is None else row[k] for k in columns})
 
 
-def _label(medium: str, l_over_b: float) -> str:
-    return f"nonlocal l/b = {l_over_b:g}" if medium == "nonlocal" else medium
-
-
-def run_paper(out: Path, media: Sequence[str] = MEDIA, l_over_b: float = 0.05, h: float = 0.1,
-              points: int = 41, comm: MPI.Comm = MPI.COMM_WORLD,
-              progress: bool = True) -> list[dict]:
-    """The study (collective); returns the table's rows.  The points are followed twice: with the
-    paper's explicit Euler and with RK4 (columns ``…_euler``, ``…_rk4``; both figures)."""
-    for medium in media:
-        case_parameters(STUDY_CASES["A"], medium, l_over_b, h=h)  # every input checked before any work
-    partial = partial_directory(out, comm)
+def run_paper(out: Path, media: Sequence[str] = MEDIA, l_over_b: Sequence[float] = (0.05, 0.0), h: float = 0.1,
+              points: int = 41, comm: MPI.Comm = MPI.COMM_WORLD, progress: bool = True,
+              overwrite: bool = False) -> list[dict]:
+    """The study (collective); returns the table's rows.  The hypoplastic medium is solved for
+    each internal length in ``l_over_b`` (0: the paper's local law).  The points are followed
+    twice: with the paper's explicit Euler and with RK4 (columns ``…_euler``, ``…_rk4``; both
+    figures).  Every case and ``out`` are checked before any work."""
+    check_range("points", points, ge=2)
+    choices = media_variants(media, l_over_b)
+    plan = [(name, choice, loading) for name in STUDY_CASES for choice in choices
+            for loading in (("constant-speed", "kepler") if name == "A" else ("constant-speed",))]
+    parameters = {item: case_parameters(STUDY_CASES[item[0]], item[1], h=h, loading=item[2]) for item in plan}
+    target = ResultDirectory(out, comm, command="paper", overwrite=overwrite)
+    target.check()
     rows: list[dict] = []
     angles = []
     loading_figure = []
-    for name, geometry_ratios in STUDY_CASES.items():
-        figures = []
-        for medium in media:
-            loadings = ("constant-speed", "kepler") if name == "A" else ("constant-speed",)
-            for loading in loadings:
-                p = case_parameters(geometry_ratios, medium, l_over_b, h=h, loading=loading)
-                label = f"{name}, {_label(medium, l_over_b)}" + (", Kepler loading (1)" if loading == "kepler" else "")
+    with target as partial:
+        for name in STUDY_CASES:
+            figures = []
+            for (case_name, choice, loading) in plan:
+                if case_name != name:
+                    continue
+                p = parameters[(case_name, choice, loading)]
+                label = f"{name}, {medium_label(choice)}" + (", Kepler loading (1)" if loading == "kepler" else "")
                 start = time.perf_counter()
                 try:
                     case = solve_case(p, comm)
                 except HypoflowError as exc:
-                    rows.append({"case": name, "medium": medium, "loading": loading, "error": str(exc)})
+                    rows.append({"case": name, "medium": p.medium, "l_over_b": p.l_over_b, "loading": loading,
+                                 "error": str(exc)})
                     continue
                 try:
                     results = {integrator: follow_points(case, PAPER_CYCLES[name], points=points,
                                                          integrator=integrator, progress=progress)
                                for integrator in INTEGRATORS}
                     if name == "A" and loading == "constant-speed":
-                        write_case(case, partial / f"fields_A_{medium}")
+                        write_case(case, partial / f"fields_A_{medium_tag(choice)}")
                 finally:
                     case.problem.destroy()
                 g = p.geometry()
@@ -85,18 +93,18 @@ def run_paper(out: Path, media: Sequence[str] = MEDIA, l_over_b: float = 0.05, h
                 title = f"{label}: k = {row['reduction_coefficient']:.4f}"
                 panels = [(results[i], g, f"{title} ({i})") for i in INTEGRATORS]
                 if loading == "constant-speed":
-                    figures.append((medium, panels))
+                    figures.append((choice, panels))
                     angles.append((results["rk4"], label))
                 if name == "A":
                     loading_figure.append(panels[-1])
-        if comm.rank == 0:
-            for medium, panels in figures:
-                plot_trajectories(panels, partial / f"trajectories_{name}_{medium}.png")
-    if comm.rank == 0:
-        write_table(rows, partial, "results")
-        plot_core_angle(angles, partial / "core_angle.png")
-        if loading_figure:
-            plot_trajectories(loading_figure, partial / "loading_A.png", columns=2)  # RK4 paths
-        publish(partial, Path(out))
-    comm.barrier()
+            for choice, panels in figures:
+                on_rank0(comm, plot_trajectories, panels, partial / f"trajectories_{name}_{medium_tag(choice)}.png")
+        on_rank0(comm, _write_study, rows, angles, loading_figure, partial)
     return rows
+
+
+def _write_study(rows: list[dict], angles: list, loading_figure: list, partial: Path) -> None:
+    write_table(rows, partial, "results")
+    plot_core_angle(angles, partial / "core_angle.png")
+    if loading_figure:
+        plot_trajectories(loading_figure, partial / "loading_A.png", columns=2)  # RK4 paths

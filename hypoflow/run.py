@@ -1,14 +1,14 @@
 """A run: the load-step driver with its checkpoints, restart and result files.
 
 Everything is written into ``OUT.partial`` and renamed to ``OUT`` when the run ends well.  A
-run that fails (Newton, an inadmissible state, a folded mesh) leaves ``OUT.partial`` with its
-checkpoints, and says which is the last good one; ``--restart OUT.partial`` continues from it.
+run that fails (Newton, an inadmissible state, a folded mesh) or is interrupted (Ctrl-C) leaves
+``OUT.partial`` with its checkpoints and step log, and says which is the last good checkpoint;
+``--restart OUT.partial`` continues from it.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,9 +18,11 @@ from mpi4py import MPI
 from hypoflow.case import CaseParameters, summarise
 from hypoflow.checkpoint import CheckpointStore, find_checkpoints
 from hypoflow.driver import LoadStepDriver, RunControls
-from hypoflow.errors import HypoflowError, InputError
+from hypoflow.collective import on_rank0
+from hypoflow.errors import HypoflowError, InputError, Interrupted
 from hypoflow.geometry import build_mesh
-from hypoflow.output import partial_directory, publish
+from hypoflow.output import write_json
+from hypoflow.resultdir import ResultDirectory
 from hypoflow.series import TimeSeries, plot_step_log, write_step_log
 
 __all__ = ["RunResult", "run", "restart_parameters"]
@@ -58,48 +60,49 @@ def _progress(total: int, initial: int, enabled: bool):
 
 
 def run(p: CaseParameters, controls: RunControls, out: Path, restart: Path | None = None,
-        comm: MPI.Comm = MPI.COMM_WORLD, progress: bool = True) -> RunResult:
+        comm: MPI.Comm = MPI.COMM_WORLD, progress: bool = True, overwrite: bool = False) -> RunResult:
     """Run case ``p`` up to ``controls.steps`` steps (collective).  With ``restart`` (a run's
     output or checkpoint directory), continue from its newest checkpoint; ``p`` and the frame
-    must then be the stored ones (:func:`restart_parameters`)."""
+    must then be the stored ones (:func:`restart_parameters`).  ``out`` is checked before any
+    work (:class:`~hypoflow.resultdir.ResultDirectory`; ``overwrite`` to replace a result)."""
     start = time.perf_counter()
     out = Path(out)
     partial = out.with_name(out.name + ".partial")
     source = find_checkpoints(restart) if restart is not None else None
     keep = source is not None and source.resolve() == (partial / "checkpoints").resolve()
+    target = ResultDirectory(out, comm, command="run", overwrite=overwrite, keep_partial=keep,
+                             resume=source.parent if source is not None and source.name == "checkpoints" else None)
+    target.check()
     if source is not None:
         source_store = CheckpointStore.open(source, comm)
         if controls.steps <= source_store.last_step:
             raise InputError(f"steps must be > {source_store.last_step}, the step of the checkpoint in {source} "
-                             f"(got {controls.steps})")
-    partial_directory(out, comm, keep=keep)
-
-    if source is None:
-        mesh, _, facets = build_mesh(p.geometry(), comm)
-        store = CheckpointStore.create(partial / "checkpoints", comm, mesh, facets,
-                                       {"case": dataclasses.asdict(p), "frame": controls.frame})
-    elif keep:
-        store = source_store
-    else:
-        store = source_store.copy_to(partial / "checkpoints", source_store.last_step)
-    mesh, facets = store.read_mesh()  # the run always computes on the checkpoint's mesh
-    driver = LoadStepDriver(p, mesh, facets, controls.frame)
-    try:
+                             f"(got {controls.steps})", "steps")
+    with target as partial:
         if source is None:
-            records: list[dict] = []
-            store.write(0, driver.checkpoint_functions(), records)
+            mesh, _, facets = build_mesh(p.geometry(), comm)
+            store = CheckpointStore.create(partial / "checkpoints", comm, mesh, facets,
+                                           {"case": dataclasses.asdict(p), "frame": controls.frame})
+        elif keep:
+            store = source_store
         else:
-            records = store.read(store.last_step, driver.checkpoint_functions())
-            driver.restore(store.last_step)
-        stopped = _advance(driver, controls, store, records, partial, progress and comm.rank == 0)
-        summary = _summary(driver, controls, records, stopped, restart)
-    except BaseException:
-        driver.destroy()
-        raise
-    summary["wall_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
-    if comm.rank == 0:
-        _write_results(p, controls, records, summary, partial, out)
-    comm.barrier()
+            store = source_store.copy_to(partial / "checkpoints", source_store.last_step)
+        mesh, facets = store.read_mesh()  # the run always computes on the checkpoint's mesh
+        driver = LoadStepDriver(p, mesh, facets, controls.frame)
+        try:
+            if source is None:
+                records: list[dict] = []
+                store.write(0, driver.checkpoint_functions(), records)
+            else:
+                records = store.read(store.last_step, driver.checkpoint_functions())
+                driver.restore(store.last_step)
+            stopped = _advance(driver, controls, store, records, partial, progress and comm.rank == 0)
+            summary = _summary(driver, controls, records, stopped, restart)
+            summary["wall_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
+            on_rank0(comm, _write_results, p, controls, records, summary, partial)
+        except BaseException:
+            driver.destroy()
+            raise
     return RunResult(summary, records, out, driver)
 
 
@@ -111,13 +114,7 @@ def _advance(driver: LoadStepDriver, controls: RunControls, store: CheckpointSto
     bar = _progress(controls.steps, driver.step_index, progress)
     try:
         while driver.step_index < controls.steps:
-            try:
-                record = driver.step().as_dict()
-            except HypoflowError as exc:
-                if driver.comm.rank == 0:
-                    write_step_log(records, partial)  # what happened before, beside the checkpoints
-                raise type(exc)(f"{exc}; last good checkpoint: step {store.last_step} in {store.directory} "
-                                f"(continue with --restart {partial})") from None
+            record = driver.step().as_dict()
             records.append(record)
             n = record["step"]
             series.write(n)
@@ -131,6 +128,13 @@ def _advance(driver: LoadStepDriver, controls: RunControls, store: CheckpointSto
             if steady:
                 return "steady"
         return "steps"
+    except (HypoflowError, KeyboardInterrupt) as exc:
+        # the step log of what was done, beside the checkpoints it can restart from
+        on_rank0(driver.comm, write_step_log, records, partial)
+        what = (Interrupted(f"interrupted after step {records[-1]['step'] if records else driver.step_index}")
+                if isinstance(exc, KeyboardInterrupt) else exc)
+        raise type(what)(f"{what}; last good checkpoint: step {store.last_step} in {store.directory} "
+                         f"(continue with --restart {partial})") from None
     finally:
         bar.close()
         series.close()
@@ -156,11 +160,10 @@ def _summary(driver: LoadStepDriver, controls: RunControls, records: list[dict],
 
 
 def _write_results(p: CaseParameters, controls: RunControls, records: list[dict], summary: dict,
-                   partial: Path, out: Path) -> None:
-    """The step log, its plot and the summary; then ``OUT.partial`` becomes ``OUT`` (rank 0)."""
+                   partial: Path) -> None:
+    """The step log, its plot and the summary (rank 0)."""
     write_step_log(records, partial)
     medium = p.medium + (f", l/b = {p.l_over_b:g}" if p.l_over_b else "")
     plot_step_log(records, partial / "steadiness.png",
                   f"{medium}, a/b = {p.a_over_b:g}, r/b = {p.r_over_b}, {controls.frame} frame")
-    (partial / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    publish(partial, out)
+    write_json(partial / "summary.json", summary)

@@ -29,9 +29,9 @@ import dolfinx.fem.petsc
 import ufl
 from petsc4py import PETSc
 
-from hypoflow.errors import ConvergenceError
+from hypoflow.errors import ConvergenceError, InputError
 
-__all__ = ["BlockedNonlinearProblem", "LinearSolve", "NewtonReport", "DEFAULT_PETSC_OPTIONS"]
+__all__ = ["BlockedNonlinearProblem", "LinearSolve", "NewtonReport", "DEFAULT_PETSC_OPTIONS", "check_petsc_options"]
 
 DEFAULT_PETSC_OPTIONS: dict[str, object] = {
     "snes_type": "newtonls",
@@ -41,6 +41,28 @@ DEFAULT_PETSC_OPTIONS: dict[str, object] = {
     "pc_type": "lu",
     "pc_factor_mat_solver_type": "mumps",
 }
+
+
+def check_petsc_options(options: dict[str, object], prefix: str = "hypoflow_") -> None:
+    """Refuse a solver option PETSc cannot read (an unknown SNES/KSP/PC type, a number that is
+    not one) before any work, one option at a time so that the message names it.  Each is tried
+    on a throwaway serial SNES under a prefix of its own; options read only when a matrix is
+    factorised (``mat_mumps_*``) cannot be checked this way."""
+    database = PETSc.Options()
+    probe = "hypoflowprobe_"
+    for key, value in options.items():
+        database.setValue(probe + key, value)
+        snes = PETSc.SNES().create(PETSc.COMM_SELF)
+        snes.setOptionsPrefix(probe)
+        try:
+            snes.setFromOptions()
+        except PETSc.Error as exc:
+            reason = str(exc).splitlines()[-1].removeprefix("[0] ").strip()
+            shown = f"-{prefix}{key}" + (f" {value}" if value != "" else "")
+            raise InputError(f"PETSc option {shown}: {reason}", "petsc") from None
+        finally:
+            snes.destroy()
+            database.delValue(probe + key)
 
 
 @dataclass

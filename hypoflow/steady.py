@@ -17,7 +17,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from hypoflow.algebra import NUMPY
-from hypoflow.errors import ConvergenceError, InputError, check_range
+from hypoflow.errors import ConvergenceError, InputError, check_finite, check_range
 from hypoflow.kepler import kepler_velocity_gradient
 from hypoflow.model import HypoplasticParameters, back_stress
 from hypoflow.numerics import complex_step_jacobian
@@ -120,15 +120,27 @@ def homogeneous_flow(
     L = kepler_direction(a_over_b)
     s33 = initial.sigma33_mpa
 
+    failures: list[Exception] = []
+
     def rhs(_t: float, y: np.ndarray) -> np.ndarray:
-        state = _state(y, s33)
-        d33 = plane_stress_d33(state, L, params)
-        rate = stress_increment(state.tensor(), state.void_ratio, L, d33, params, NUMPY)
+        # an exception raised inside LSODA's Fortran callback is printed by f2py and lost:
+        # keep it, let the integration coast to its end, and raise it afterwards
+        if failures:
+            return np.zeros(4)
+        try:
+            state = _state(y, s33)
+            d33 = plane_stress_d33(state, L, params)
+            rate = stress_increment(state.tensor(), state.void_ratio, L, d33, params, NUMPY)
+        except Exception as exc:  # noqa: BLE001 - re-raised below, outside the Fortran frame
+            failures.append(exc)
+            return np.zeros(4)
         return np.array([rate[0, 0], rate[1, 1], rate[0, 1], (1 + y[3]) * d33])
 
     _check_law_defined(initial, params)
     sol = solve_ivp(rhs, (0.0, strain), _unknowns(initial), method="LSODA", rtol=1e-10,
                     atol=1e-12 * abs(s33), dense_output=True)
+    if failures:
+        raise failures[0]
     if not sol.success:
         raise ConvergenceError(f"homogeneous flow integration failed: {sol.message}")
     t = np.linspace(0.0, strain, samples)
@@ -177,6 +189,33 @@ class SteadyState:
         }
 
 
+#: Below this a/b the Kepler flow is nearly a rigid rotation: its spin is (a/b + b/a)/(a/b − b/a)
+#: ≈ 1/(a/b − 1) times its strain rate, so the flow that brings Newton near the state turns the
+#: stress through ~160 revolutions per unit strain at 1.001 (1 s) and ten times more at 1.0001,
+#: where Newton's Jacobian is also numerically singular.
+STEADY_MIN_A_OVER_B = 1.001
+
+
+def check_steady_a_over_b(a_over_b: float) -> float:
+    """``a_over_b`` if the steady state can be computed for it, else :class:`InputError`."""
+    x = check_finite("a_over_b", a_over_b)
+    if not x >= STEADY_MIN_A_OVER_B:
+        raise InputError(f"a_over_b must be in [{STEADY_MIN_A_OVER_B:g}, inf) for the steady state: closer to 1 "
+                         f"the Kepler flow is nearly a rigid rotation (got {a_over_b!r})", "a_over_b")
+    return x
+
+
+#: The out-of-plane stresses (kPa) the steady state is computed for, checked to converge in 1–4
+#: Newton iterations over the whole range; far beyond it the law's power laws overflow.
+SIGMA33_KPA_RANGE = (-1e5, -0.01)
+
+
+def check_sigma33_kpa(sigma33_kpa: float) -> float:
+    """``sigma33_kpa`` if it is within :data:`SIGMA33_KPA_RANGE`, else :class:`InputError`."""
+    low, high = SIGMA33_KPA_RANGE
+    return check_range("sigma33_kpa", sigma33_kpa, ge=low, le=high)
+
+
 def solve_steady_state(
     a_over_b: float,
     sigma33_mpa: float,
@@ -194,7 +233,7 @@ def solve_steady_state(
     residual floor is about 1e-13).
     """
     params = params or HypoplasticParameters()
-    check_range("a_over_b", a_over_b, gt=1.0)
+    check_steady_a_over_b(a_over_b)
     s33 = check_range("sigma33_mpa", sigma33_mpa, lt=0.0)
     if initial is None:
         isotropic = HomogeneousState(s33, s33, 0.0, s33, 0.7)

@@ -8,6 +8,7 @@ condition); the core turns by ω per step, so after n steps its angle is n ω an
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,29 +16,64 @@ from mpi4py import MPI
 from tqdm import tqdm
 
 from hypoflow.case import CaseParameters, SolvedCase
-from hypoflow.errors import InputError
+from hypoflow.errors import InputError, check_range
 from hypoflow.trajectories import Integrator, PointCounts, Tracers, major_semi_axis_points
 
 __all__ = ["MEDIA", "PAPER_CYCLES", "MediumChoice", "TrajectoryResult", "case_parameters", "follow_points",
-           "solve_columns"]
+           "media_variants", "medium_label", "medium_tag", "solve_columns"]
 
 #: cycles after which the paper shows the points of each case (docs/model.md §6)
 PAPER_CYCLES: dict[str, tuple[int, ...]] = {"A": (3, 15), "B": (1,), "C": (6,)}
 
-#: the media of the study: the paper's law (ℓ = 0), the regularised one, the liquid
-MEDIA: tuple[str, ...] = ("hypoplastic", "nonlocal", "viscous")
-MediumChoice = str
+#: the media of the study: the hypoplastic law (regularised with l/b > 0, the paper's with 0) and the liquid
+MEDIA: tuple[str, ...] = ("hypoplastic", "viscous")
+#: a medium of the study: its name and, for the hypoplastic medium, its internal length l/b
+MediumChoice = tuple[str, float]
 
 
-def case_parameters(case: tuple[float, float], medium: MediumChoice, l_over_b: float, **kwargs) -> CaseParameters:
-    """The parameters of one case for one of :data:`MEDIA`."""
-    if medium not in MEDIA:
-        raise InputError(f"media must be among {', '.join(MEDIA)} (got {medium!r})")
+def media_variants(media: Sequence[str], l_over_b: Sequence[float]) -> list[MediumChoice]:
+    """The media of a study: the hypoplastic medium once for each ``l_over_b`` (0: the paper's
+    local law), the liquid once.  Refuses an empty or repeated choice."""
+    if not media:
+        raise InputError(f"media must list at least one of {', '.join(MEDIA)} (got none)", "media")
+    for medium in media:
+        if medium not in MEDIA:
+            raise InputError(f"media must be among {', '.join(MEDIA)} (got {medium!r})", "media")
+    if len(set(media)) < len(media):
+        raise InputError(f"media lists a medium twice (got {','.join(media)})", "media")
+    if "hypoplastic" in media:
+        if not l_over_b:
+            raise InputError("l_over_b must list at least one internal length in [0, 1) (got none)", "l_over_b")
+        for value in l_over_b:
+            check_range("l_over_b", value, ge=0.0, lt=1.0)
+        if len(set(l_over_b)) < len(l_over_b):
+            raise InputError(f"l_over_b lists a value twice (got {', '.join(f'{v:g}' for v in l_over_b)})",
+                             "l_over_b")
+    return [(m, float(l)) for m in media for l in (l_over_b if m == "hypoplastic" else (0.0,))]
+
+
+def medium_label(choice: MediumChoice) -> str:
+    """``hypoplastic l/b = 0.05``, ``hypoplastic (local)``, ``viscous``."""
+    medium, l_over_b = choice
+    if medium != "hypoplastic":
+        return medium
+    return f"hypoplastic l/b = {l_over_b:g}" if l_over_b > 0 else "hypoplastic (local)"
+
+
+def medium_tag(choice: MediumChoice) -> str:
+    """The medium in a file name: ``hypoplastic-l0.05``, ``hypoplastic-local``, ``viscous``."""
+    medium, l_over_b = choice
+    if medium != "hypoplastic":
+        return medium
+    return f"hypoplastic-l{l_over_b:g}" if l_over_b > 0 else "hypoplastic-local"
+
+
+def case_parameters(case: tuple[float, float], choice: MediumChoice, **kwargs) -> CaseParameters:
+    """The parameters of one case of the study for one medium (:func:`media_variants`)."""
+    medium, l_over_b = choice
     a_over_b, r_over_b = case
-    if medium == "viscous":
-        return CaseParameters(a_over_b=a_over_b, r_over_b=r_over_b, medium="viscous", **kwargs)
-    return CaseParameters(a_over_b=a_over_b, r_over_b=r_over_b, medium="hypoplastic",
-                          l_over_b=l_over_b if medium == "nonlocal" else 0.0, **kwargs)
+    return CaseParameters(a_over_b=a_over_b, r_over_b=r_over_b, medium=medium,
+                          l_over_b=l_over_b if medium == "hypoplastic" else 0.0, **kwargs)
 
 
 @dataclass

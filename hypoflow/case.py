@@ -60,15 +60,15 @@ class CaseParameters:
         check_range("l_over_b", self.l_over_b, ge=0.0, lt=1.0)
         if self.l_over_b > 0 and self.medium != "hypoplastic":
             raise InputError(f"l_over_b applies to the hypoplastic medium only (got {self.l_over_b:g} "
-                             f"with medium {self.medium!r})")
+                             f"with medium {self.medium!r})", "l_over_b")
         check_range("newton_rtol", self.newton_rtol, ge=0.0, lt=1.0)
         check_range("newton_atol", self.newton_atol, ge=0.0)
         if self.newton_rtol == 0 and self.newton_atol == 0:
-            raise InputError("newton_rtol and newton_atol must not both be 0 (no stopping criterion)")
+            raise InputError("newton_rtol and newton_atol must not both be 0 (no stopping criterion)", "newton_rtol")
         if self.medium not in ("hypoplastic", "viscous"):
-            raise InputError(f"medium must be 'hypoplastic' or 'viscous' (got {self.medium!r})")
+            raise InputError(f"medium must be 'hypoplastic' or 'viscous' (got {self.medium!r})", "medium")
         if self.initial not in ("steady", "paper"):
-            raise InputError(f"initial must be 'steady' or 'paper' (got {self.initial!r})")
+            raise InputError(f"initial must be 'steady' or 'paper' (got {self.initial!r})", "initial")
         geometry = self.geometry()  # checks r/b, h, h_core now, before any mesh is built
         check_range("max_cells", self.max_cells, ge=1)
         cells = geometry.estimated_cells()

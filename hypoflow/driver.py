@@ -39,13 +39,13 @@ class RunControls:
 
     def __post_init__(self) -> None:
         if not isinstance(self.steps, int) or self.steps < 1:
-            raise InputError(f"steps must be an integer >= 1 (got {self.steps!r})")
+            raise InputError(f"steps must be an integer >= 1 (got {self.steps!r})", "steps")
         if self.steady_tol is not None:
             check_range("steady_tol", self.steady_tol, gt=0.0)
         if self.frame not in FRAMES:
-            raise InputError(f"frame must be one of {', '.join(FRAMES)} (got {self.frame!r})")
+            raise InputError(f"frame must be one of {', '.join(FRAMES)} (got {self.frame!r})", "frame")
         if not isinstance(self.checkpoint_every, int) or self.checkpoint_every < 1:
-            raise InputError(f"checkpoint_every must be an integer >= 1 (got {self.checkpoint_every!r})")
+            raise InputError(f"checkpoint_every must be an integer >= 1 (got {self.checkpoint_every!r})", "checkpoint_every")
 
 
 @dataclass(frozen=True)
@@ -75,7 +75,7 @@ class LoadStepDriver:
     def __init__(self, p: CaseParameters, mesh: dolfinx.mesh.Mesh, facets: dolfinx.mesh.MeshTags,
                  frame: Frame = "paper") -> None:
         if frame not in FRAMES:
-            raise InputError(f"frame must be one of {', '.join(FRAMES)} (got {frame!r})")
+            raise InputError(f"frame must be one of {', '.join(FRAMES)} (got {frame!r})", "frame")
         self.parameters, self.frame, self.comm = p, frame, mesh.comm
         self.initial = initial_state(p)
         self.state: MaterialState | None = None

@@ -71,7 +71,7 @@ class EllipseWithCore:
         if self.h > gap / _MIN_ELEMENTS_ACROSS_GAP:
             raise InputError(
                 f"h must be in (0, {gap / _MIN_ELEMENTS_ACROSS_GAP:.4g}] (at least "
-                f"{_MIN_ELEMENTS_ACROSS_GAP} elements across the gap b - r) (got {self.h:g})"
+                f"{_MIN_ELEMENTS_ACROSS_GAP} elements across the gap b - r) (got {self.h:g})", "h"
             )
         if self.r_over_b is not None:
             check_range("h_core", self.core_size, gt=0.0)
@@ -79,10 +79,10 @@ class EllipseWithCore:
             if self.core_size > resolve:
                 raise InputError(
                     f"h_core must be in (0, {resolve:.4g}] to resolve the core (at least "
-                    f"{_MIN_ELEMENTS_AROUND_CORE} elements around it) (got {self.core_size:g})"
+                    f"{_MIN_ELEMENTS_AROUND_CORE} elements around it) (got {self.core_size:g})", "h_core"
                 )
         if self.order not in (1, 2):
-            raise InputError(f"order must be 1 or 2 (got {self.order!r})")
+            raise InputError(f"order must be 1 or 2 (got {self.order!r})", "order")
 
     @property
     def a(self) -> float:

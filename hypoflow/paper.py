@@ -20,7 +20,7 @@ from mpi4py import MPI
 from hypoflow.case import STUDY_CASES, solve_case
 from hypoflow import strictjson
 from hypoflow.collective import on_rank0
-from hypoflow.errors import HypoflowError, check_range
+from hypoflow.errors import HypoflowError, InputError, check_range
 from hypoflow.figures import plot_core_angle, plot_trajectories
 from hypoflow.output import write_case
 from hypoflow.resultdir import ResultDirectory
@@ -55,7 +55,12 @@ def run_paper(out: Path, media: Sequence[str] = MEDIA, l_over_b: Sequence[float]
     choices = media_variants(media, l_over_b)
     plan = [(name, choice, loading) for name in STUDY_CASES for choice in choices
             for loading in (("constant-speed", "kepler") if name == "A" else ("constant-speed",))]
-    parameters = {item: case_parameters(STUDY_CASES[item[0]], item[1], h=h, loading=item[2]) for item in plan}
+    parameters = {}
+    for item in plan:
+        try:
+            parameters[item] = case_parameters(STUDY_CASES[item[0]], item[1], h=h, loading=item[2])
+        except InputError as exc:
+            raise InputError(f"case {item[0]}, {medium_label(item[1])}: {exc}", exc.parameter) from None
     target = ResultDirectory(out, comm, command="paper", overwrite=overwrite)
     target.check()
     rows: list[dict] = []

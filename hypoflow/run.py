@@ -49,7 +49,7 @@ def restart_parameters(restart: Path, given: dict, frame: str | None, comm: MPI.
             raise InputError(f"{name} = {value!r} differs from the checkpoint's {stored['case'].get(name)!r} "
                              f"(a restart continues the stored case; omit {name})")
     if frame is not None and frame != stored["frame"]:
-        raise InputError(f"frame = {frame!r} differs from the checkpoint's {stored['frame']!r}")
+        raise InputError(f"frame = {frame!r} differs from the checkpoint's {stored['frame']!r}", "frame")
     return CaseParameters(**stored["case"]), stored["frame"]
 
 

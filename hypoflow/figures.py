@@ -69,19 +69,32 @@ def plot_trajectories(results: Sequence[tuple[TrajectoryResult, EllipseWithCore,
     plt.close(fig)
 
 
+def relative_core_angle_deg(core_angle: dict[int, float]) -> tuple[np.ndarray, np.ndarray]:
+    """Cycles (with 0) and the core's angle relative to the loading, ``core angle − 2π·cycles``,
+    in degrees: 360 (k − 1) per cycle for a frozen field; > 0: the core leads, < 0: it lags."""
+    cycles = np.array([0, *sorted(c for c in core_angle if c != 0)], dtype=float)
+    angles = np.array([0.0, *[core_angle[int(c)] for c in cycles[1:]]])
+    return cycles, np.degrees(angles - 2 * math.pi * cycles)
+
+
 def plot_core_angle(results: Sequence[tuple[TrajectoryResult, str]], path: Path) -> None:
-    """The core's angle against the boundary's, in revolutions, cycle by cycle (slope k)."""
+    """The core's angle relative to the loading, in degrees, cycle by cycle (slope 360 (k − 1)
+    for a frozen field): above 0 the core leads the boundary, below it lags."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 4.8))
-    longest = 1
-    for result, label in results:
-        cycles = np.array(sorted(result.core_angle))
-        ax.plot(cycles, [result.core_angle[c] / (2 * math.pi) for c in cycles], "o-", ms=3, label=label)
-        longest = max(longest, cycles.max())
-    ax.plot([0, longest], [0, longest], color="0.5", lw=0.8, ls="--", label="boundary (k = 1)")
-    ax.set_xlabel("boundary's angle, revolutions (= loading cycles)")
-    ax.set_ylabel("core's angle, revolutions")
-    ax.legend(fontsize=7)
+    fig, ax = plt.subplots(figsize=(7.2, 4.8))
+    longest = 1.0
+    markers = "osD^vP*X"
+    for i, (result, label) in enumerate(results):
+        cycles, relative = relative_core_angle_deg(result.core_angle)
+        ax.plot(cycles, relative, "-", marker=markers[i % len(markers)], ms=4, lw=1.2,
+                label=f"{label} ({relative[-1]:+.3g}° after {cycles[-1]:g})")
+        longest = max(longest, float(cycles.max()))
+    ax.axhline(0.0, color="k", lw=0.9, label="boundary (k = 1)")
+    ax.set_xlim(0, longest)
+    ax.set_xlabel("loading cycles (boundary revolutions)")
+    ax.set_ylabel("core angle − boundary angle, degrees\n(> 0: core leads)")
+    ax.grid(True, lw=0.4, color="0.85")
+    ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

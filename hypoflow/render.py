@@ -1,0 +1,411 @@
+"""Pictures of fields on the finite-element mesh itself, drawn with pyvista off screen.
+
+:func:`render_case` draws a solved case (``hypoflow solve --out``): the increment |Δu|/d with
+arrows, the regularised norm ‖D‖ of the increment (λ for the nonlocal medium: where the shear
+bands are) and the ellipticity map (hypoplastic media).  :func:`render_run_state` draws the state
+at the end of a run (``hypoflow run``): void ratio e and tr σ.  Both are collective: every rank
+sends its owned cells (points, cells, values) to rank 0, which draws; every rank gets the paths.
+
+Headless rendering.  The stack's VTK (Debian's 9.3) has only the X (GLX) render window: no
+EGL or OSMesa build, so ``off_screen`` still needs an X server.  Without ``DISPLAY`` the
+drawing rank starts its own ``Xvfb`` once (``-displayfd``: Xvfb picks a free display, so
+concurrent runs do not collide), which receives SIGTERM when the process ends (PDEATHSIG);
+``pyvista.start_xvfb()`` is not used because it always takes display :99, sleeps 3 s and
+leaves the server running after the process.
+
+The core hole and the ellipse are drawn as the mesh's exterior facets (second-order, curved).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import select
+import shutil
+import signal
+import subprocess
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable
+
+import dolfinx
+import dolfinx.plot
+import numpy as np
+import ufl
+from mpi4py import MPI
+
+from hypoflow.case import STUDY_CASES, CaseParameters, SolvedCase
+from hypoflow.errors import HypoflowError
+from hypoflow.media import Hypoplastic
+
+if TYPE_CHECKING:
+    from hypoflow.driver import LoadStepDriver
+
+__all__ = ["RenderError", "render_case", "render_run_state"]
+
+#: pixels of every picture
+WINDOW_SIZE = (1200, 1000)
+#: height above the plane z = 0 of what is drawn over a field (lines, arrows): no z-fighting
+_LIFT = 1e-3
+
+
+class RenderError(HypoflowError):
+    """A picture could not be drawn (no X server could be started, VTK failed)."""
+
+
+# -- a display for VTK ------------------------------------------------------------------------
+
+_xvfb: subprocess.Popen | None = None
+
+
+def _die_with_parent() -> None:  # runs in the child between fork and exec
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
+def ensure_display(timeout: float = 20.0) -> str:
+    """An X display for VTK's render window: ``DISPLAY`` if set, else a private ``Xvfb`` started
+    now (once per process) and ended with the process.  Returns the display's name."""
+    global _xvfb
+    if os.environ.get("DISPLAY"):
+        return os.environ["DISPLAY"]
+    executable = shutil.which("Xvfb")
+    if executable is None:
+        raise RenderError("no X display (DISPLAY is unset) and no Xvfb to start one: install xvfb")
+    read, write = os.pipe()
+    try:
+        _xvfb = subprocess.Popen(
+            [executable, "-displayfd", str(write), "-screen", "0", "1600x1400x24", "-nolisten", "tcp",
+             "-noreset"],
+            pass_fds=(write,), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+            preexec_fn=_die_with_parent,
+        )
+    finally:
+        os.close(write)
+    number = b""
+    try:
+        while not number.endswith(b"\n"):
+            ready, _, _ = select.select([read], [], [], timeout)
+            chunk = os.read(read, 16) if ready else b""
+            if not chunk:
+                break
+            number += chunk
+    finally:
+        os.close(read)
+    if not number.strip().isdigit():
+        _xvfb.kill()
+        message = _xvfb.communicate()[1].decode(errors="replace").strip().splitlines()[-3:]
+        _xvfb = None
+        raise RenderError(f"Xvfb did not start within {timeout:g} s: {' / '.join(message)}")
+    _xvfb.stderr.close()
+    os.environ["DISPLAY"] = f":{number.decode().strip()}"
+    return os.environ["DISPLAY"]
+
+
+# -- the pieces of every rank, gathered on rank 0 ------------------------------------------------
+
+@dataclass
+class _Piece:
+    """VTK arrays of this rank's owned cells, with point or cell values."""
+
+    topology: np.ndarray  # (cells, 1 + nodes): VTK's count-prefixed connectivity
+    cell_types: np.ndarray
+    x: np.ndarray  # (points, 3)
+    point_data: dict[str, np.ndarray] = field(default_factory=dict)
+    cell_data: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+def _owned_cells(mesh: dolfinx.mesh.Mesh) -> int:
+    return mesh.topology.index_map(mesh.topology.dim).size_local
+
+
+def _space_piece(V: dolfinx.fem.FunctionSpace, **point_data: np.ndarray) -> _Piece:
+    """The owned cells of a Lagrange space on its dof coordinates; ``point_data`` by local dof."""
+    topology, cell_types, x = dolfinx.plot.vtk_mesh(V)
+    n = _owned_cells(V.mesh)
+    return _Piece(topology.reshape(n, -1), cell_types, x, point_data={k: np.asarray(v) for k, v in point_data.items()})
+
+
+def _mesh_piece(mesh: dolfinx.mesh.Mesh, **cell_data: np.ndarray) -> _Piece:
+    """The owned cells of the mesh on its (curved) geometry; ``cell_data`` by owned cell."""
+    topology, cell_types, x = dolfinx.plot.vtk_mesh(mesh)
+    n = _owned_cells(mesh)
+    return _Piece(topology.reshape(n, -1), cell_types, x, cell_data={k: np.asarray(v) for k, v in cell_data.items()})
+
+
+def _boundary_lines(mesh: dolfinx.mesh.Mesh) -> np.ndarray:
+    """This rank's exterior facets (outer ellipse and core), as polylines through the facet's
+    geometry nodes: (facets, nodes, 3), the midside node of a curved facet in the middle."""
+    tdim = mesh.topology.dim
+    mesh.topology.create_connectivity(tdim - 1, tdim)
+    facets = dolfinx.mesh.exterior_facet_indices(mesh.topology)
+    n_owned = mesh.topology.index_map(tdim - 1).size_local
+    facets = facets[facets < n_owned].astype(np.int32)
+    nodes = dolfinx.cpp.mesh.entities_to_geometry(mesh._cpp_object, tdim - 1, facets, False)
+    if nodes.shape[1] == 3:  # dolfinx orders an edge's nodes (v0, v1, midpoint)
+        nodes = nodes[:, [0, 2, 1]]
+    return mesh.geometry.x[nodes]
+
+
+def _grid(pieces: list[_Piece]):
+    """One pyvista grid of every rank's piece (rank 0).  Pieces with cell data only are on the
+    mesh's geometry: their points shared by ranks are merged, so that the grid is connected
+    across the partition (outlines of cell sets have no seams)."""
+    import pyvista as pv
+
+    offset, topologies, xs = 0, [], []
+    for piece in pieces:
+        t = piece.topology.copy()
+        t[:, 1:] += offset
+        topologies.append(t)
+        xs.append(piece.x)
+        offset += len(piece.x)
+    topology, x = np.concatenate(topologies), np.concatenate(xs)
+    if len(pieces) > 1 and not pieces[0].point_data:
+        scale = float(np.abs(x).max()) or 1.0
+        x, inverse = np.unique(np.round(x / scale, 10), axis=0, return_inverse=True)
+        x = x * scale
+        topology[:, 1:] = inverse.reshape(-1)[topology[:, 1:]]
+    grid = pv.UnstructuredGrid(topology.ravel(), np.concatenate([p.cell_types for p in pieces]), x)
+    for name in pieces[0].point_data:
+        grid.point_data[name] = np.concatenate([p.point_data[name] for p in pieces])
+    for name in pieces[0].cell_data:
+        grid.cell_data[name] = np.concatenate([p.cell_data[name] for p in pieces])
+    return grid
+
+
+def _lines(segments: np.ndarray):
+    import pyvista as pv
+
+    n, k, _ = segments.shape
+    cells = np.hstack([np.full((n, 1), k), np.arange(n * k).reshape(n, k)]).ravel()
+    points = segments.reshape(-1, 3).copy()
+    points[:, 2] = _LIFT  # in front of the surface (z = 0), seen from +z
+    return pv.PolyData(points, lines=cells)
+
+
+# -- drawing (rank 0) ---------------------------------------------------------------------------
+
+@dataclass
+class _Picture:
+    """One PNG: a scalar field over the gathered mesh, with its colour bar and title."""
+
+    filename: str
+    pieces: list[_Piece]
+    scalars: str
+    bar_title: str
+    title: str
+    cmap: str = "viridis"
+    clim: tuple[float, float] | None = None
+    above_color: str | None = None  # colour of the values above clim (shown beside the bar)
+    arrows: tuple[np.ndarray, np.ndarray] | None = None  # points, vectors
+    outline_where: str | None = None  # cell array: draw the outline of the cells where it is > 0
+    log_scale: bool = False
+
+
+def _draw(picture: _Picture, boundary: np.ndarray, directory: Path) -> Path:
+    import pyvista as pv
+
+    ensure_display()
+    grid = _grid(picture.pieces)
+    surface = grid.extract_surface(nonlinear_subdivision=3)
+    plotter = pv.Plotter(off_screen=True, window_size=list(WINDOW_SIZE))
+    try:
+        plotter.set_background("white")
+        bar = dict(title=picture.bar_title, color="black", vertical=True, position_x=0.84, position_y=0.12,
+                   width=0.07, height=0.76, title_font_size=22, label_font_size=18, n_labels=6, fmt="%.3g")
+        if picture.above_color is not None:
+            bar["above_label"] = "above"
+        plotter.add_mesh(surface, scalars=picture.scalars, cmap=picture.cmap, clim=picture.clim,
+                         above_color=picture.above_color, scalar_bar_args=bar, log_scale=picture.log_scale, show_edges=False, lighting=False)
+        if picture.outline_where is not None:
+            marked = grid.threshold(0.5, scalars=picture.outline_where)
+            if marked.n_cells:
+                edges = marked.extract_surface(nonlinear_subdivision=3).extract_feature_edges(
+                    boundary_edges=True, feature_edges=False, manifold_edges=False, non_manifold_edges=False)
+                plotter.add_mesh(edges, color="black", line_width=1.5)
+        if picture.arrows is not None:
+            points, vectors = picture.arrows
+            cloud = pv.PolyData(np.column_stack([points[:, :2], np.full(len(points), 2 * _LIFT)]))
+            cloud["vectors"] = vectors
+            longest = float(np.linalg.norm(vectors, axis=1).max()) or 1.0
+            size = float(np.ptp(points[:, 0])) if len(points) else 1.0
+            glyphs = cloud.glyph(orient="vectors", scale="vectors", factor=0.06 * size / longest,
+                                 geom=pv.Arrow(tip_length=0.35, tip_radius=0.12, shaft_radius=0.04))
+            plotter.add_mesh(glyphs, color="white", lighting=False)
+        plotter.add_mesh(_lines(boundary), color="black", line_width=2.5)
+        plotter.add_text(picture.title, position="upper_edge", font_size=11, color="black")
+        plotter.view_xy()
+        plotter.enable_parallel_projection()
+        plotter.reset_camera(bounds=surface.bounds)
+        plotter.camera.zoom(1.25)
+        # leave room for the colour bar on the right
+        plotter.camera.focal_point = np.array(plotter.camera.focal_point) + [0.12 * np.ptp(surface.points[:, 0]), 0, 0]
+        plotter.camera.position = np.array(plotter.camera.position) + [0.12 * np.ptp(surface.points[:, 0]), 0, 0]
+        path = Path(directory) / picture.filename
+        plotter.screenshot(str(path))
+    finally:
+        plotter.close()
+    return path
+
+
+def _collective(comm: MPI.Comm, draw: Callable[[], list[Path]]) -> list[Path]:
+    """``draw`` on rank 0; its paths (or its error, as :class:`RenderError`) on every rank, so a
+    failure on rank 0 never leaves the other ranks waiting."""
+    paths, error = None, None
+    if comm.rank == 0:
+        try:
+            paths = draw()
+        except Exception as exc:  # noqa: BLE001  -- reported on every rank
+            error = f"{type(exc).__name__}: {exc}"
+    paths, error = comm.bcast((paths, error), root=0)
+    if error is not None:
+        raise RenderError(f"rendering failed: {error}")
+    return paths
+
+
+def _gather(comm: MPI.Comm, item: Any) -> list | None:
+    return comm.gather(item, root=0)
+
+
+def _case_label(p: CaseParameters) -> str:
+    names = [n for n, (a, r) in STUDY_CASES.items() if (a, r) == (p.a_over_b, p.r_over_b)]
+    case = f"case {names[0]}, " if names else ""
+    medium = p.medium + (f", l/b = {p.l_over_b:g}" if p.medium == "hypoplastic" and p.l_over_b else "")
+    return f"{case}a/b = {p.a_over_b:g}, r/b = {p.r_over_b:g}, {medium}, h = {p.h:g}"
+
+
+def _interpolated(expr: Any, V: dolfinx.fem.FunctionSpace) -> dolfinx.fem.Function:
+    f = dolfinx.fem.Function(V)
+    f.interpolate(dolfinx.fem.Expression(expr, V.element.interpolation_points()))
+    f.x.scatter_forward()
+    return f
+
+
+def _strain_rate_norm(case: SolvedCase) -> tuple[dolfinx.fem.Function, str, str]:
+    """‖D‖ of the increment (with Δε33 and δ of the hypoplastic medium), or λ (nonlocal), on P2 /
+    DG2, over d/b; the name of the quantity and a description for the title."""
+    problem = case.problem
+    medium = problem.medium
+    scale = problem.d / problem.geometry.b
+    mesh = problem.mesh
+    if isinstance(medium, Hypoplastic) and medium.nonlocal_:
+        V = dolfinx.fem.functionspace(mesh, ("Lagrange", 2))
+        return _interpolated(problem.extras[1] / scale, V), "lambda/(d/b)", "nonlocal norm lambda of the increment"
+    V = dolfinx.fem.functionspace(mesh, ("DG", 2))
+    if isinstance(medium, Hypoplastic):
+        norm = medium.local_norm(problem.grad_du, problem.extras[0])  # with d33 and delta
+        what = "||D|| = sqrt(tr D^2 + delta^2) of the increment (with D33)"
+    else:
+        D = ufl.sym(problem.grad_du)
+        norm = ufl.sqrt(ufl.inner(D, D))
+        what = "||D|| = sqrt(tr D^2) of the increment"
+    return _interpolated(norm / scale, V), "||D||/(d/b)", what
+
+
+def render_case(case: SolvedCase, directory: Path) -> list[Path]:
+    """PNGs of a solved case on its mesh, in ``directory`` (collective; rank 0 draws, every rank
+    returns the paths):
+
+    * ``du_mesh.png``: |Δu|/d on the P2 mesh, Δu as arrows;
+    * ``strain_rate_norm.png``: ‖D‖/(d/b) of the increment (the medium's regularised norm with
+      Δε33), or λ/(d/b) for the nonlocal medium, on a logarithmic scale;
+    * ``ellipticity.png`` (hypoplastic media): per cell min det A/σ33², a diverging map centred at
+      0 (red: lost), with the lost cells outlined.
+
+    Raises :class:`RenderError` on every rank if drawing fails."""
+    problem = case.problem
+    mesh, comm = problem.mesh, problem.mesh.comm
+    label = _case_label(case.parameters)
+    k = case.summary.get("reduction_coefficient")
+    k_text = f", k = {k:.5f}" if k is not None else ""
+
+    du = problem.increment()
+    du.x.scatter_forward()
+    values = du.x.array.reshape(-1, 2)
+    speed = np.linalg.norm(values, axis=1) / problem.d
+    n_owned = problem.V.dofmap.index_map.size_local
+    x_owned = problem.V.tabulate_dof_coordinates()[:n_owned]
+    arrows = (x_owned, np.hstack([values[:n_owned] / problem.d, np.zeros((n_owned, 1))]))
+    du_piece = _space_piece(problem.V, speed=speed)
+
+    norm, norm_name, norm_what = _strain_rate_norm(case)
+    norm_piece = _space_piece(norm.function_space, norm=np.maximum(norm.x.array, 1e-12))
+
+    ellipticity_piece = None
+    if case.ellipticity is not None:
+        min_det = case.ellipticity.min_det
+        cells = np.arange(_owned_cells(mesh), dtype=np.int32)
+        det = min_det.x.array[min_det.function_space.dofmap.list[cells, 0]]
+        ellipticity_piece = _mesh_piece(mesh, min_det=det, lost=(det <= 0).astype(float))
+
+    gathered = _gather(comm, (du_piece, arrows, norm_piece, ellipticity_piece, _boundary_lines(mesh)))
+
+    def draw() -> list[Path]:
+        du_pieces, arrow_parts, norm_pieces, ell_pieces, lines = zip(*gathered)
+        boundary = np.concatenate(lines)
+        points = np.concatenate([a[0] for a in arrow_parts])
+        vectors = np.concatenate([a[1] for a in arrow_parts])
+        pick = np.random.default_rng(0).permutation(len(points))[:min(len(points), 700)]
+        pictures = [
+            _Picture("du_mesh.png", list(du_pieces), "speed", "|du| / d",
+                     f"increment |du|/d, arrows du\n{label}{k_text}", arrows=(points[pick], vectors[pick])),
+            _Picture("strain_rate_norm.png", list(norm_pieces), "norm", f"{norm_name} (log)",
+                     f"{norm_what}, over d/b\n{label}{k_text}", cmap="magma", log_scale=True),
+        ]
+        if ell_pieces[0] is not None:
+            det = np.concatenate([p.cell_data["min_det"] for p in ell_pieces])
+            # centred at 0, the lost side in full: clipped at the most negative value (positive
+            # values are often 10-100 times larger and would wash the lost region out)
+            bound = float(-det.min()) if det.min() < 0 else float(np.median(det))
+            bound = bound or 1.0
+            clipped = det.max() > bound
+            lost = case.ellipticity.lost_fraction
+            pictures.append(
+                _Picture("ellipticity.png", list(ell_pieces), "min_det", "min det A / sigma33^2",
+                         f"ellipticity, per cell min over n of det A(n) / sigma33^2: red < 0 lost (outlined), "
+                         f"lost area {100 * lost:.3g} %\n{label}{k_text}"
+                         + (f"\ncolours clipped at +{bound:.3g} (largest value {det.max():.3g})" if clipped else ""),
+                         cmap="RdBu", clim=(-bound, bound), outline_where="lost",
+                         above_color="#052060" if clipped else None))
+        return [_draw(p, boundary, directory) for p in pictures]
+
+    return _collective(comm, draw)
+
+
+def render_run_state(driver: "LoadStepDriver", directory: Path) -> list[Path]:
+    """PNGs of the state at the driver's current step, in ``directory`` (collective; rank 0 draws,
+    every rank returns the paths): ``void_ratio.png`` (e) and ``trace_sigma.png`` (tr σ, kPa), the
+    quadrature state L²-projected onto DG1 (:class:`hypoflow.state.StateProjection`).  The viscous
+    medium has no state: returns ``[]``.  Raises :class:`RenderError` on every rank if drawing fails."""
+    if driver.state is None:
+        return []
+    from hypoflow.state import StateProjection
+
+    projection = StateProjection(driver.state)
+    try:
+        sigma_kpa, void_ratio = projection.update()
+        sigma_kpa.x.scatter_forward()
+        void_ratio.x.scatter_forward()
+        s = sigma_kpa.x.array.reshape(-1, 4)
+        trace = s[:, 0] + s[:, 1] + s[:, 3]
+        V = void_ratio.function_space
+        piece = _space_piece(V, e=void_ratio.x.array.copy(), trace=trace.copy())
+    finally:
+        projection.destroy()
+    mesh, comm = driver.mesh, driver.comm
+    p = driver.parameters
+    where = f"step {driver.step_index}, {driver.frame} frame\n{_case_label(p)}"
+    gathered = _gather(comm, (piece, _boundary_lines(mesh)))
+
+    def draw() -> list[Path]:
+        pieces, lines = zip(*gathered)
+        boundary = np.concatenate(lines)
+        pictures = [
+            _Picture("void_ratio.png", list(pieces), "e", "e", f"void ratio e, {where}", cmap="viridis"),
+            _Picture("trace_sigma.png", list(pieces), "trace", "tr sigma, kPa", f"tr sigma (kPa, < 0: compression), "
+                     f"{where}", cmap="viridis"),
+        ]
+        return [_draw(p, boundary, directory) for p in pictures]
+
+    return _collective(comm, draw)

@@ -45,8 +45,10 @@ __all__ = ["RenderError", "render_case", "render_run_state"]
 
 #: pixels of every picture
 WINDOW_SIZE = (1200, 1000)
-#: height above the plane z = 0 of what is drawn over a field (lines, arrows): no z-fighting
-_LIFT = 1e-3
+#: height above the plane z = 0 of the outlines (over the field and the arrows' thickness)
+_LIFT = 0.05
+#: arrows on a regular grid of this many points across the width
+ARROWS_ACROSS = 24
 
 
 class RenderError(HypoflowError):
@@ -226,11 +228,11 @@ def _draw(picture: _Picture, boundary: np.ndarray, directory: Path) -> Path:
                 plotter.add_mesh(edges, color="black", line_width=1.5)
         if picture.arrows is not None:
             points, vectors = picture.arrows
-            cloud = pv.PolyData(np.column_stack([points[:, :2], np.full(len(points), 2 * _LIFT)]))
+            cloud = pv.PolyData(np.column_stack([points[:, :2], np.full(len(points), 0.2 * _LIFT)]))
             cloud["vectors"] = vectors
             longest = float(np.linalg.norm(vectors, axis=1).max()) or 1.0
-            size = float(np.ptp(points[:, 0])) if len(points) else 1.0
-            glyphs = cloud.glyph(orient="vectors", scale="vectors", factor=0.06 * size / longest,
+            spacing = float(np.ptp(surface.points[:, 0])) / ARROWS_ACROSS
+            glyphs = cloud.glyph(orient="vectors", scale="vectors", factor=0.9 * spacing / longest,
                                  geom=pv.Arrow(tip_length=0.35, tip_radius=0.12, shaft_radius=0.04))
             plotter.add_mesh(glyphs, color="white", lighting=False)
         plotter.add_mesh(_lines(boundary), color="black", line_width=2.5)
@@ -247,6 +249,20 @@ def _draw(picture: _Picture, boundary: np.ndarray, directory: Path) -> Path:
     finally:
         plotter.close()
     return path
+
+
+def _regular_subset(points: np.ndarray, across: int) -> np.ndarray:
+    """Indices of the points nearest to the nodes of a square grid of ``across`` nodes over the
+    points' width (grid nodes with no point within half a spacing are skipped)."""
+    from scipy.spatial import cKDTree
+
+    low, high = points.min(axis=0), points.max(axis=0)
+    spacing = (high[0] - low[0]) / across
+    gx = np.arange(low[0] + spacing / 2, high[0], spacing)
+    gy = np.arange(low[1] + spacing / 2, high[1], spacing)
+    nodes = np.stack(np.meshgrid(gx, gy), axis=-1).reshape(-1, 2)
+    distance, nearest = cKDTree(points).query(nodes)
+    return np.unique(nearest[distance < spacing / 2])
 
 
 def _collective(comm: MPI.Comm, draw: Callable[[], list[Path]]) -> list[Path]:
@@ -346,7 +362,7 @@ def render_case(case: SolvedCase, directory: Path) -> list[Path]:
         boundary = np.concatenate(lines)
         points = np.concatenate([a[0] for a in arrow_parts])
         vectors = np.concatenate([a[1] for a in arrow_parts])
-        pick = np.random.default_rng(0).permutation(len(points))[:min(len(points), 700)]
+        pick = _regular_subset(points[:, :2], ARROWS_ACROSS)
         pictures = [
             _Picture("du_mesh.png", list(du_pieces), "speed", "|du| / d",
                      f"increment |du|/d, arrows du\n{label}{k_text}", arrows=(points[pick], vectors[pick])),

@@ -24,6 +24,7 @@ import select
 import shutil
 import signal
 import subprocess
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
@@ -75,11 +76,12 @@ def ensure_display(timeout: float = 20.0) -> str:
     if executable is None:
         raise RenderError("no X display (DISPLAY is unset) and no Xvfb to start one: install xvfb")
     read, write = os.pipe()
+    log = tempfile.TemporaryFile()  # Xvfb's messages: a pipe nobody reads would block it
     try:
         _xvfb = subprocess.Popen(
-            [executable, "-displayfd", str(write), "-screen", "0", "1600x1400x24", "-nolisten", "tcp",
-             "-noreset"],
-            pass_fds=(write,), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+            [executable, "-displayfd", str(write), "-screen", "0", "1600x1400x24",
+             "-nolisten", "tcp", "-noreset"],
+            pass_fds=(write,), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=log,
             preexec_fn=_die_with_parent,
         )
     finally:
@@ -96,10 +98,13 @@ def ensure_display(timeout: float = 20.0) -> str:
         os.close(read)
     if not number.strip().isdigit():
         _xvfb.kill()
-        message = _xvfb.communicate()[1].decode(errors="replace").strip().splitlines()[-3:]
+        _xvfb.wait()
         _xvfb = None
+        log.seek(0)
+        message = log.read().decode(errors="replace").strip().splitlines()[-3:]
+        log.close()
         raise RenderError(f"Xvfb did not start within {timeout:g} s: {' / '.join(message)}")
-    _xvfb.stderr.close()
+    log.close()
     os.environ["DISPLAY"] = f":{number.decode().strip()}"
     return os.environ["DISPLAY"]
 
@@ -125,14 +130,16 @@ def _space_piece(V: dolfinx.fem.FunctionSpace, **point_data: np.ndarray) -> _Pie
     """The owned cells of a Lagrange space on its dof coordinates; ``point_data`` by local dof."""
     topology, cell_types, x = dolfinx.plot.vtk_mesh(V)
     n = _owned_cells(V.mesh)
-    return _Piece(topology.reshape(n, -1), cell_types, x, point_data={k: np.asarray(v) for k, v in point_data.items()})
+    point_data = {name: np.asarray(values) for name, values in point_data.items()}
+    return _Piece(topology.reshape(n, -1), cell_types, x, point_data=point_data)
 
 
 def _mesh_piece(mesh: dolfinx.mesh.Mesh, **cell_data: np.ndarray) -> _Piece:
     """The owned cells of the mesh on its (curved) geometry; ``cell_data`` by owned cell."""
     topology, cell_types, x = dolfinx.plot.vtk_mesh(mesh)
     n = _owned_cells(mesh)
-    return _Piece(topology.reshape(n, -1), cell_types, x, cell_data={k: np.asarray(v) for k, v in cell_data.items()})
+    cell_data = {name: np.asarray(values) for name, values in cell_data.items()}
+    return _Piece(topology.reshape(n, -1), cell_types, x, cell_data=cell_data)
 
 
 def _boundary_lines(mesh: dolfinx.mesh.Mesh) -> np.ndarray:
@@ -203,47 +210,90 @@ class _Picture:
     arrows: tuple[np.ndarray, np.ndarray] | None = None  # points, vectors
     outline_where: str | None = None  # cell array: draw the outline of the cells where it is > 0
     log_scale: bool = False
+    robust: bool = False  # colours over the 1st-99th percentile, beyond them above/below colours
+
+
+def _font_file() -> str | None:
+    """A TrueType font with Greek letters and ‖ (VTK's own fonts have neither): matplotlib's
+    DejaVu Sans; None (VTK's Arial) if it cannot be found."""
+    try:
+        from matplotlib import font_manager
+
+        return font_manager.findfont("DejaVu Sans", fallback_to_default=False)
+    except Exception:  # noqa: BLE001  -- only the look of the text depends on it
+        return None
+
+
+def _use_font(prop, font_file: str | None) -> None:
+    import vtk
+
+    if font_file is not None:
+        prop.SetFontFamily(vtk.VTK_FONT_FILE)
+        prop.SetFontFile(font_file)
 
 
 def _draw(picture: _Picture, boundary: np.ndarray, directory: Path) -> Path:
     import pyvista as pv
 
     ensure_display()
+    font_file = _font_file()
     grid = _grid(picture.pieces)
     surface = grid.extract_surface(nonlinear_subdivision=3)
+    width = float(np.ptp(surface.points[:, 0]))
     plotter = pv.Plotter(off_screen=True, window_size=list(WINDOW_SIZE))
     try:
         plotter.set_background("white")
-        bar = dict(title=picture.bar_title, color="black", vertical=True, position_x=0.84, position_y=0.12,
-                   width=0.07, height=0.76, title_font_size=22, label_font_size=18, n_labels=6, fmt="%.3g")
-        if picture.above_color is not None:
+        bar = dict(title=picture.bar_title, color="black", vertical=True, position_x=0.84,
+                   position_y=0.12, width=0.07, height=0.76, title_font_size=22, label_font_size=18,
+                   n_labels=6, fmt="%.3g")
+        clim, above, below = picture.clim, picture.above_color, None
+        if picture.robust:
+            values = surface[picture.scalars]
+            low, high = np.percentile(values, [1, 99])
+            if high > low:
+                clim = (float(low), float(high))
+                if values.max() > high:
+                    above = "#ff00ff"
+                if values.min() < low:
+                    below = "#00ffff"
+        if above is not None:
             bar["above_label"] = "above"
-        plotter.add_mesh(surface, scalars=picture.scalars, cmap=picture.cmap, clim=picture.clim,
-                         above_color=picture.above_color, scalar_bar_args=bar, log_scale=picture.log_scale, show_edges=False, lighting=False)
+        if below is not None:
+            bar["below_label"] = "below"
+        plotter.add_mesh(surface, scalars=picture.scalars, cmap=picture.cmap, clim=clim,
+                         above_color=above, below_color=below, scalar_bar_args=bar,
+                         log_scale=picture.log_scale, show_edges=False, lighting=False)
+        for scalar_bar in plotter.scalar_bars.values():
+            _use_font(scalar_bar.GetTitleTextProperty(), font_file)
+            _use_font(scalar_bar.GetLabelTextProperty(), font_file)
+            _use_font(scalar_bar.GetAnnotationTextProperty(), font_file)
         if picture.outline_where is not None:
             marked = grid.threshold(0.5, scalars=picture.outline_where)
             if marked.n_cells:
                 edges = marked.extract_surface(nonlinear_subdivision=3).extract_feature_edges(
-                    boundary_edges=True, feature_edges=False, manifold_edges=False, non_manifold_edges=False)
+                    boundary_edges=True, feature_edges=False, manifold_edges=False,
+                    non_manifold_edges=False)
+                edges.points[:, 2] = 0.5 * _LIFT
                 plotter.add_mesh(edges, color="black", line_width=1.5)
         if picture.arrows is not None:
             points, vectors = picture.arrows
             cloud = pv.PolyData(np.column_stack([points[:, :2], np.full(len(points), 0.2 * _LIFT)]))
             cloud["vectors"] = vectors
             longest = float(np.linalg.norm(vectors, axis=1).max()) or 1.0
-            spacing = float(np.ptp(surface.points[:, 0])) / ARROWS_ACROSS
-            glyphs = cloud.glyph(orient="vectors", scale="vectors", factor=0.9 * spacing / longest,
+            glyphs = cloud.glyph(orient="vectors", scale="vectors",
+                                 factor=0.9 * width / ARROWS_ACROSS / longest,
                                  geom=pv.Arrow(tip_length=0.35, tip_radius=0.12, shaft_radius=0.04))
             plotter.add_mesh(glyphs, color="white", lighting=False)
         plotter.add_mesh(_lines(boundary), color="black", line_width=2.5)
-        plotter.add_text(picture.title, position="upper_edge", font_size=11, color="black")
+        plotter.add_text(picture.title, position="upper_edge", font_size=11, color="black",
+                         font_file=font_file)
         plotter.view_xy()
         plotter.enable_parallel_projection()
         plotter.reset_camera(bounds=surface.bounds)
         plotter.camera.zoom(1.25)
-        # leave room for the colour bar on the right
-        plotter.camera.focal_point = np.array(plotter.camera.focal_point) + [0.12 * np.ptp(surface.points[:, 0]), 0, 0]
-        plotter.camera.position = np.array(plotter.camera.position) + [0.12 * np.ptp(surface.points[:, 0]), 0, 0]
+        shift = np.array([0.12 * width, 0.0, 0.0])  # room for the colour bar on the right
+        plotter.camera.focal_point = np.array(plotter.camera.focal_point) + shift
+        plotter.camera.position = np.array(plotter.camera.position) + shift
         path = Path(directory) / picture.filename
         plotter.screenshot(str(path))
     finally:
@@ -287,7 +337,8 @@ def _gather(comm: MPI.Comm, item: Any) -> list | None:
 def _case_label(p: CaseParameters) -> str:
     names = [n for n, (a, r) in STUDY_CASES.items() if (a, r) == (p.a_over_b, p.r_over_b)]
     case = f"case {names[0]}, " if names else ""
-    medium = p.medium + (f", l/b = {p.l_over_b:g}" if p.medium == "hypoplastic" and p.l_over_b else "")
+    nonlocal_ = p.medium == "hypoplastic" and p.l_over_b
+    medium = p.medium + (f", ℓ/b = {p.l_over_b:g}" if nonlocal_ else "")
     return f"{case}a/b = {p.a_over_b:g}, r/b = {p.r_over_b:g}, {medium}, h = {p.h:g}"
 
 
@@ -299,44 +350,47 @@ def _interpolated(expr: Any, V: dolfinx.fem.FunctionSpace) -> dolfinx.fem.Functi
 
 
 def _strain_rate_norm(case: SolvedCase) -> tuple[dolfinx.fem.Function, str, str]:
-    """‖D‖ of the increment (with Δε33 and δ of the hypoplastic medium), or λ (nonlocal), on P2 /
-    DG2, over d/b; the name of the quantity and a description for the title."""
+    """‖D‖ of the increment (the hypoplastic medium's, with Δε33 and δ), or λ (nonlocal),
+    over d/b, on P2 (λ, exact) or DG2; the colour bar's title and the title's description."""
     problem = case.problem
     medium = problem.medium
     scale = problem.d / problem.geometry.b
     mesh = problem.mesh
     if isinstance(medium, Hypoplastic) and medium.nonlocal_:
         V = dolfinx.fem.functionspace(mesh, ("Lagrange", 2))
-        return _interpolated(problem.extras[1] / scale, V), "lambda/(d/b)", "nonlocal norm lambda of the increment"
+        return (_interpolated(problem.extras[1] / scale, V), "λ / (d/b)",
+                "nonlocal norm λ of the increment (λ − ℓ²Δλ = ‖D‖)")
     V = dolfinx.fem.functionspace(mesh, ("DG", 2))
     if isinstance(medium, Hypoplastic):
-        norm = medium.local_norm(problem.grad_du, problem.extras[0])  # with d33 and delta
-        what = "||D|| = sqrt(tr D^2 + delta^2) of the increment (with D33)"
+        norm = medium.local_norm(problem.grad_du, problem.extras[0])  # with D33 and δ
+        what = "‖D‖ = √(tr D² + δ²) of the increment (D33 = Δε33 included)"
     else:
         D = ufl.sym(problem.grad_du)
         norm = ufl.sqrt(ufl.inner(D, D))
-        what = "||D|| = sqrt(tr D^2) of the increment"
-    return _interpolated(norm / scale, V), "||D||/(d/b)", what
+        what = "‖D‖ = √(tr D²) of the increment"
+    return _interpolated(norm / scale, V), "‖D‖ / (d/b)", what
 
 
-def render_case(case: SolvedCase, directory: Path) -> list[Path]:
+def render_case(case: SolvedCase, directory: Path, du: dolfinx.fem.Function | None = None
+                ) -> list[Path]:
     """PNGs of a solved case on its mesh, in ``directory`` (collective; rank 0 draws, every rank
     returns the paths):
 
     * ``du_mesh.png``: |Δu|/d on the P2 mesh, Δu as arrows;
-    * ``strain_rate_norm.png``: ‖D‖/(d/b) of the increment (the medium's regularised norm with
-      Δε33), or λ/(d/b) for the nonlocal medium, on a logarithmic scale;
-    * ``ellipticity.png`` (hypoplastic media): per cell min det A/σ33², a diverging map centred at
-      0 (red: lost), with the lost cells outlined.
+    * ``strain_rate_norm.png``: ‖D‖/(d/b) of the increment (the medium's regularised norm, with
+      Δε33), or λ/(d/b) for the nonlocal medium (where the shear bands are), log scale;
+    * ``ellipticity.png`` (hypoplastic media only): per cell min det A/σ33², a diverging map
+      centred at 0 (red: lost), the lost cells outlined.
 
-    Raises :class:`RenderError` on every rank if drawing fails."""
+    ``du`` is ``case.problem.increment()`` if already computed.  Raises :class:`RenderError`
+    on every rank if drawing fails."""
     problem = case.problem
     mesh, comm = problem.mesh, problem.mesh.comm
     label = _case_label(case.parameters)
     k = case.summary.get("reduction_coefficient")
     k_text = f", k = {k:.5f}" if k is not None else ""
 
-    du = problem.increment()
+    du = problem.increment() if du is None else du
     du.x.scatter_forward()
     values = du.x.array.reshape(-1, 2)
     speed = np.linalg.norm(values, axis=1) / problem.d
@@ -355,7 +409,8 @@ def render_case(case: SolvedCase, directory: Path) -> list[Path]:
         det = min_det.x.array[min_det.function_space.dofmap.list[cells, 0]]
         ellipticity_piece = _mesh_piece(mesh, min_det=det, lost=(det <= 0).astype(float))
 
-    gathered = _gather(comm, (du_piece, arrows, norm_piece, ellipticity_piece, _boundary_lines(mesh)))
+    gathered = _gather(comm, (du_piece, arrows, norm_piece, ellipticity_piece,
+                              _boundary_lines(mesh)))
 
     def draw() -> list[Path]:
         du_pieces, arrow_parts, norm_pieces, ell_pieces, lines = zip(*gathered)
@@ -364,36 +419,46 @@ def render_case(case: SolvedCase, directory: Path) -> list[Path]:
         vectors = np.concatenate([a[1] for a in arrow_parts])
         pick = _regular_subset(points[:, :2], ARROWS_ACROSS)
         pictures = [
-            _Picture("du_mesh.png", list(du_pieces), "speed", "|du| / d",
-                     f"increment |du|/d, arrows du\n{label}{k_text}", arrows=(points[pick], vectors[pick])),
-            _Picture("strain_rate_norm.png", list(norm_pieces), "norm", f"{norm_name} (log)",
+            _Picture("du_mesh.png", list(du_pieces), "speed", "|Δu| / d",
+                     f"increment |Δu|/d, arrows Δu\n{label}{k_text}",
+                     arrows=(points[pick], vectors[pick])),
+            _Picture("strain_rate_norm.png", list(norm_pieces), "norm", f"{norm_name}, log",
                      f"{norm_what}, over d/b\n{label}{k_text}", cmap="magma", log_scale=True),
         ]
         if ell_pieces[0] is not None:
             det = np.concatenate([p.cell_data["min_det"] for p in ell_pieces])
-            # centred at 0, the lost side in full: clipped at the most negative value (positive
-            # values are often 10-100 times larger and would wash the lost region out)
+            # centred at 0 with the lost side in full: clipped at the most negative value (the
+            # positive values are often 10-100 times larger and would wash the lost region out)
             bound = float(-det.min()) if det.min() < 0 else float(np.median(det))
             bound = bound or 1.0
             clipped = det.max() > bound
             lost = case.ellipticity.lost_fraction
+            title = (f"ellipticity, per cell min over n of det A(n)/σ33²: red < 0 lost "
+                     f"(outlined), lost area {100 * lost:.3g} %\n{label}{k_text}")
+            if clipped:
+                title += f"\ncolours clipped at +{bound:.3g} (largest value {det.max():.3g})"
             pictures.append(
-                _Picture("ellipticity.png", list(ell_pieces), "min_det", "min det A / sigma33^2",
-                         f"ellipticity, per cell min over n of det A(n) / sigma33^2: red < 0 lost (outlined), "
-                         f"lost area {100 * lost:.3g} %\n{label}{k_text}"
-                         + (f"\ncolours clipped at +{bound:.3g} (largest value {det.max():.3g})" if clipped else ""),
-                         cmap="RdBu", clim=(-bound, bound), outline_where="lost",
+                _Picture("ellipticity.png", list(ell_pieces), "min_det", "min det A / σ33²",
+                         title, cmap="RdBu", clim=(-bound, bound), outline_where="lost",
                          above_color="#052060" if clipped else None))
         return [_draw(p, boundary, directory) for p in pictures]
 
     return _collective(comm, draw)
 
 
+def _extremes(pieces: list[_Piece], name: str) -> str:
+    values = np.concatenate([p.point_data[name] for p in pieces])
+    return (f"\ncolours: 1st to 99th percentile; all values {values.min():.4g} to {values.max():.4g}"
+            " (DG1 projection)")
+
+
 def render_run_state(driver: "LoadStepDriver", directory: Path) -> list[Path]:
-    """PNGs of the state at the driver's current step, in ``directory`` (collective; rank 0 draws,
-    every rank returns the paths): ``void_ratio.png`` (e) and ``trace_sigma.png`` (tr σ, kPa), the
-    quadrature state L²-projected onto DG1 (:class:`hypoflow.state.StateProjection`).  The viscous
-    medium has no state: returns ``[]``.  Raises :class:`RenderError` on every rank if drawing fails."""
+    """PNGs of the state at the driver's current step, in ``directory`` (collective; rank 0
+    draws, every rank returns the paths): ``void_ratio.png`` (e) and ``trace_sigma.png``
+    (tr σ, kPa), the quadrature state L²-projected onto DG1
+    (:class:`hypoflow.state.StateProjection`), on the current mesh (moved, in the Lagrangian
+    frame).  The viscous medium has no state: returns ``[]``.  Raises :class:`RenderError` on
+    every rank if drawing fails."""
     if driver.state is None:
         return []
     from hypoflow.state import StateProjection
@@ -403,24 +468,24 @@ def render_run_state(driver: "LoadStepDriver", directory: Path) -> list[Path]:
         sigma_kpa, void_ratio = projection.update()
         sigma_kpa.x.scatter_forward()
         void_ratio.x.scatter_forward()
-        s = sigma_kpa.x.array.reshape(-1, 4)
+        s = sigma_kpa.x.array.reshape(-1, 4)  # sigma11, sigma22, sigma12, sigma33
         trace = s[:, 0] + s[:, 1] + s[:, 3]
-        V = void_ratio.function_space
-        piece = _space_piece(V, e=void_ratio.x.array.copy(), trace=trace.copy())
+        piece = _space_piece(void_ratio.function_space, e=void_ratio.x.array.copy(), trace=trace)
     finally:
         projection.destroy()
     mesh, comm = driver.mesh, driver.comm
-    p = driver.parameters
-    where = f"step {driver.step_index}, {driver.frame} frame\n{_case_label(p)}"
+    where = f"step {driver.step_index}, {driver.frame} frame\n{_case_label(driver.parameters)}"
     gathered = _gather(comm, (piece, _boundary_lines(mesh)))
 
     def draw() -> list[Path]:
         pieces, lines = zip(*gathered)
         boundary = np.concatenate(lines)
         pictures = [
-            _Picture("void_ratio.png", list(pieces), "e", "e", f"void ratio e, {where}", cmap="viridis"),
-            _Picture("trace_sigma.png", list(pieces), "trace", "tr sigma, kPa", f"tr sigma (kPa, < 0: compression), "
-                     f"{where}", cmap="viridis"),
+            _Picture("void_ratio.png", list(pieces), "e", "e",
+                     f"void ratio e, {where}{_extremes(pieces, 'e')}", robust=True),
+            _Picture("trace_sigma.png", list(pieces), "trace", "tr σ, kPa",
+                     f"tr σ, kPa (< 0: compression), {where}{_extremes(pieces, 'trace')}",
+                     robust=True),
         ]
         return [_draw(p, boundary, directory) for p in pictures]
 

@@ -66,11 +66,28 @@ def _die_with_parent() -> None:  # runs in the child between fork and exec
     libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
 
 
+def _can_open(display: str) -> bool:
+    """Whether Xlib can connect to ``display`` (a stale DISPLAY would make VTK fail)."""
+    try:
+        xlib = ctypes.CDLL("libX11.so.6")
+    except OSError:
+        return True  # let VTK try and report
+    xlib.XOpenDisplay.restype = ctypes.c_void_p
+    xlib.XOpenDisplay.argtypes = [ctypes.c_char_p]
+    xlib.XCloseDisplay.argtypes = [ctypes.c_void_p]
+    handle = xlib.XOpenDisplay(display.encode())
+    if not handle:
+        return False
+    xlib.XCloseDisplay(handle)
+    return True
+
+
 def ensure_display(timeout: float = 20.0) -> str:
-    """An X display for VTK's render window: ``DISPLAY`` if set, else a private ``Xvfb`` started
-    now (once per process) and ended with the process.  Returns the display's name."""
+    """An X display for VTK's render window: ``DISPLAY`` if set and reachable, else a private
+    ``Xvfb`` started now (once per process), which ends with the process; ``DISPLAY`` is set to
+    it.  Returns the display's name."""
     global _xvfb
-    if os.environ.get("DISPLAY"):
+    if os.environ.get("DISPLAY") and _can_open(os.environ["DISPLAY"]):
         return os.environ["DISPLAY"]
     executable = shutil.which("Xvfb")
     if executable is None:

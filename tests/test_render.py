@@ -107,3 +107,10 @@ def test_plot_core_angle(tmp_path: Path) -> None:
     path = tmp_path / "core_angle.png"
     plot_core_angle(results, path)
     assert_picture(path, size=None, min_colours=20)
+
+
+def test_stale_display_is_not_used() -> None:
+    """A DISPLAY nobody serves is detected (a private Xvfb is started instead of VTK failing)."""
+    from hypoflow.render import _can_open
+
+    assert not _can_open(":54321")

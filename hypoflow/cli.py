@@ -467,6 +467,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"PETSc options ({_PETSC_PREFIX}...) are for 'solve', 'run' and 'sweep' only")
     args.petsc = petsc
     run: Callable[[argparse.Namespace], int] = args.run
+    from hypoflow import interrupt
+
+    interrupt.install()
     try:
         return run(args)
     except HypoflowError as exc:
@@ -480,9 +483,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"hypoflow {args.command}: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:  # noqa: BLE001 - a defect: one line, and no rank left waiting
+        if interrupt.received():  # Ctrl-C inside PETSc arrives as a PETSc error
+            if _rank() == 0:
+                print(f"hypoflow {args.command}: interrupted", file=sys.stderr)
+            _abort_others(130)
+            return 130
         if os.environ.get("HYPOFLOW_TRACEBACK"):
             raise
-        print(f"hypoflow {args.command}: internal error (rank {_rank()}): {type(exc).__name__}: {exc} "
+        first_line = (str(exc).splitlines() or [""])[0]
+        print(f"hypoflow {args.command}: internal error (rank {_rank()}): {type(exc).__name__}: {first_line} "
               "(HYPOFLOW_TRACEBACK=1 shows where; please report it)", file=sys.stderr)
         _abort_others(3)
         return 3

@@ -7,18 +7,33 @@ result directory that looks finished.
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import dolfinx
 import dolfinx.io
 import numpy as np
+from mpi4py import MPI
 
 from hypoflow import strictjson
 from hypoflow.case import SolvedCase
 from hypoflow.collective import on_rank0
+from hypoflow.render import RenderError, render_case
 from hypoflow.resultdir import ResultDirectory
 
-__all__ = ["plot_increment", "write_case", "write_json"]
+__all__ = ["plot_increment", "render_pictures", "write_case", "write_json"]
+
+
+def render_pictures(render, *args) -> list[Path]:
+    """``render(*args)`` (a collective function of :mod:`hypoflow.render`); without an X server
+    the result files go on without their pictures, with a warning (every rank meets the
+    :class:`RenderError` alike)."""
+    try:
+        return render(*args)
+    except RenderError as exc:
+        if MPI.COMM_WORLD.rank == 0:
+            print(f"hypoflow: warning: no field pictures: {exc}", file=sys.stderr)
+        return []
 
 
 def write_json(path: Path, value) -> None:
@@ -104,4 +119,5 @@ def write_case(case: SolvedCase, out: Path | ResultDirectory) -> None:
         du = case.problem.increment()
         _fields(case, du, partial)
         plot_increment(case, partial / "du.png", du)
+        render_pictures(render_case, case, partial, du)
         on_rank0(comm, write_json, partial / "summary.json", case.summary)

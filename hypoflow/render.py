@@ -356,7 +356,7 @@ def _case_label(p: CaseParameters) -> str:
     case = f"case {names[0]}, " if names else ""
     nonlocal_ = p.medium == "hypoplastic" and p.l_over_b
     medium = p.medium + (f", ℓ/b = {p.l_over_b:g}" if nonlocal_ else "")
-    return f"{case}a/b = {p.a_over_b:g}, r/b = {p.r_over_b:g}, {medium}, h = {p.h:g}"
+    return f"{case}a/b = {p.a_over_b:g}, r/b = {'none' if p.r_over_b is None else format(p.r_over_b, 'g')}, {medium}, h = {p.h:g}"
 
 
 def _interpolated(expr: Any, V: dolfinx.fem.FunctionSpace) -> dolfinx.fem.Function:

@@ -21,7 +21,9 @@ from hypoflow.driver import LoadStepDriver, RunControls
 from hypoflow.collective import on_rank0
 from hypoflow.errors import HypoflowError, InputError, Interrupted
 from hypoflow.geometry import build_mesh
-from hypoflow.output import write_json
+from hypoflow.interrupt import StopBetweenSteps
+from hypoflow.output import render_pictures, write_json
+from hypoflow.render import render_run_state
 from hypoflow.resultdir import ResultDirectory
 from hypoflow.series import TimeSeries, plot_step_log, write_step_log
 
@@ -98,6 +100,7 @@ def run(p: CaseParameters, controls: RunControls, out: Path, restart: Path | Non
                 driver.restore(store.last_step)
             stopped = _advance(driver, controls, store, records, partial, progress and comm.rank == 0)
             summary = _summary(driver, controls, records, stopped, restart)
+            render_pictures(render_run_state, driver, partial)
             summary["wall_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
             on_rank0(comm, _write_results, p, controls, records, summary, partial)
         except BaseException:
@@ -113,26 +116,29 @@ def _advance(driver: LoadStepDriver, controls: RunControls, store: CheckpointSto
     series.write(driver.step_index)
     bar = _progress(controls.steps, driver.step_index, progress)
     try:
-        while driver.step_index < controls.steps:
-            record = driver.step().as_dict()
-            records.append(record)
-            n = record["step"]
-            series.write(n)
-            steady = (controls.steady_tol is not None and record["steadiness_max"] is not None
-                      and record["steadiness_max"] < controls.steady_tol)
-            if n % controls.checkpoint_every == 0 or n == controls.steps or steady:
-                store.write(n, driver.checkpoint_functions(), records)
-            bar.set_postfix(omega=f"{record['omega']:.4e}", newton=record["newton_iterations"],
-                            steadiness="-" if record["steadiness_max"] is None else f"{record['steadiness_max']:.3g}")
-            bar.update(1)
-            if steady:
-                return "steady"
+        with StopBetweenSteps() as stop:
+            while driver.step_index < controls.steps:
+                record = driver.step().as_dict()
+                records.append(record)
+                n = record["step"]
+                series.write(n)
+                steady = (controls.steady_tol is not None and record["steadiness_max"] is not None
+                          and record["steadiness_max"] < controls.steady_tol)
+                interrupted = stop.requested(driver.comm)
+                if n % controls.checkpoint_every == 0 or n == controls.steps or steady or interrupted:
+                    store.write(n, driver.checkpoint_functions(), records)
+                bar.set_postfix(omega=f"{record['omega']:.4e}", newton=record["newton_iterations"],
+                                steadiness="-" if record["steadiness_max"] is None else f"{record['steadiness_max']:.3g}")
+                bar.update(1)
+                if interrupted:
+                    raise Interrupted(f"interrupted after step {n}")
+                if steady:
+                    return "steady"
         return "steps"
     except (HypoflowError, KeyboardInterrupt) as exc:
         # the step log of what was done, beside the checkpoints it can restart from
         on_rank0(driver.comm, write_step_log, records, partial)
-        what = (Interrupted(f"interrupted after step {records[-1]['step'] if records else driver.step_index}")
-                if isinstance(exc, KeyboardInterrupt) else exc)
+        what = Interrupted(f"interrupted during step {driver.step_index + 1}") if isinstance(exc, KeyboardInterrupt) else exc
         raise type(what)(f"{what}; last good checkpoint: step {store.last_step} in {store.directory} "
                          f"(continue with --restart {partial})") from None
     finally:

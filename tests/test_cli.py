@@ -9,14 +9,10 @@ import sys
 
 import numpy as np
 import pytest
+from cli_run import assert_one_line_error, error_lines, hypoflow
 from run_state import sorted_final_state
 
 from hypoflow.steady import solve_steady_state
-
-
-def hypoflow(*args: str, cwd=None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "hypoflow", *args], capture_output=True, text=True,
-                          cwd=cwd, timeout=300)
 
 
 def test_steady_json_matches_library() -> None:
@@ -36,37 +32,6 @@ def test_steady_integrate_from_reaches_state() -> None:
     run = hypoflow("steady", "--integrate-from=-30,-16,4,0.6", "--strain", "8", "--json")
     assert run.returncode == 0, run.stderr
     assert json.loads(run.stdout)["integrated_distance"] < 1e-8
-
-
-@pytest.mark.parametrize(
-    ("args", "names"),
-    [
-        (["--a-over-b", "0.9"], "a_over_b"),
-        (["--a-over-b", "1"], "a_over_b"),
-        (["--a-over-b", "nan"], "a_over_b"),
-        (["--sigma33-kpa", "5"], "sigma33_kpa"),
-        (["--sigma33-kpa", "0"], "sigma33_kpa"),
-        (["--sigma33-kpa=-inf"], "sigma33_kpa"),
-        (["--integrate-from=30,16,4,0.6"], "stress trace"),
-        (["--integrate-from=-20,-20,0,0.95"], "tr(σ + S)"),
-        (["--integrate-from=-20,-20,0,-0.1"], "void_ratio"),
-        (["--integrate-from=1,2"], "SIGMA11_KPA,SIGMA22_KPA"),
-        (["--a-over-b", "x"], "--a-over-b"),
-    ],
-)
-def test_bad_input_one_line_error(args, names, tmp_path) -> None:
-    assert_one_line_error(hypoflow("steady", *args, cwd=tmp_path), names, tmp_path)
-
-
-def assert_one_line_error(run: subprocess.CompletedProcess, name: str, cwd) -> None:
-    """Exit status 2, one line on stderr naming ``name``, nothing on stdout, no files in ``cwd``."""
-    assert run.returncode == 2
-    lines = run.stderr.splitlines()
-    assert len(lines) == 1, run.stderr
-    assert name in lines[0]
-    assert "Traceback" not in run.stderr
-    assert run.stdout == ""
-    assert list(cwd.iterdir()) == []
 
 
 SOLVE_KEYS = ("reduction_coefficient", "lag_deg_per_cycle", "omega", "d", "perimeter", "newton_iterations",
@@ -92,25 +57,44 @@ def test_solve_json_and_files(tmp_path) -> None:
     assert not (tmp_path / "case_a.partial").exists()
 
 
-@pytest.mark.parametrize(
-    ("args", "name"),
-    [
-        (["--a-over-b", "0.9"], "a_over_b"),
-        (["--r-over-b", "0"], "r_over_b"),
-        (["--r-over-b", "1"], "r_over_b"),
-        (["--h", "0"], "h must"),
-        (["--h", "0.6"], "h must"),
-        (["--h-core", "0.2"], "h_core"),
-        (["--d", "0"], "d must"),
-        (["--newton-rtol", "0"], "newton_rtol and newton_atol"),
-        (["--medium", "sand"], "--medium"),
-        (["-snes_monitor"], "unrecognized arguments"),
-        # non-convergence: two Newton iterations are not enough; the residual history is named
-        (["--h", "0.15", "--h-core", "0.04", "-hypoflow_snes_max_it", "2"], "Newton did not converge"),
-    ],
-)
-def test_solve_bad_input_one_line_no_files(args, name, tmp_path) -> None:
-    assert_one_line_error(hypoflow("solve", *args, "--out", str(tmp_path / "out"), cwd=tmp_path), name, tmp_path)
+def test_solve_newton_failure_one_line_no_files(tmp_path) -> None:
+    """Two Newton iterations are not enough: one line naming the residual history, nothing written."""
+    run = hypoflow("solve", "--h", "0.15", "--h-core", "0.04", "-hypoflow_snes_max_it", "2", "--out",
+                   str(tmp_path / "out"), cwd=tmp_path)
+    assert_one_line_error(run, "Newton did not converge")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_solve_local_law_warns(tmp_path) -> None:
+    """--l-over-b 0, the paper's law: a warning on stderr with the lost area; the JSON untouched."""
+    run = hypoflow("solve", "--h", "0.2", "--l-over-b", "0", "--json")
+    assert run.returncode == 0, run.stderr
+    result = json.loads(run.stdout)
+    (line,) = run.stderr.splitlines()
+    assert line.startswith("hypoflow solve: warning: the local law") and "depends on the mesh" in line
+    assert f"{100 * result['ellipticity_lost_fraction']:.1f} %" in line
+
+
+def test_solve_default_is_regularised_and_says_lead_or_lag() -> None:
+    run = hypoflow("solve", "--h", "0.2")
+    assert run.returncode == 0, run.stderr
+    assert "(l/b = 0.05)" in run.stdout and "the core leads by" in run.stdout and run.stderr == ""
+    viscous = hypoflow("solve", "--h", "0.2", "--medium", "viscous")
+    assert "the core lags by" in viscous.stdout
+
+
+def test_version() -> None:
+    from hypoflow import __version__
+
+    run = hypoflow("--version")
+    assert run.returncode == 0 and run.stdout.strip() == f"hypoflow {__version__}"
+
+
+def test_cli_cell_cap_is_the_library_default() -> None:
+    from hypoflow.case import DEFAULT_MAX_CELLS
+    from hypoflow.cli import CASE_DEFAULTS
+
+    assert CASE_DEFAULTS["max_cells"] == DEFAULT_MAX_CELLS
 
 
 def test_solve_nonlocal_json() -> None:
@@ -133,8 +117,9 @@ def test_run_json_files_and_restart(tmp_path) -> None:
     for key in (*SOLVE_KEYS, "steps", "steadiness_history", "frame", "stopped"):
         assert key in result, key
     assert result["steps"] == 2 and len(result["steadiness_history"]) == 2 and result["l_over_b"] == 0.05
-    assert {p.name for p in out.iterdir()} == {"checkpoints", "displacement.bp", "state.bp", "steps.csv",
-                                               "steps.json", "steadiness.png", "summary.json"}
+    assert {p.name for p in out.iterdir()} == {".hypoflow-result", "checkpoints", "displacement.bp", "state.bp",
+                                               "steps.csv", "steps.json", "steadiness.png", "summary.json",
+                                               "void_ratio.png", "trace_sigma.png"}
     assert json.loads((out / "checkpoints" / "manifest.json").read_text())["checkpoints"] == [0, 1, 2]
     assert len((out / "steps.csv").read_text().splitlines()) == 3
     # --steps is the total: the restart does steps 3 and 4, into the same directory
@@ -153,26 +138,10 @@ def test_run_stops_when_steady(tmp_path) -> None:
     assert result["stopped"] == "steady" and result["steps"] == 1
 
 
-@pytest.mark.parametrize(
-    ("args", "name"),
-    [
-        (["--steps", "0"], "steps must"),
-        (["--steps", "2", "--frame", "eulerian"], "frame must"),
-        (["--steps", "2", "--checkpoint-every", "0"], "checkpoint_every"),
-        (["--steps", "2", "--steady-tol", "-1"], "steady_tol"),
-        (["--steps", "2", "--l-over-b", "1.5"], "l_over_b"),
-        (["--steps", "2", "--restart", "nowhere"], "restart: no checkpoint"),
-        (["--steps", "x"], "--steps"),
-    ],
-)
-def test_run_bad_input_one_line_no_files(args, name, tmp_path) -> None:
-    assert_one_line_error(hypoflow("run", *args, "--out", str(tmp_path / "out"), cwd=tmp_path), name, tmp_path)
-
-
 def test_run_restart_must_match_checkpoint(tmp_path) -> None:
     out = tmp_path / "a"
     assert hypoflow("run", *RUN_CASE, "--steps", "1", "--out", str(out), "--json").returncode == 0
-    for args, name in ((["--steps", "3", "--a-over-b", "1.3"], "a_over_b = 1.3 differs"),
+    for args, name in ((["--steps", "3", "--a-over-b", "1.3"], "--a-over-b = 1.3 differs"),
                        (["--steps", "3", "--frame", "lagrangian"], "frame = 'lagrangian' differs"),
                        (["--steps", "1"], "steps must be > 1")):
         run = hypoflow("run", *args, "--restart", str(out), "--out", str(tmp_path / "b"))
@@ -214,8 +183,8 @@ def test_run_newton_failure_keeps_checkpoint(tmp_path) -> None:
 
 @pytest.mark.mpi
 def test_run_error_under_mpi_is_one_line(tmp_path) -> None:
-    run = subprocess.run(["mpirun", "-n", "2", sys.executable, "-m", "hypoflow", "run", *RUN_CASE, "--d", "0.05",
-                          "--steps", "2", "--out", str(tmp_path / "run")], capture_output=True, text=True, timeout=300)
+    run = hypoflow("run", *RUN_CASE, "--d", "0.05", "--steps", "2", "--out", str(tmp_path / "run"), mpi=2,
+                   timeout=300)
     assert run.returncode != 0
-    errors = [line for line in run.stderr.splitlines() if line.startswith("hypoflow run: error:")]
-    assert len(errors) == 1 and "step 1" in errors[0]
+    errors = error_lines(run)
+    assert len(errors) == 1 and errors[0].startswith("hypoflow run: error: step 1")

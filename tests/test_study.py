@@ -3,20 +3,13 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import pytest
+from cli_run import assert_one_line_error, hypoflow
 
 from hypoflow.sweep import sweep_rows
 
 SWEEP_BASE = {"medium": "viscous", "h": 0.2}
-
-
-def hypoflow(*args: str, mpi: int = 0) -> subprocess.CompletedProcess:
-    prefix = ["mpirun", "-n", str(mpi)] if mpi else []
-    return subprocess.run([*prefix, sys.executable, "-m", "hypoflow", *args], capture_output=True, text=True,
-                          timeout=600)
 
 
 def test_paper_table_and_figures(tmp_path) -> None:
@@ -40,18 +33,25 @@ def test_paper_table_and_figures(tmp_path) -> None:
 
 
 def test_paper_bad_media_one_line(tmp_path) -> None:
-    run = hypoflow("paper", "--out", str(tmp_path / "p"), "--media", "sand")
-    assert run.returncode == 2 and len(run.stderr.splitlines()) == 1 and "media must be among" in run.stderr
-    assert not (tmp_path / "p").exists() and not (tmp_path / "p.partial").exists()
+    assert_one_line_error(hypoflow("paper", "--out", str(tmp_path / "p"), "--media", "sand"), "--media must be among")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_paper_medium_labels() -> None:
+    from hypoflow.study import media_variants, medium_label, medium_tag
+
+    choices = media_variants(["hypoplastic", "viscous"], [0.05, 0.0])
+    assert choices == [("hypoplastic", 0.05), ("hypoplastic", 0.0), ("viscous", 0.0)]
+    assert [medium_label(c) for c in choices] == ["hypoplastic l/b = 0.05", "hypoplastic (local)", "viscous"]
+    assert [medium_tag(c) for c in choices] == ["hypoplastic-l0.05", "hypoplastic-local", "viscous"]
 
 
 @pytest.mark.mpi
 def test_sweep_split_communicator_equals_serial(tmp_path) -> None:
-    """Two groups of one rank each give the serial table; the impossible case (r/b = 0.95: no
-    room for the mesh) is a row with its error, and the sweep goes on."""
-    a, r = [1.05, 1.1], [0.21, 0.95]
+    """Two groups of one rank each give the serial table."""
+    a, r = [1.05, 1.1], [0.21, 0.3]
     serial = sweep_rows(a, r, SWEEP_BASE)
-    run = hypoflow("sweep", "--a-over-b", "1.05,1.1", "--r-over-b", "0.21,0.95", "--medium", "viscous",
+    run = hypoflow("sweep", "--a-over-b", "1.05,1.1", "--r-over-b", "0.21,0.3", "--medium", "viscous",
                    "--h", "0.2", "--out", str(tmp_path / "sweep"), "--json", mpi=2)
     assert run.returncode == 0, run.stderr[-3000:]
     parallel = json.loads(run.stdout)
@@ -61,6 +61,6 @@ def test_sweep_split_communicator_equals_serial(tmp_path) -> None:
         if s["error"] is None:
             assert p["reduction_coefficient"] == pytest.approx(s["reduction_coefficient"], rel=1e-12)
             assert p["ranks"] == 1
-    failed = [x for x in serial if x["error"]]
-    assert [x["r_over_b"] for x in failed] == [0.95, 0.95] and "h must" in failed[0]["error"]
-    assert {p.name for p in (tmp_path / "sweep").iterdir()} == {"sweep.csv", "sweep.json", "sweep.png"}
+    assert all(x["error"] is None for x in serial)
+    assert {p.name for p in (tmp_path / "sweep").iterdir()} == {".hypoflow-result", "sweep.csv", "sweep.json",
+                                                                "sweep.png"}

@@ -1,0 +1,91 @@
+"""What a command may replace or remove where its results go (hypoflow.resultdir), and a run that
+the user stops with Ctrl-C."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from cli_run import assert_one_line_error, hypoflow, listing
+from mpi4py import MPI
+
+from hypoflow.errors import InputError
+from hypoflow.resultdir import MARKER, ResultDirectory, is_result
+
+VISCOUS = ["--medium", "viscous", "--h", "0.3"]
+TOP = Path(__file__).resolve().parents[1]
+
+
+def test_overwrite_replaces_the_earlier_result_only(tmp_path: Path) -> None:
+    (tmp_path / "neighbour.txt").write_text("keep me\n")
+    first = hypoflow("solve", *VISCOUS, "--out", "r", "--json", cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    assert is_result(tmp_path / "r") and json.loads((tmp_path / "r" / MARKER).read_text())["command"] == "solve"
+    before = listing(tmp_path)
+    assert_one_line_error(hypoflow("solve", *VISCOUS, "--out", "r", cwd=tmp_path), "add --overwrite")
+    assert listing(tmp_path) == before
+    again = hypoflow("solve", *VISCOUS, "--d", "0.02", "--out", "r", "--overwrite", "--json", cwd=tmp_path)
+    assert again.returncode == 0, again.stderr
+    assert json.loads((tmp_path / "r" / "summary.json").read_text())["d"] == 0.02
+    assert (tmp_path / "neighbour.txt").read_text() == "keep me\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["neighbour.txt", "r"]
+
+
+def test_empty_directory_is_used(tmp_path: Path) -> None:
+    (tmp_path / "empty").mkdir()
+    assert hypoflow("solve", *VISCOUS, "--out", "empty", "--json", cwd=tmp_path).returncode == 0
+    assert (tmp_path / "empty" / "summary.json").is_file()
+
+
+def test_failed_run_keeps_its_checkpoints_until_told(tmp_path: Path) -> None:
+    """d = 0.05 b puts the stress near the core into tension at step 1: OUT.partial keeps the
+    step-0 checkpoint; running again into OUT is refused and says how to go on."""
+    failed = hypoflow("run", "--h", "0.2", "--d", "0.05", "--steps", "2", "--out", "run", cwd=tmp_path)
+    assert failed.returncode == 2 and "--restart" in failed.stderr.splitlines()[-1]
+    before = listing(tmp_path)
+    line = assert_one_line_error(hypoflow("run", "--h", "0.2", "--steps", "2", "--out", "run", cwd=tmp_path),
+                                 "--restart")
+    assert "run.partial" in line and "--overwrite" in line
+    assert listing(tmp_path) == before
+
+
+@pytest.mark.parametrize("where", ["checkout", "cwd", "home"])
+def test_directories_that_contain_what_matters_are_refused(where: str, tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    target = {"checkout": TOP, "cwd": tmp_path.parent, "home": Path.home()}[where]
+    with pytest.raises(InputError, match="would contain"):
+        ResultDirectory(target, MPI.COMM_WORLD, command="solve", overwrite=True).check()
+    ResultDirectory(tmp_path / "fine", MPI.COMM_WORLD, command="solve").check()
+
+
+def test_ctrl_c_stops_a_run_cleanly_and_it_restarts(tmp_path: Path) -> None:
+    """SIGINT during a run: exit 130, one line with the restart command, the step log and the
+    checkpoints kept in OUT.partial; the restart finishes the run."""
+    command = [sys.executable, "-m", "hypoflow", "run", "--h", "0.25", "--steps", "200", "--checkpoint-every",
+               "1", "--out", "run"]
+    process = subprocess.Popen(command, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    checkpoint = tmp_path / "run.partial" / "checkpoints" / "step_000002"
+    deadline = time.monotonic() + 120
+    while not checkpoint.is_dir() and time.monotonic() < deadline and process.poll() is None:
+        time.sleep(0.1)
+    assert checkpoint.is_dir(), "the run did not reach step 2"
+    process.send_signal(signal.SIGINT)
+    stdout, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr[-2000:]
+    last = stderr.splitlines()[-1]
+    assert last.startswith("hypoflow run: error: interrupted after step ") and "--restart" in last, stderr[-2000:]
+    assert "Traceback" not in stderr
+    partial = tmp_path / "run.partial"
+    steps_logged = len((partial / "steps.csv").read_text().splitlines()) - 1
+    manifest = json.loads((partial / "checkpoints" / "manifest.json").read_text())
+    assert steps_logged >= 2 and manifest["checkpoints"][-1] >= 2
+    done = hypoflow("run", "--steps", str(steps_logged + 1), "--restart", "run.partial", "--out", "run", "--json",
+                    cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["steps"] == steps_logged + 1
+    assert not partial.exists() and is_result(tmp_path / "run")

@@ -33,6 +33,7 @@ from mpi4py import MPI
 
 from hypoflow.case import CaseParameters, solve_case
 from hypoflow.output import plot_increment
+from hypoflow.problem import pace
 
 rank = MPI.COMM_WORLD.rank
 media = {
@@ -52,12 +53,12 @@ for label, medium in media.items():
 #
 # One loading cycle, a revolution of a boundary point, takes $P/d$ steps ($P$ the perimeter), so
 # the core turns $\omega P / d$ per cycle and the reduction coefficient is
-# $k = \omega P / (2\pi d)$; $k < 1$ means the core lags behind the loading.
+# $k = \omega P / (2\pi d)$; $k < 1$ means the core lags behind the loading, $k > 1$ that it leads.
 
 # %%
 if rank == 0:
     for medium, s in results.items():
-        print(f"{medium:>18}: k = {s['reduction_coefficient']:.6f}, lag {s['lag_deg_per_cycle']:+.3f} deg/cycle, "
+        print(f"{medium:>18}: k = {s['reduction_coefficient']:.6f}, {pace(s['lag_deg_per_cycle'])}, "
               f"{s['newton_iterations']} Newton iterations, {s['dofs']} DOFs on {s['ranks']} rank(s)")
 
 # %% [markdown]

@@ -58,7 +58,7 @@ def _steady(args: argparse.Namespace) -> int:
             abs(end.void_ratio - steady.state.void_ratio),
         )
     if args.json:
-        print(strictjson.dumps(result))
+        _print_json(result)
         return 0
     s = steady.state
     print(f"Homogeneous steady state under the Kepler flow, a/b = {args.a_over_b:g} (docs/model.md §5)")
@@ -132,21 +132,12 @@ def _headline(s: dict, as_json: bool, details: str) -> bool:
     if MPI.COMM_WORLD.rank != 0:
         return False
     if as_json:
-        print(strictjson.dumps(s))
+        _print_json(s)
         return False
     medium = s["medium"] + (f" (l/b = {s['l_over_b']:g})" if s.get("l_over_b") else "")
     print(f"{medium} medium, a/b = {s['a_over_b']:g}, r/b = {s['r_over_b']}, {details}: "
           f"{s['dofs']} DOFs on {s['ranks']} rank(s)")
     return True
-
-
-def pace(lag_deg_per_cycle: float) -> str:
-    """``the core lags by 1.616° per loading cycle`` / ``leads by …``: the sign in words."""
-    if lag_deg_per_cycle > 0:
-        return f"the core lags by {lag_deg_per_cycle:.3f}° per loading cycle"
-    if lag_deg_per_cycle < 0:
-        return f"the core leads by {-lag_deg_per_cycle:.3f}° per loading cycle"
-    return "the core keeps pace with the loading"
 
 
 def _case(values: dict, petsc: dict):
@@ -173,6 +164,7 @@ def _solve(args: argparse.Namespace) -> int:
     from mpi4py import MPI
 
     from hypoflow.case import solve_case
+    from hypoflow.problem import pace
     from hypoflow.resultdir import ResultDirectory
 
     params = _case({name: getattr(args, name) for name in CASE_DEFAULTS}, args.petsc)
@@ -313,7 +305,7 @@ def _paper(args: argparse.Namespace) -> int:
     if MPI.COMM_WORLD.rank != 0:
         return 0
     if args.json:
-        print(strictjson.dumps(rows))
+        _print_json(rows)
         return 0
     print(f"{'case':4} {'medium':22} {'loading':15} {'k':>10} {'core, deg/cycle':>16} {'steadiness max':>15} "
           f"{'Newton':>6} {'DOFs':>7} {'drift Euler':>11} {'drift RK4':>9}")
@@ -337,6 +329,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
     from hypoflow.sweep import run_sweep
 
+    from hypoflow.problem import pace
     from hypoflow.solver import check_petsc_options
 
     base = {name: getattr(args, name) for name in CASE_DEFAULTS if name not in ("a_over_b", "r_over_b")}
@@ -348,7 +341,7 @@ def _sweep(args: argparse.Namespace) -> int:
     if MPI.COMM_WORLD.rank != 0:
         return 0
     if args.json:
-        print(strictjson.dumps(rows))
+        _print_json(rows)
         return 0
     for r in rows:
         k = ("failed: " + r["error"] if r.get("error") else
@@ -470,6 +463,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     from hypoflow import interrupt
 
     interrupt.install()
+    if getattr(args, "json", False):
+        _keep_stdout_for_the_document()
     try:
         return run(args)
     except HypoflowError as exc:
@@ -513,6 +508,26 @@ def _in_user_terms(exc: HypoflowError) -> str:
     if parameter and "_" not in parameter:
         message = re.sub(rf"(?<![-\w]){re.escape(parameter)}(?!\w)", "--" + parameter, message, count=1)
     return message
+
+
+_document = None  # where --json writes its one document (the real stdout)
+
+
+def _keep_stdout_for_the_document() -> None:
+    """With ``--json`` stdout carries the one JSON document only: whatever else writes to file
+    descriptor 1 or to ``sys.stdout`` (a PETSc monitor, gmsh, a Fortran library) is sent to
+    stderr, and :func:`_print_json` writes to a duplicate of the original stdout."""
+    global _document
+    sys.stdout.flush()
+    _document = os.fdopen(os.dup(1), "w", encoding="utf-8")
+    os.dup2(2, 1)
+
+
+def _print_json(value) -> None:
+    """The command's JSON document, strict, on stdout."""
+    stream = _document if _document is not None else sys.stdout
+    stream.write(strictjson.dumps(value) + "\n")
+    stream.flush()
 
 
 def _abort_others(status: int) -> None:

@@ -56,8 +56,17 @@ class StepResult:
 
     @property
     def lag_deg_per_cycle(self) -> float:
-        """How far the core falls behind one revolution per loading cycle, degrees."""
+        """How far the core falls behind one revolution per loading cycle, degrees (< 0: it leads)."""
         return 360.0 * (1.0 - self.reduction_coefficient)
+
+
+def pace(lag_deg_per_cycle: float) -> str:
+    """``the core lags by 1.616° per loading cycle`` / ``leads by …``: the sign in words."""
+    if lag_deg_per_cycle > 0:
+        return f"the core lags by {lag_deg_per_cycle:.3f}° per loading cycle"
+    if lag_deg_per_cycle < 0:
+        return f"the core leads by {-lag_deg_per_cycle:.3f}° per loading cycle"
+    return "the core keeps pace with the loading"
 
 
 class CoreProblem:

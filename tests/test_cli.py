@@ -188,3 +188,18 @@ def test_run_error_under_mpi_is_one_line(tmp_path) -> None:
     assert run.returncode != 0
     errors = error_lines(run)
     assert len(errors) == 1 and errors[0].startswith("hypoflow run: error: step 1")
+
+
+def test_json_is_one_strict_document_whatever_petsc_prints() -> None:
+    """A PETSc monitor writes to stdout; with --json it goes to stderr and stdout parses."""
+    run = hypoflow("solve", "--medium", "viscous", "--h", "0.3", "--json", "-hypoflow_snes_monitor")
+    assert run.returncode == 0, run.stderr
+    result = json.loads(run.stdout, parse_constant=lambda name: pytest.fail(f"non-strict JSON: {name}"))
+    assert result["converged"] and "SNES Function norm" in run.stderr
+
+
+def test_strict_json_writes_null_for_non_finite_numbers() -> None:
+    from hypoflow import strictjson
+
+    text = strictjson.dumps({"k": float("nan"), "rows": [np.float64(1.5), float("inf")], "n": np.int64(3)})
+    assert json.loads(text) == {"k": None, "rows": [1.5, None], "n": 3}

@@ -238,16 +238,16 @@ def _case_arguments(parser: argparse.ArgumentParser, defaults: dict, suppress: b
     add("--medium", "the medium", choices=("hypoplastic", "viscous"))
     add("--l-over-b", "internal length l/b of the regularised hypoplastic medium, in [0, 1); 0: the paper's "
         "local law (k then depends on the mesh)", type=float)
-    add("--h", "bulk element size / b", type=float)
-    add("--h-core", "element size on the core / b (None: h/4)", type=float)
-    add("--d", "loading parameter: boundary increment / b", type=float)
+    add("--h", "bulk element size / b, in (0, (1 - r/b)/2]", type=float)
+    add("--h-core", "element size on the core / b, in (0, 2 pi (r/b) / 12]; None: h/4", type=float)
+    add("--d", "loading parameter: boundary increment / b, > 0", type=float)
     add("--initial", "initial state: computed steady state, or the paper's Eq. (14) literally",
         choices=("steady", "paper"))
     add("--sigma33-kpa", "out-of-plane stress, kPa, in [-100000, -0.01]", type=float)
     add("--delta-over-d", "regularisation of ||D||, relative to d/b, in (0, 0.1]", type=float)
     add("--loading", "Eq. (8), or the ideal Kepler condition, Eq. (1)", choices=("constant-speed", "kepler"))
-    add("--newton-rtol", "stop when max|F| <= rtol max|F0|", type=float)
-    add("--newton-atol", "or when max|F| <= atol (the paper: 1e-9 with --newton-rtol 0)", type=float)
+    add("--newton-rtol", "stop when max|F| <= rtol max|F0|, in [0, 1)", type=float)
+    add("--newton-atol", "or when max|F| <= atol, >= 0 (the paper: 1e-9 with --newton-rtol 0)", type=float)
     add("--max-cells", "refuse a mesh estimated above this many cells (about 7 unknowns a cell), >= 1", type=int)
 
 
@@ -433,7 +433,8 @@ def _parser() -> argparse.ArgumentParser:
     paper.add_argument("--l-over-b", type=_float_list, default=[DEFAULT_L_OVER_B, 0.0],
                        help="comma-separated internal lengths l/b of the hypoplastic medium, each in [0, 1); "
                        f"0: the paper's local law (default {DEFAULT_L_OVER_B:g},0)")
-    paper.add_argument("--h", type=float, default=0.1, help="bulk element size / b (default 0.1)")
+    paper.add_argument("--h", type=float, default=0.1,
+                       help="bulk element size / b, in (0, 0.3] (case C leaves a gap of 0.6 b) (default 0.1)")
     paper.add_argument("--points", type=int, default=41, help="points on the major semi-axis, >= 2 (default 41)")
     _outputs(paper, _paper, "result directory", "print the table as JSON (no progress bar)")
 
@@ -447,7 +448,8 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--r-over-b", type=_float_list, required=True, help="comma-separated r/b values")
     _case_arguments(sweep, {name: value for name, value in CASE_DEFAULTS.items()
                             if name not in ("a_over_b", "r_over_b")})
-    sweep.add_argument("--ranks-per-case", type=int, default=1, help="ranks of each group (default 1)")
+    sweep.add_argument("--ranks-per-case", type=int, default=1,
+                       help="ranks of each group, a divisor of the number of ranks (default 1)")
     _outputs(sweep, _sweep, "result directory", "print the rows as JSON")
     return parser
 

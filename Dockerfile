@@ -5,7 +5,7 @@
 #   docker run --rm -u "$(id -u):$(id -g)" -v "$PWD":/opt/hypoflow hypoflow hypoflow steady --json
 #                                                 # a working checkout's code, as yourself
 #   docker run --rm -u "$(id -u):$(id -g)" -v "$PWD":/work -w /work hypoflow \
-#     hypoflow solve --out results/a              # the image's code, outputs in the current directory
+#     hypoflow solve --out results/a              # outputs in the current directory
 #   docker run --rm -u "$(id -u):$(id -g)" hypoflow mpirun -n 2 hypoflow solve --medium viscous --h 0.3
 #                                                 # MPI inside the container
 # Any uid works (-u): HOME, and with it the form compiler's cache, is a directory all may write.

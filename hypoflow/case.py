@@ -62,7 +62,8 @@ class CaseParameters:
             raise InputError(f"l_over_b applies to the hypoplastic medium only (got {self.l_over_b:g} "
                              f"with medium {self.medium!r})", "l_over_b")
         check_range("newton_rtol", self.newton_rtol, ge=0.0, lt=1.0)
-        check_range("newton_atol", self.newton_atol, ge=0.0)
+        # an absolute criterion above the first residual (~d) would accept the zero increment
+        check_range("newton_atol", self.newton_atol, ge=0.0, le=1e-6)
         if self.newton_rtol == 0 and self.newton_atol == 0:
             raise InputError("newton_rtol and newton_atol must not both be 0 (no stopping criterion)", "newton_rtol")
         if self.medium not in ("hypoplastic", "viscous"):

@@ -18,7 +18,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from hypoflow import __version__, strictjson
-from hypoflow.errors import HypoflowError, check_range
+from hypoflow.errors import HypoflowError, InputError, check_range
 
 __all__ = ["main"]
 
@@ -47,8 +47,12 @@ def _steady(args: argparse.Namespace) -> int:
     result["paper_state_residual"] = steady_residual(paper, args.a_over_b)
     if args.integrate_from is not None:
         s11, s22, s12, e = args.integrate_from
-        start = HomogeneousState(s11 * 1e-3, s22 * 1e-3, s12 * 1e-3, s33_mpa, e)
-        end = homogeneous_flow(start, args.a_over_b, args.strain, samples=2).states[-1]
+        check_range("strain", args.strain, gt=0.0)
+        try:
+            start = HomogeneousState(s11 * 1e-3, s22 * 1e-3, s12 * 1e-3, s33_mpa, e)
+            end = homogeneous_flow(start, args.a_over_b, args.strain, samples=2).states[-1]
+        except InputError as exc:
+            raise InputError(f"integrate_from: {exc}", "integrate_from") from None
         result["integrated_from"] = [s11, s22, s12, e]
         result["integrated_strain"] = args.strain
         result["integrated_distance"] = max(
@@ -85,11 +89,13 @@ class _Parser(argparse.ArgumentParser):
     digit, so nothing is lost)."""
 
     def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
+        super().__init__(*args, **{"allow_abbrev": False, **kwargs})
         self._negative_number_matcher = re.compile(r"^-(\.?\d|inf$|nan$)", re.IGNORECASE)
 
     def error(self, message: str):  # type: ignore[override]
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        # before MPI is imported: under mpirun only the first rank says it
+        first_rank = os.environ.get("OMPI_COMM_WORLD_RANK", os.environ.get("PMIX_RANK", "0")) == "0"
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n" if first_rank else None)
 
 
 _PETSC_PREFIX = "-hypoflow_"
@@ -187,6 +193,9 @@ def _solve(args: argparse.Namespace) -> int:
               f"(--l-over-b {DEFAULT_L_OVER_B:g} is mesh-independent)")
     if not _headline(s, args.json, f"h = {s['h']:g}, h_core = {s['h_core']:g}"):
         return 0
+    if s["r_over_b"] is None:
+        print(f"  no core; Newton: {s['newton_iterations']} iterations")
+        return 0
     print(f"  core rotation per step omega = {s['omega']:.6e} for d = {s['d']:g}; perimeter P = {s['perimeter']:.6f}")
     print(f"  reduction coefficient k = omega P / (2 pi d) = {s['reduction_coefficient']:.6f}: "
           f"{pace(s['lag_deg_per_cycle'])}")
@@ -247,7 +256,7 @@ def _case_arguments(parser: argparse.ArgumentParser, defaults: dict, suppress: b
     add("--delta-over-d", "regularisation of ||D||, relative to d/b, in (0, 0.1]", type=float)
     add("--loading", "Eq. (8), or the ideal Kepler condition, Eq. (1)", choices=("constant-speed", "kepler"))
     add("--newton-rtol", "stop when max|F| <= rtol max|F0|, in [0, 1)", type=float)
-    add("--newton-atol", "or when max|F| <= atol, >= 0 (the paper: 1e-9 with --newton-rtol 0)", type=float)
+    add("--newton-atol", "or when max|F| <= atol, in [0, 1e-6] (the paper: 1e-9 with --newton-rtol 0)", type=float)
     add("--max-cells", "refuse a mesh estimated above this many cells (about 7 unknowns a cell), >= 1", type=int)
 
 
@@ -270,7 +279,7 @@ def _run(args: argparse.Namespace) -> int:
                  overwrite=args.overwrite)
     result.driver.destroy()
     s = result.summary
-    if not _headline(s, args.json, f"{s['frame']} frame, {s['steps']} steps ({s['stopped']})"):
+    if not _headline(s, args.json, f"{s['frame']} frame, {s['steps']} steps (stopped: {s['stopped']})"):
         return 0
     print("  step        k   Newton  steadiness max   median     e min     e max  min|tr s| kPa")
     for r in result.records:
@@ -284,12 +293,17 @@ def _run(args: argparse.Namespace) -> int:
 
 def _float_list(text: str) -> list[float]:
     try:
-        values = [float(v) for v in text.split(",") if v.strip()]
+        return [float(v) for v in _items(text)]
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers (got {text!r})") from None
-    if not values:
-        raise argparse.ArgumentTypeError(f"expected at least one number (got {text!r})")
-    return values
+
+
+def _items(text: str) -> list[str]:
+    """``a,b,c`` as a list; an empty list or an empty item (``a,,b``, ``a,``) is refused."""
+    items = [v.strip() for v in text.split(",")]
+    if not text.strip() or any(not v for v in items):
+        raise argparse.ArgumentTypeError(f"expected comma-separated values without blanks (got {text!r})")
+    return items
 
 
 def _paper(args: argparse.Namespace) -> int:
@@ -299,7 +313,7 @@ def _paper(args: argparse.Namespace) -> int:
 
     from hypoflow.study import medium_label
 
-    media = [m.strip() for m in args.media.split(",") if m.strip()]
+    media = args.media
     rows = run_paper(args.out, media=media, l_over_b=args.l_over_b, h=args.h, points=args.points,
                      progress=not args.json, overwrite=args.overwrite)
     if MPI.COMM_WORLD.rank != 0:
@@ -428,7 +442,7 @@ def _parser() -> argparse.ArgumentParser:
         "in the steady increment field over the paper's cycles (A: 3 and 15, B: 1, C: 6), compares "
         "the loading conditions (8) and (1) for case A, and writes the table and the figures.",
     )
-    paper.add_argument("--media", default="hypoplastic,viscous",
+    paper.add_argument("--media", type=_items, default=["hypoplastic", "viscous"],
                        help="comma-separated, among hypoplastic, viscous (default both)")
     paper.add_argument("--l-over-b", type=_float_list, default=[DEFAULT_L_OVER_B, 0.0],
                        help="comma-separated internal lengths l/b of the hypoplastic medium, each in [0, 1); "
@@ -467,8 +481,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     interrupt.install()
     if getattr(args, "json", False):
         _keep_stdout_for_the_document()
+    status = 3
     try:
-        return run(args)
+        status = run(args)
+        return status
     except HypoflowError as exc:
         # every rank meets the same error (input checks, broadcast file work, SNES reasons):
         # one prints it, all exit with the same status, none waits for another
@@ -493,22 +509,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         _abort_others(3)
         return 3
     finally:
-        _quiet_petsc()
+        _petsc_at_exit(args, status == 0)
 
 
 #: the parameters whose Python names the messages use, and the options a user typed
-_OPTION_NAMES = re.compile(r"(?<![-\w])(a_over_b|r_over_b|l_over_b|h_core|sigma33_kpa|sigma33_mpa|delta_over_d|"
+_OPTION_NAMES = re.compile(r"(?<![-\w])(a_over_b|r_over_b|l_over_b|h_core|sigma33_kpa|delta_over_d|"
                            r"newton_rtol|newton_atol|max_cells|checkpoint_every|steady_tol|ranks_per_case|"
                            r"integrate_from)(?![\w])")
 
 
 def _in_user_terms(exc: HypoflowError) -> str:
     """The message with the parameters named as the options the user typed (``a_over_b`` →
-    ``--a-over-b``; a one-letter parameter only where the message starts with it)."""
-    message = _OPTION_NAMES.sub(lambda m: "--" + m.group(1).replace("_", "-").replace("_mpa", "_kpa"), str(exc))
+    ``--a-over-b``; a one-word parameter, such as ``h``, only in the message of an error about it)."""
+    message = _OPTION_NAMES.sub(lambda m: "--" + m.group(1).replace("_", "-"), str(exc))
     parameter = getattr(exc, "parameter", None)
     if parameter and "_" not in parameter:
-        message = re.sub(rf"(?<![-\w]){re.escape(parameter)}(?!\w)", "--" + parameter, message, count=1)
+        message = re.sub(rf"(?<![-\w/.]){re.escape(parameter)}(?![\w/.])", "--" + parameter, message)
     return message
 
 
@@ -542,13 +558,20 @@ def _abort_others(status: int) -> None:
             MPI.COMM_WORLD.Abort(status)
 
 
-def _quiet_petsc() -> None:
-    """PETSc would list, at exit, the options no solver read (among them hypoflow's defaults for
-    solvers a failed command never built): noise after a one-line error or a JSON document."""
-    if "petsc4py.PETSc" in sys.modules:
-        from petsc4py import PETSc
+def _petsc_at_exit(args: argparse.Namespace, succeeded: bool) -> None:
+    """After a command that ran: one warning line for each ``-hypoflow_*`` option the user gave
+    that no solver read (misspelt?).  PETSc's own list at exit is switched off: it names, over
+    several lines, hypoflow's defaults too, for solvers a failed command never built."""
+    if "petsc4py.PETSc" not in sys.modules:
+        return
+    from petsc4py import PETSc
 
-        PETSc.Options().setValue("options_left", "0")
+    from hypoflow.solver import unused_petsc_options
+
+    if succeeded:
+        for option in unused_petsc_options(args.petsc):
+            _warn(args.command, f"PETSc option {option} was not used by any solver (misspelt?)")
+    PETSc.Options().setValue("options_left", "0")
 
 
 def _rank() -> int:

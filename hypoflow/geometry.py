@@ -15,7 +15,7 @@ import numpy as np
 from mpi4py import MPI
 from scipy.special import ellipe
 
-from hypoflow.errors import InputError, check_range
+from hypoflow.errors import InputError, check_finite, check_range
 
 __all__ = [
     "CORE",
@@ -64,19 +64,19 @@ class EllipseWithCore:
     def __post_init__(self) -> None:
         check_range("a_over_b", self.a_over_b, ge=1.0)
         check_range("b", self.b, gt=0.0)
-        check_range("h", self.h, gt=0.0)
         if self.r_over_b is not None:
             check_range("r_over_b", self.r_over_b, gt=0.0, lt=1.0)
         gap = self.b - self.r
-        if self.h > gap / _MIN_ELEMENTS_ACROSS_GAP:
+        check_finite("h", self.h)
+        if not 0 < self.h <= gap / _MIN_ELEMENTS_ACROSS_GAP:
             raise InputError(
                 f"h must be in (0, {gap / _MIN_ELEMENTS_ACROSS_GAP:.4g}] (at least "
                 f"{_MIN_ELEMENTS_ACROSS_GAP} elements across the gap b - r) (got {self.h:g})", "h"
             )
         if self.r_over_b is not None:
-            check_range("h_core", self.core_size, gt=0.0)
+            check_finite("h_core", self.core_size)
             resolve = 2 * math.pi * self.r / _MIN_ELEMENTS_AROUND_CORE
-            if self.core_size > resolve:
+            if not 0 < self.core_size <= resolve:
                 raise InputError(
                     f"h_core must be in (0, {resolve:.4g}] to resolve the core (at least "
                     f"{_MIN_ELEMENTS_AROUND_CORE} elements around it) (got {self.core_size:g})", "h_core"
@@ -121,7 +121,8 @@ class EllipseWithCore:
         inside = rho >= self.r
         jacobian = self.a * self.b * R * (radius[1] - radius[0]) * (angle[1] - angle[0])
         density = np.where(inside, 1.0 / self.size_at(rho) ** 2, 0.0)
-        return int(round(_CELLS_PER_H2 * float(np.sum(density * jacobian))))
+        estimate = _CELLS_PER_H2 * float(np.sum(density * jacobian))
+        return int(round(min(estimate, 1e18)))  # an absurdly small h must not overflow the count
 
 
 def build_mesh(geometry: EllipseWithCore, comm: MPI.Comm = MPI.COMM_WORLD):

@@ -20,6 +20,9 @@ __all__ = ["StopBetweenSteps", "install", "received"]
 
 _received = False
 
+#: what asks a run to stop: Ctrl-C, and the SIGTERM by which mpirun passes Ctrl-C on to the ranks
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
 
 def received() -> bool:
     """Whether a SIGINT came since :func:`install`."""
@@ -43,7 +46,7 @@ class StopBetweenSteps:
 
     def __init__(self) -> None:
         self._requests = 0
-        self._previous = None
+        self._previous: dict | None = None
 
     def _request(self, signum, frame) -> None:
         global _received
@@ -54,12 +57,12 @@ class StopBetweenSteps:
 
     def __enter__(self) -> "StopBetweenSteps":
         if threading.current_thread() is threading.main_thread():
-            self._previous = signal.signal(signal.SIGINT, self._request)
+            self._previous = {sig: signal.signal(sig, self._request) for sig in STOP_SIGNALS}
         return self
 
     def __exit__(self, *exc) -> bool:
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
+        for sig, handler in (self._previous or {}).items():
+            signal.signal(sig, handler)
         return False
 
     def requested(self, comm: MPI.Comm) -> bool:

@@ -64,10 +64,10 @@ class HomogeneousState:
         trace = self.sigma11_mpa + self.sigma22_mpa + self.sigma33_mpa
         if trace >= 0:
             raise InputError(
-                f"stress trace must be < 0 (compressive; tension is positive) (got {trace * 1e3:g} kPa)"
+                f"stress trace must be < 0 (compressive; tension is positive) (got {trace * 1e3:g} kPa)", "sigma"
             )
         if self.void_ratio <= 0:
-            raise InputError(f"void_ratio must be in (0, inf) (got {self.void_ratio!r})")
+            raise InputError(f"void ratio must be > 0 (got {self.void_ratio!r})", "void_ratio")
 
     @property
     def in_plane_mpa(self) -> np.ndarray:

@@ -62,11 +62,11 @@ class StepResult:
 
 def pace(lag_deg_per_cycle: float) -> str:
     """``the core lags by 1.616° per loading cycle`` / ``leads by …``: the sign in words."""
-    if lag_deg_per_cycle > 0:
+    if lag_deg_per_cycle >= 5e-4:
         return f"the core lags by {lag_deg_per_cycle:.3f}° per loading cycle"
-    if lag_deg_per_cycle < 0:
+    if lag_deg_per_cycle <= -5e-4:
         return f"the core leads by {-lag_deg_per_cycle:.3f}° per loading cycle"
-    return "the core keeps pace with the loading"
+    return "the core keeps pace with the loading (to 0.001° per cycle)"
 
 
 class CoreProblem:

@@ -8,13 +8,15 @@ then only when the user said so:
 
 * ``OUT`` that does not exist, or is empty: written;
 * ``OUT`` holding an earlier hypoflow result: replaced with ``--overwrite`` only (a run that
-  continues ``OUT`` into ``OUT`` with ``--restart OUT`` is such a replacement by request);
+  continues ``OUT`` into ``OUT`` with ``--restart OUT`` too), and only if it holds nothing but
+  what hypoflow wrote there: the marker lists every file of the result, and a file someone added
+  since is a refusal naming it;
 * ``OUT`` holding anything else, or a file: refused, with or without ``--overwrite``;
 * ``OUT.partial`` left by a failed run with checkpoints: kept; the message says ``--restart
   OUT.partial`` (continue) or ``--overwrite`` (discard); a leftover without checkpoints is
   hypoflow's own debris and is cleared;
-* ``.``/``..``-style names, and any directory that contains the checkout, the working directory
-  or the home directory: refused.
+* ``.``/``..``-style names, symbolic links, and any directory that contains the checkout, the
+  working directory or the home directory: refused.
 
 All checks run on rank 0 before any work and their verdict is broadcast
 (:func:`hypoflow.collective.on_rank0`), so under ``mpirun`` a refusal ends every rank at once.
@@ -59,22 +61,37 @@ def _has_checkpoints(directory: Path) -> bool:
         return True
 
 
+def _contents(directory: Path) -> list[str]:
+    """Every file and folder below ``directory``, relative, sorted (the marker itself excluded)."""
+    return sorted(str(p.relative_to(directory)) for p in Path(directory).rglob("*") if p.name != MARKER)
+
+
+def _foreign(directory: Path) -> list[str]:
+    """What is in a result ``directory`` that hypoflow did not write there (by its marker's list;
+    a marker without a list, from before the list was kept, vouches for everything)."""
+    try:
+        written = json.loads((Path(directory) / MARKER).read_text()).get("contents")
+    except (ValueError, OSError, AttributeError):
+        return [MARKER]
+    if written is None:
+        return []
+    return sorted(set(_contents(directory)) - set(written))
+
+
 def _partial_of(out: Path) -> Path:
     return out.with_name(out.name + ".partial")
 
 
 class ResultDirectory:
     """``OUT.partial`` while a command writes, ``OUT`` when it has finished (all methods
-    collective).  ``resume``: the result directory a restarted run continues, which ``OUT`` may
-    name without ``--overwrite``; ``keep_partial``: an ``OUT.partial`` the run continues in place."""
+    collective).  ``keep_partial``: an ``OUT.partial`` a restarted run continues in place."""
 
     def __init__(self, out: Path, comm: MPI.Comm, *, command: str, overwrite: bool = False,
-                 resume: Path | None = None, keep_partial: bool = False) -> None:
+                 keep_partial: bool = False) -> None:
         self.given = str(out)
         self.out = Path(os.path.abspath(out))
         self.partial = _partial_of(self.out)
         self.comm, self.command, self.overwrite = comm, command, overwrite
-        self.resume = Path(os.path.abspath(resume)) if resume is not None else None
         self.keep_partial = keep_partial
 
     # -- the checks, before any work
@@ -86,6 +103,9 @@ class ResultDirectory:
         name = Path(self.given).name
         if name in ("", ".", "..") or self.given.rstrip("/").endswith(("/.", "/..")):
             raise InputError(f"out must name a result directory, not {self.given!r}", "out")
+        for path in (self.out, self.partial):
+            if path.is_symlink():
+                raise InputError(f"out: {path} is a symbolic link; name the directory itself", "out")
         target = self.out.resolve()
         protected = [p for p in (_checkout(), Path.cwd().resolve(), Path.home().resolve()) if p is not None]
         for p in protected:
@@ -93,12 +113,18 @@ class ResultDirectory:
                 raise InputError(f"out {self.given!r} would contain {p}; name a directory of its own", "out")
         if self.out.exists() and not self.out.is_dir():
             raise InputError(f"out {self.given!r} is a file, not a directory", "out")
-        if self.out.is_dir() and any(self.out.iterdir()) and not self._may_replace_out():
-            if is_result(self.out):
+        if self.out.is_dir() and any(self.out.iterdir()):
+            if not is_result(self.out):
+                raise InputError(f"out {self.given!r} exists and is not a hypoflow result; name a new or empty "
+                                 "directory", "out")
+            if not self.overwrite:
                 raise InputError(f"out {self.given!r} holds an earlier hypoflow result; add --overwrite to "
                                  "replace it", "out")
-            raise InputError(f"out {self.given!r} exists and is not a hypoflow result; name a new or empty "
-                             "directory", "out")
+            foreign = _foreign(self.out)
+            if foreign:
+                shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
+                raise InputError(f"out {self.given!r} is an earlier hypoflow result, but holds files hypoflow did "
+                                 f"not write ({shown}); move them away before --overwrite replaces it", "out")
         if self.partial.exists() and not self.keep_partial:
             self._check_partial()
         ancestor = self.partial.parent
@@ -108,11 +134,6 @@ class ResultDirectory:
             raise InputError(f"out {self.given!r}: {ancestor} is a file, not a directory", "out")
         if not os.access(ancestor, os.W_OK | os.X_OK):
             raise InputError(f"out {self.given!r}: {ancestor} is not writable", "out")
-
-    def _may_replace_out(self) -> bool:
-        if not is_result(self.out):
-            return False
-        return self.overwrite or (self.resume is not None and self.resume.resolve() == self.out.resolve())
 
     def _check_partial(self) -> None:
         partial = self.partial
@@ -152,8 +173,11 @@ class ResultDirectory:
         return self.out
 
     def _publish(self) -> None:
+        marker = json.loads((self.partial / MARKER).read_text())
+        marker["contents"] = _contents(self.partial)
+        (self.partial / MARKER).write_text(json.dumps(marker) + "\n")
         if self.out.is_dir() and any(self.out.iterdir()):
-            if not (is_result(self.out) and self._may_replace_out()):
+            if not (is_result(self.out) and self.overwrite and not _foreign(self.out)):
                 raise InputError(f"out {self.given!r} was changed while the command ran; the results are in "
                                  f"{self.partial}", "out")
             shutil.rmtree(self.out)

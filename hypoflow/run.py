@@ -43,16 +43,20 @@ class RunResult:
 
 def restart_parameters(restart: Path, given: dict, frame: str | None, comm: MPI.Comm = MPI.COMM_WORLD
                        ) -> tuple[CaseParameters, str]:
-    """The case and frame stored in a checkpoint; ``given`` (explicit options) must agree."""
+    """The case and frame stored in a checkpoint; ``given`` (explicit options) must agree, except
+    the resource guard ``max_cells``, which the restart may change."""
     store = CheckpointStore.open(find_checkpoints(restart), comm)
-    stored = store.parameters
+    case = dict(store.parameters["case"])
     for name, value in given.items():
-        if stored["case"].get(name) != value:
-            raise InputError(f"{name} = {value!r} differs from the checkpoint's {stored['case'].get(name)!r} "
-                             f"(a restart continues the stored case; omit {name})")
-    if frame is not None and frame != stored["frame"]:
-        raise InputError(f"frame = {frame!r} differs from the checkpoint's {stored['frame']!r}", "frame")
-    return CaseParameters(**stored["case"]), stored["frame"]
+        if name == "max_cells":
+            case[name] = value
+        elif case.get(name) != value:
+            raise InputError(f"{name} = {value!r} differs from the checkpoint's {case.get(name)!r}: a restart "
+                             f"continues the stored case, so leave {name} out", name)
+    if frame is not None and frame != store.parameters["frame"]:
+        raise InputError(f"frame = {frame!r} differs from the checkpoint's {store.parameters['frame']!r}: leave "
+                         "frame out", "frame")
+    return CaseParameters(**case), store.parameters["frame"]
 
 
 def _progress(total: int, initial: int, enabled: bool):
@@ -72,8 +76,7 @@ def run(p: CaseParameters, controls: RunControls, out: Path, restart: Path | Non
     partial = out.with_name(out.name + ".partial")
     source = find_checkpoints(restart) if restart is not None else None
     keep = source is not None and source.resolve() == (partial / "checkpoints").resolve()
-    target = ResultDirectory(out, comm, command="run", overwrite=overwrite, keep_partial=keep,
-                             resume=source.parent if source is not None and source.name == "checkpoints" else None)
+    target = ResultDirectory(out, comm, command="run", overwrite=overwrite, keep_partial=keep)
     target.check()
     if source is not None:
         source_store = CheckpointStore.open(source, comm)
@@ -98,7 +101,8 @@ def run(p: CaseParameters, controls: RunControls, out: Path, restart: Path | Non
             else:
                 records = store.read(store.last_step, driver.checkpoint_functions())
                 driver.restore(store.last_step)
-            stopped = _advance(driver, controls, store, records, partial, progress and comm.rank == 0)
+            resume = f"hypoflow run --restart {partial} --out {out} --steps {controls.steps}"
+            stopped = _advance(driver, controls, store, records, partial, progress and comm.rank == 0, resume)
             summary = _summary(driver, controls, records, stopped, restart)
             render_pictures(render_run_state, driver, partial)
             summary["wall_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
@@ -110,8 +114,9 @@ def run(p: CaseParameters, controls: RunControls, out: Path, restart: Path | Non
 
 
 def _advance(driver: LoadStepDriver, controls: RunControls, store: CheckpointStore, records: list[dict],
-             partial: Path, progress: bool) -> str:
-    """Steps until ``controls.steps`` or steady; appends to ``records``; why it stopped."""
+             partial: Path, progress: bool, resume: str) -> str:
+    """Steps until ``controls.steps`` or steady; appends to ``records``; why it stopped.  On an
+    error or Ctrl-C the message ends with ``resume``, the command that continues the run."""
     series = TimeSeries(driver, partial)
     series.write(driver.step_index)
     bar = _progress(controls.steps, driver.step_index, progress)
@@ -139,8 +144,8 @@ def _advance(driver: LoadStepDriver, controls: RunControls, store: CheckpointSto
         # the step log of what was done, beside the checkpoints it can restart from
         on_rank0(driver.comm, write_step_log, records, partial)
         what = Interrupted(f"interrupted during step {driver.step_index + 1}") if isinstance(exc, KeyboardInterrupt) else exc
-        raise type(what)(f"{what}; last good checkpoint: step {store.last_step} in {store.directory} "
-                         f"(continue with --restart {partial})") from None
+        raise type(what)(f"{what}; last good checkpoint: step {store.last_step} in {store.directory}; "
+                         f"continue with: {resume}") from None
     finally:
         bar.close()
         series.close()

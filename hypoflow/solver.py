@@ -31,7 +31,8 @@ from petsc4py import PETSc
 
 from hypoflow.errors import ConvergenceError, InputError
 
-__all__ = ["BlockedNonlinearProblem", "LinearSolve", "NewtonReport", "DEFAULT_PETSC_OPTIONS", "check_petsc_options"]
+__all__ = ["BlockedNonlinearProblem", "LinearSolve", "NewtonReport", "DEFAULT_PETSC_OPTIONS", "check_petsc_options",
+           "unused_petsc_options"]
 
 DEFAULT_PETSC_OPTIONS: dict[str, object] = {
     "snes_type": "newtonls",
@@ -63,6 +64,27 @@ def check_petsc_options(options: dict[str, object], prefix: str = "hypoflow_") -
         finally:
             snes.destroy()
             database.delValue(probe + key)
+
+
+def unused_petsc_options(options: dict[str, object], prefix: str = "hypoflow_") -> list[str]:
+    """Those of ``options`` that no PETSc object has read (a misspelt name), as ``-prefix_key``.
+
+    petsc4py does not expose ``PetscOptionsUsed``; it is called from the PETSc library this
+    process has loaded.  Where that cannot be done, nothing is reported."""
+    import ctypes
+
+    try:
+        with open("/proc/self/maps") as maps:
+            library = next(line.split()[-1] for line in maps if "/libpetsc" in line and ".so" in line)
+        used = ctypes.CDLL(library).PetscOptionsUsed
+    except (OSError, StopIteration, AttributeError):
+        return []
+    unused = []
+    for key in options:
+        flag = ctypes.c_int(0)
+        if used(None, f"{prefix}{key}".encode(), ctypes.byref(flag)) == 0 and not flag.value:
+            unused.append(f"-{prefix}{key}")
+    return unused
 
 
 @dataclass

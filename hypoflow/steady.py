@@ -157,8 +157,8 @@ def _check_law_defined(state: HomogeneousState, params: HypoplasticParameters) -
     tr_ts = p + 3 * back_stress(p, state.void_ratio, params, NUMPY)
     if not tr_ts < 0:
         raise InputError(
-            f"void_ratio {state.void_ratio:g} is too loose for tr σ = {p * 1e3:g} kPa: "
-            f"tr(σ + S) must be < 0 (got {tr_ts * 1e3:g} kPa)"
+            f"void ratio {state.void_ratio:g} is too loose for a stress of trace {p * 1e3:g} kPa: the law "
+            f"needs tr(σ + S) < 0, with its back stress S (got {tr_ts * 1e3:+g} kPa)", "void_ratio"
         )
 
 

@@ -123,7 +123,7 @@ def test_run_json_files_and_restart(tmp_path) -> None:
     assert json.loads((out / "checkpoints" / "manifest.json").read_text())["checkpoints"] == [0, 1, 2]
     assert len((out / "steps.csv").read_text().splitlines()) == 3
     # --steps is the total: the restart does steps 3 and 4, into the same directory
-    more = hypoflow("run", "--steps", "4", "--restart", str(out), "--out", str(out), "--json")
+    more = hypoflow("run", "--steps", "4", "--restart", str(out), "--out", str(out), "--overwrite", "--json")
     assert more.returncode == 0, more.stderr
     continued = json.loads(more.stdout)
     assert continued["steps"] == 4 and continued["steadiness_history"][:2] == result["steadiness_history"]

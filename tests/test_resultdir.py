@@ -36,6 +36,42 @@ def test_overwrite_replaces_the_earlier_result_only(tmp_path: Path) -> None:
     assert sorted(p.name for p in tmp_path.iterdir()) == ["neighbour.txt", "r"]
 
 
+def test_overwrite_refuses_a_result_the_user_added_files_to(tmp_path: Path) -> None:
+    """--overwrite replaces what hypoflow wrote, never a file someone put into the result since."""
+    assert hypoflow("solve", *VISCOUS, "--out", "r", "--json", cwd=tmp_path).returncode == 0
+    (tmp_path / "r" / "du.bp" / "my_notes.txt").write_text("mine\n")
+    before = listing(tmp_path)
+    line = assert_one_line_error(hypoflow("solve", *VISCOUS, "--out", "r", "--overwrite", cwd=tmp_path),
+                                 "holds files hypoflow did not write")
+    assert "du.bp/my_notes.txt" in line
+    assert listing(tmp_path) == before
+
+
+def test_symbolic_link_is_refused(tmp_path: Path) -> None:
+    assert hypoflow("solve", *VISCOUS, "--out", "r", "--json", cwd=tmp_path).returncode == 0
+    (tmp_path / "link").symlink_to(tmp_path / "r")
+    before = listing(tmp_path)
+    assert_one_line_error(hypoflow("solve", *VISCOUS, "--out", "link", "--overwrite", cwd=tmp_path),
+                          "is a symbolic link")
+    assert listing(tmp_path) == before
+
+
+def test_restart_into_the_same_result_needs_overwrite(tmp_path: Path) -> None:
+    assert hypoflow("run", *VISCOUS, "--steps", "1", "--out", "r", "--json", cwd=tmp_path).returncode == 0
+    before = listing(tmp_path)
+    assert_one_line_error(hypoflow("run", "--steps", "2", "--restart", "r", "--out", "r", cwd=tmp_path),
+                          "add --overwrite")
+    assert listing(tmp_path) == before
+
+
+def test_unused_petsc_option_is_named_on_success(tmp_path: Path) -> None:
+    run = hypoflow("solve", *VISCOUS, "--json", "-hypoflow_snes_monitr", cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    assert run.stderr.splitlines() == ["hypoflow solve: warning: PETSc option -hypoflow_snes_monitr was not used "
+                                       "by any solver (misspelt?)"]
+    json.loads(run.stdout)
+
+
 def test_empty_directory_is_used(tmp_path: Path) -> None:
     (tmp_path / "empty").mkdir()
     assert hypoflow("solve", *VISCOUS, "--out", "empty", "--json", cwd=tmp_path).returncode == 0

@@ -127,7 +127,8 @@ def test_ellipticity_at_steady_state(steady, params) -> None:
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"a_over_b": 0.9, "sigma33_mpa": S33}, "a_over_b must be in \\(1, inf\\)"),
+        ({"a_over_b": 0.9, "sigma33_mpa": S33}, "a_over_b must be in \\[1.001, inf\\)"),
+        ({"a_over_b": 1.0001, "sigma33_mpa": S33}, "nearly a rigid rotation"),
         ({"a_over_b": 1.0, "sigma33_mpa": S33}, "a_over_b"),
         ({"a_over_b": float("nan"), "sigma33_mpa": S33}, "a_over_b must be a finite number"),
         ({"a_over_b": 1.1, "sigma33_mpa": 0.0}, "sigma33_mpa must be in \\(-inf, 0\\)"),
@@ -142,7 +143,7 @@ def test_bad_input(kwargs, match) -> None:
 def test_inadmissible_states() -> None:
     with pytest.raises(InputError, match="stress trace must be < 0"):
         HomogeneousState(0.01, 0.01, 0.0, -0.01, 0.7)
-    with pytest.raises(InputError, match="void_ratio must be in"):
+    with pytest.raises(InputError, match="void ratio must be > 0"):
         HomogeneousState(-0.02, -0.02, 0.0, -0.02, 0.0)
-    with pytest.raises(InputError, match="tr\\(σ \\+ S\\) must be < 0"):
+    with pytest.raises(InputError, match="needs tr\\(σ \\+ S\\) < 0"):
         homogeneous_flow(HomogeneousState(S33, S33, 0.0, S33, 0.95), 1.1, 1.0)

@@ -449,7 +449,7 @@ def _parser() -> argparse.ArgumentParser:
                        f"0: the paper's local law (default {DEFAULT_L_OVER_B:g},0)")
     paper.add_argument("--h", type=float, default=0.1,
                        help="bulk element size / b, in (0, 0.3] (case C leaves a gap of 0.6 b) (default 0.1)")
-    paper.add_argument("--points", type=int, default=41, help="points on the major semi-axis, >= 2 (default 41)")
+    paper.add_argument("--points", type=int, default=41, help="points on the major semi-axis, in [2, 10000] (default 41)")
     _outputs(paper, _paper, "result directory", "print the table as JSON (no progress bar)")
 
     sweep = sub.add_parser(

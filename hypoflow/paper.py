@@ -51,7 +51,7 @@ def run_paper(out: Path, media: Sequence[str] = MEDIA, l_over_b: Sequence[float]
     each internal length in ``l_over_b`` (0: the paper's local law).  The points are followed
     twice: with the paper's explicit Euler and with RK4 (columns ``…_euler``, ``…_rk4``; both
     figures).  Every case and ``out`` are checked before any work."""
-    check_range("points", points, ge=2)
+    check_range("points", points, ge=2, le=10_000)
     choices = media_variants(media, l_over_b)
     plan = [(name, choice, loading) for name in STUDY_CASES for choice in choices
             for loading in (("constant-speed", "kepler") if name == "A" else ("constant-speed",))]

@@ -78,6 +78,7 @@ BAD_INPUT = [
     (["paper", "--l-over-b", "1.5"], "--l-over-b"),
     (["paper", "--h", "0.35"], "--h must"),  # case C's gap holds no two such elements
     (["paper", "--points", "1"], "--points"),
+    (["paper", "--points", "100000000"], "--points must be in [2, 10000]"),
     # sweep
     (["sweep", "--a-over-b", "1.1,1.1", "--r-over-b", "0.2"], "--a-over-b lists a value twice"),
     (["sweep", "--a-over-b", "1.1", "--r-over-b", "0.2", "--h", "0"], "--h must"),

@@ -5,7 +5,8 @@ A checkpoint directory holds::
     mesh.bp              the mesh and its facet tags, with the partition it was computed on
     step_000010/         one per checkpoint: state.bp (functions at time = step) and log.json
                          (the step log up to that step)
-    manifest.json        the run's parameters and the completed checkpoints, newest last
+    manifest.json        the run's parameters, the completed checkpoints (newest last) and the
+                         size and CRC-32 of every file of mesh.bp and of each step directory
 
 A step directory is written as ``step_…partial`` and renamed when complete, and the manifest is
 rewritten (atomically) only after that, so the newest checkpoint it lists is always whole.
@@ -14,6 +15,15 @@ Every run computes on the mesh *read back* from ``mesh.bp`` (with its stored par
 number of ranks is the same), so a restarted run continues on the identical distributed mesh,
 same numbering, and reproduces the uninterrupted run bit for bit.  On another number of ranks
 adios4dolfinx repartitions and redistributes the functions (equal to round-off).
+
+Damage is an error, not a hang.  :meth:`CheckpointStore.open` checks the manifest's schema, and
+(``verify=True``) rank 0 checks the files of ``mesh.bp`` and of the checkpoint to restart from
+against the recorded sizes and checksums *before any collective read*, and broadcasts its
+verdict: every rank raises the same one-line :class:`~hypoflow.errors.InputError` together,
+naming the damaged file and the newest earlier checkpoint that is intact (``--restart-step``).
+A damaged ``mesh.bp`` makes every checkpoint unusable.  Checkpoints written before the records
+existed (manifests without ``files``) are unverifiable: they are read as they are, once their
+directory, ``state.bp`` and ``log.json`` are found.
 """
 
 from __future__ import annotations
@@ -21,6 +31,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -28,13 +39,14 @@ import adios4dolfinx
 import dolfinx
 from mpi4py import MPI
 
-from hypoflow.errors import InputError
+from hypoflow.errors import HypoflowError, InputError
 
-__all__ = ["CheckpointStore", "find_checkpoints"]
+__all__ = ["CheckpointStore", "find_checkpoints", "file_records"]
 
 MANIFEST = "manifest.json"
 MESH = "mesh.bp"
 FACETS = "facets"
+_CHUNK = 1 << 20
 
 
 def find_checkpoints(directory: Path) -> Path:
@@ -50,6 +62,85 @@ def _write_json(path: Path, data: Any) -> None:
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(data, indent=1) + "\n")
     os.replace(tmp, path)
+
+
+def _crc32(path: Path) -> int:
+    crc = 0
+    with open(path, "rb") as f:
+        while chunk := f.read(_CHUNK):
+            crc = zlib.crc32(chunk, crc)
+    return crc
+
+
+def file_records(directory: Path) -> dict[str, list[int]]:
+    """``{relative path: [size in bytes, CRC-32]}`` of every file under ``directory``."""
+    directory = Path(directory)
+    return {path.relative_to(directory).as_posix(): [path.stat().st_size, _crc32(path)]
+            for path in sorted(directory.rglob("*")) if path.is_file()}
+
+
+def _damage(directory: Path, records: dict[str, list[int]] | None, prefix: str = "") -> str | None:
+    """What is wrong with the files of ``directory`` against ``records`` (None: intact)."""
+    if not directory.is_dir():
+        return f"{prefix or directory.name} does not exist"
+    if records is None:
+        return None
+    for name, (size, crc) in records.items():
+        path = directory / name
+        if not path.is_file():
+            return f"{prefix}{name} is missing"
+        actual = path.stat().st_size
+        if actual != size:
+            return f"{prefix}{name} has {actual} bytes, {size} recorded"
+        if _crc32(path) != crc:
+            return f"{prefix}{name} differs from its recorded checksum"
+    return None
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _schema_problem(manifest: Any) -> str | None:
+    """What makes ``manifest`` unusable as one (None: it is well formed)."""
+    if not isinstance(manifest, dict):
+        return f"not a JSON object (got {type(manifest).__name__})"
+    for key in ("parameters", "ranks", "checkpoints"):
+        if key not in manifest:
+            return f"no key {key!r}"
+    parameters = manifest["parameters"]
+    if not isinstance(parameters, dict) or not isinstance(parameters.get("case"), dict) \
+            or not isinstance(parameters.get("frame"), str):
+        return "'parameters' must be an object with 'case' (an object) and 'frame' (a string)"
+    if not _is_int(manifest["ranks"]) or manifest["ranks"] < 1:
+        return f"'ranks' must be an integer >= 1 (got {manifest['ranks']!r})"
+    steps = manifest["checkpoints"]
+    if not isinstance(steps, list) or not all(_is_int(s) and s >= 0 for s in steps):
+        return f"'checkpoints' must be a list of step numbers >= 0 (got {steps!r})"
+    if steps != sorted(set(steps)):
+        return f"'checkpoints' must be increasing (got {steps})"
+    files = manifest.get("files", {})
+    if not isinstance(files, dict) or not all(
+            isinstance(records, dict) and all(isinstance(r, list) and len(r) == 2 and all(_is_int(x) for x in r)
+                                              for r in records.values()) for records in files.values()):
+        return "'files' must map directories to {file: [size, crc32]}"
+    return None
+
+
+def _collective(comm: MPI.Comm, check) -> Any:
+    """``check()`` on rank 0, its result or its :class:`HypoflowError` on every rank."""
+    verdict: tuple[Any, str | None] = (None, None)
+    if comm.rank == 0:
+        try:
+            verdict = (check(), None)
+        except HypoflowError as exc:
+            verdict = (None, str(exc))
+        except Exception as exc:  # an unreadable file system entry: still the same error everywhere
+            verdict = (None, f"{type(exc).__name__}: {exc}")
+    result, error = comm.bcast(verdict, root=0)
+    if error is not None:
+        raise InputError(error)
+    return result
 
 
 class CheckpointStore:
@@ -69,18 +160,73 @@ class CheckpointStore:
         comm.barrier()
         adios4dolfinx.write_mesh(store.directory / MESH, mesh, store_partition_info=True)
         adios4dolfinx.write_meshtags(store.directory / MESH, mesh, facet_tags, meshtag_name=FACETS)
-        store.manifest = {"parameters": parameters, "ranks": comm.size, "checkpoints": []}
+        comm.barrier()
+        store.manifest = {"parameters": parameters, "ranks": comm.size, "checkpoints": [],
+                          "files": {MESH: store._records(store.directory / MESH)}}
         store._save_manifest()
         return store
 
     @classmethod
-    def open(cls, directory: Path, comm: MPI.Comm) -> "CheckpointStore":
+    def open(cls, directory: Path, comm: MPI.Comm, step: int | None = None, verify: bool = True
+             ) -> "CheckpointStore":
+        """The store at ``directory``, positioned at checkpoint ``step`` (default: the newest):
+        ``last_step`` is that step, and the manifest's later checkpoints are forgotten (a run
+        continued from here writes them anew).  The manifest is always checked; with ``verify``
+        also the files of ``mesh.bp`` and of that checkpoint, before anything is read."""
         store = cls(directory, comm)
-        text = (store.directory / MANIFEST).read_text() if comm.rank == 0 else None
-        store.manifest = json.loads(comm.bcast(text, root=0))
-        if not store.manifest["checkpoints"]:
-            raise InputError(f"restart: {directory} has no complete checkpoint")
+        store.manifest = _collective(comm, lambda: store._load_manifest(step, verify))
         return store
+
+    def _load_manifest(self, step: int | None, verify: bool) -> dict:
+        """Rank 0: the checked manifest, positioned at ``step``."""
+        path = self.directory / MANIFEST
+        where = str(self.directory)
+        try:
+            manifest = json.loads(path.read_text())
+        except (OSError, UnicodeDecodeError) as exc:
+            raise InputError(f"restart: cannot read {path} ({exc.__class__.__name__})") from None
+        except json.JSONDecodeError as exc:
+            raise InputError(f"restart: {path} is damaged (not JSON: {exc.msg} at line {exc.lineno} "
+                             f"column {exc.colno})") from None
+        problem = _schema_problem(manifest)
+        if problem is not None:
+            raise InputError(f"restart: {path} is damaged ({problem})")
+        steps = manifest["checkpoints"]
+        if not steps:
+            raise InputError(f"restart: {where} has no complete checkpoint")
+        if step is None:
+            step = steps[-1]
+        elif step not in steps:
+            raise InputError(f"restart: no checkpoint of step {step} in {where} "
+                             f"(its checkpoints: {', '.join(map(str, steps))})")
+        if verify:
+            files = manifest.get("files", {})
+            damage = _damage(self.directory / MESH, files.get(MESH), prefix=f"{MESH}/")
+            if damage is not None:
+                raise InputError(f"restart: the mesh of the checkpoints in {where} is damaged ({damage}); "
+                                 "no checkpoint is usable: start the run anew")
+            damage = self._step_damage(manifest, step)
+            if damage is not None:
+                usable = next((s for s in reversed(steps) if s < step and self._step_damage(manifest, s) is None),
+                              None)
+                advice = (f"step {usable} is intact: restart from it with --restart-step {usable}" if usable is not None
+                          else "no earlier checkpoint is intact: start the run anew")
+                raise InputError(f"restart: checkpoint step {step} in {where} is damaged ({damage}); {advice}")
+        manifest["checkpoints"] = [s for s in steps if s <= step]
+        if "files" in manifest:
+            kept = {MESH, *(self._step_dir(s).name for s in manifest["checkpoints"])}
+            manifest["files"] = {name: r for name, r in manifest["files"].items() if name in kept}
+        return manifest
+
+    def _step_damage(self, manifest: dict, step: int) -> str | None:
+        name = self._step_dir(step).name
+        records = manifest.get("files", {}).get(name)
+        if records is None:  # written before the records: unverifiable, read as it is if it is there
+            if not self._step_dir(step).is_dir():
+                return f"{name} does not exist"
+            missing = [n for n in ("state.bp", "log.json") if not (self._step_dir(step) / n).exists()]
+            return f"{missing[0]} is missing" if missing else None
+        return _damage(self._step_dir(step), records)
 
     def copy_to(self, directory: Path, step: int) -> "CheckpointStore":
         """A new store at ``directory`` with this one's mesh and its checkpoint ``step``."""
@@ -91,7 +237,9 @@ class CheckpointStore:
             shutil.copytree(self._step_dir(step), directory / self._step_dir(step).name, dirs_exist_ok=True)
         self.comm.barrier()
         copy = CheckpointStore(directory, self.comm)
-        copy.manifest = {**self.manifest, "checkpoints": [step]}
+        files = self.manifest.get("files", {})
+        kept = {name: files[name] for name in (MESH, self._step_dir(step).name) if name in files}
+        copy.manifest = {**self.manifest, "checkpoints": [step], "files": kept}
         copy._save_manifest()
         return copy
 
@@ -99,6 +247,10 @@ class CheckpointStore:
         if self.comm.rank == 0:
             _write_json(self.directory / MANIFEST, self.manifest)
         self.comm.barrier()
+
+    def _records(self, directory: Path) -> dict[str, list[int]]:
+        """The file records of ``directory`` (complete on every rank), computed on rank 0."""
+        return self.comm.bcast(file_records(directory) if self.comm.rank == 0 else None, root=0)
 
     # -- contents
     @property
@@ -131,10 +283,14 @@ class CheckpointStore:
             adios4dolfinx.write_function_on_input_mesh(state, f, time=float(step))
         if self.comm.rank == 0:
             _write_json(partial / "log.json", log)
+        self.comm.barrier()  # every rank's part of state.bp is written before it is recorded
+        records = self._records(partial)
+        if self.comm.rank == 0:
             shutil.rmtree(final, ignore_errors=True)
             partial.rename(final)
         self.comm.barrier()
         self.manifest["checkpoints"] = sorted({*self.manifest["checkpoints"], step})
+        self.manifest.setdefault("files", {})[final.name] = records
         self._save_manifest()
         return final
 

@@ -40,7 +40,7 @@ class RunResult:
 def restart_parameters(restart: Path, given: dict, frame: str | None, comm: MPI.Comm = MPI.COMM_WORLD
                        ) -> tuple[CaseParameters, str]:
     """The case and frame stored in a checkpoint; ``given`` (explicit options) must agree."""
-    store = CheckpointStore.open(find_checkpoints(restart), comm)
+    store = CheckpointStore.open(find_checkpoints(restart), comm, verify=False)  # run() checks the files
     stored = store.parameters
     for name, value in given.items():
         if stored["case"].get(name) != value:
@@ -58,17 +58,19 @@ def _progress(total: int, initial: int, enabled: bool):
 
 
 def run(p: CaseParameters, controls: RunControls, out: Path, restart: Path | None = None,
-        comm: MPI.Comm = MPI.COMM_WORLD, progress: bool = True) -> RunResult:
+        comm: MPI.Comm = MPI.COMM_WORLD, progress: bool = True, restart_step: int | None = None) -> RunResult:
     """Run case ``p`` up to ``controls.steps`` steps (collective).  With ``restart`` (a run's
-    output or checkpoint directory), continue from its newest checkpoint; ``p`` and the frame
-    must then be the stored ones (:func:`restart_parameters`)."""
+    output or checkpoint directory), continue from its newest checkpoint, or that of
+    ``restart_step``; ``p`` and the frame must then be the stored ones (:func:`restart_parameters`)."""
     start = time.perf_counter()
     out = Path(out)
     partial = out.with_name(out.name + ".partial")
+    if restart_step is not None and restart is None:
+        raise InputError("restart_step needs restart (--restart-step needs --restart)")
     source = find_checkpoints(restart) if restart is not None else None
     keep = source is not None and source.resolve() == (partial / "checkpoints").resolve()
     if source is not None:
-        source_store = CheckpointStore.open(source, comm)
+        source_store = CheckpointStore.open(source, comm, step=restart_step)  # checked before any read
         if controls.steps <= source_store.last_step:
             raise InputError(f"steps must be > {source_store.last_step}, the step of the checkpoint in {source} "
                              f"(got {controls.steps})")
@@ -91,7 +93,8 @@ def run(p: CaseParameters, controls: RunControls, out: Path, restart: Path | Non
         else:
             records = store.read(store.last_step, driver.checkpoint_functions())
             driver.restore(store.last_step)
-        stopped = _advance(driver, controls, store, records, partial, progress and comm.rank == 0)
+        earlier = source.parent if source is not None and source.name == "checkpoints" else None
+        stopped = _advance(driver, controls, store, records, partial, progress and comm.rank == 0, earlier)
         summary = _summary(driver, controls, records, stopped, restart)
     except BaseException:
         driver.destroy()
@@ -104,9 +107,10 @@ def run(p: CaseParameters, controls: RunControls, out: Path, restart: Path | Non
 
 
 def _advance(driver: LoadStepDriver, controls: RunControls, store: CheckpointStore, records: list[dict],
-             partial: Path, progress: bool) -> str:
-    """Steps until ``controls.steps`` or steady; appends to ``records``; why it stopped."""
-    series = TimeSeries(driver, partial)
+             partial: Path, progress: bool, earlier: Path | None = None) -> str:
+    """Steps until ``controls.steps`` or steady; appends to ``records``; why it stopped.  After
+    a restart the series continue those in ``earlier`` (:class:`TimeSeries`)."""
+    series = TimeSeries(driver, partial, earlier)
     series.write(driver.step_index)
     bar = _progress(controls.steps, driver.step_index, progress)
     try:

@@ -3,39 +3,73 @@
 ``displacement.bp``  u and Δu (P2), one time per step (time = step number);
 ``state.bp``         σ (kPa: σ11, σ22, σ12, σ33) and e, L²-projected from the quadrature
                      points onto DG1 (for viewing only; the run keeps the quadrature values).
-In the Lagrangian frame both carry the moving mesh.
+In the Lagrangian frame both carry the moving mesh (VTXWriter writes the geometry every step).
+
+A restarted run keeps complete series.  It writes its own steps (from the checkpoint's step c
+on) into ``NAME.segment.bp`` beside ``NAME.bp``; when the series is closed (the run ended well,
+failed, or was interrupted: :meth:`TimeSeries.close` is called from a ``finally``), rank 0,
+after every rank has closed its writers, merges with :func:`merge_steps`: the steps of the
+series of the run it continues with time <= c, then the segment's steps after the last step
+copied, into ``NAME.merging.bp``, which then replaces ``NAME.bp``; the segment is removed.  The
+earlier series is that of the directory holding the checkpoints restarted from: the same
+``OUT.partial`` for a restart in place, or another run directory (its steps are copied, the
+source is left as it is).  So the series after a restart is the uninterrupted run's, step for
+step.  Step c itself comes from the earlier series (the restarted run has no Δu of step c);
+when there is no earlier series (or it cannot be read: a one-line warning on stderr), the series
+starts at the segment's first step, c, with Δu = 0 there.  Merging is a copy (BP4, every
+variable block by block as written, so a series written on M ranks continued on N has M blocks
+per step, then N; and every attribute), about (measured) ... for 100 steps at h = 0.1.
 """
 
 from __future__ import annotations
 
 import csv
+import os
+import shutil
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 import dolfinx
 import dolfinx.io
 import numpy as np
+from mpi4py import MPI
 
 from hypoflow.driver import LoadStepDriver, StepRecord
 from hypoflow.state import StateProjection
 
-__all__ = ["TimeSeries", "plot_step_log", "write_step_log"]
+__all__ = ["TimeSeries", "merge_steps", "plot_step_log", "write_step_log"]
+
+SERIES = ("displacement.bp", "state.bp")
 
 
 class TimeSeries:
-    """The VTX files of one run, open for its duration (collective)."""
+    """The VTX files of one run, open for its duration (collective).
 
-    def __init__(self, driver: LoadStepDriver, directory: Path) -> None:
-        self.driver = driver
-        comm = driver.mesh.comm
-        self._writers = [dolfinx.io.VTXWriter(comm, Path(directory) / "displacement.bp", [driver.u, driver.du],
-                                              engine="BP4")]
+    ``earlier``: the directory of the series this run continues (a restart from the checkpoint
+    of step ``driver.step_index``); it may be ``directory`` itself (a restart in place)."""
+
+    def __init__(self, driver: LoadStepDriver, directory: Path, earlier: Path | None = None) -> None:
+        self.driver, self.comm = driver, driver.mesh.comm
+        self.directory = Path(directory)
+        self.earlier = None if earlier is None else Path(earlier)
+        self.restart_step = driver.step_index
+        outputs = [("displacement.bp", [driver.u, driver.du])]
         self._projection = None
         if driver.state is not None:
             self._projection = StateProjection(driver.state)
-            self._writers.append(dolfinx.io.VTXWriter(comm, Path(directory) / "state.bp",
-                                                      [self._projection.sigma_kpa, self._projection.void_ratio],
-                                                      engine="BP4"))
+            outputs.append(("state.bp", [self._projection.sigma_kpa, self._projection.void_ratio]))
+        self._names = [name for name, _ in outputs]
+        if self.comm.rank == 0:
+            for name in self._names:  # a segment left by a run that was killed is superseded
+                shutil.rmtree(self._written(name), ignore_errors=True)
+        self.comm.barrier()
+        self._writers = [dolfinx.io.VTXWriter(self.comm, self._written(name), functions, engine="BP4")
+                         for name, functions in outputs]
+
+    def _written(self, name: str) -> Path:
+        """Where the writer of ``name`` writes: the file itself, or its segment after a restart."""
+        return self.directory / (name if self.earlier is None else _sibling(name, "segment"))
 
     def write(self, step: int) -> None:
         if self._projection is not None:
@@ -44,11 +78,172 @@ class TimeSeries:
             writer.write(float(step))
 
     def close(self) -> None:
-        """Close the files and free the projection's solvers (collective)."""
+        """Close the files and free the projection's solvers; after a restart, merge the earlier
+        steps and the segment (collective; never raises for the merge: it warns)."""
         for writer in self._writers:
             writer.close()
+        self._writers = []
         if self._projection is not None:
             self._projection.destroy()
+            self._projection = None
+        if self.earlier is None:
+            return
+        warnings = None
+        if self.comm.rank == 0:
+            warnings = []
+            for name in self._names:
+                warning = self._merge(name)
+                if warning is not None:
+                    warnings.append(warning)
+                    print(f"hypoflow: warning: {warning}", file=sys.stderr)
+        self.comm.bcast(warnings, root=0)  # the barrier: no rank goes on before the files are final
+
+    def _merge(self, name: str) -> str | None:
+        """Rank 0: ``name`` = the earlier steps <= the restart step + the segment; a warning or None."""
+        final, segment = self.directory / name, self.directory / _sibling(name, "segment")
+        merging = self.directory / _sibling(name, "merging")
+        earlier = self.earlier / name
+        warning = None
+        try:
+            shutil.rmtree(merging, ignore_errors=True)
+            try:
+                merge_steps(earlier if earlier.is_dir() else None, self.restart_step, segment, merging)
+            except Exception as exc:  # the earlier series cannot be read: keep the segment alone
+                warning = (f"the earlier series {earlier} could not be read ({type(exc).__name__}: "
+                           f"{' '.join(str(exc).split())[:200]}); {final} holds steps {self.restart_step} on only")
+                shutil.rmtree(merging, ignore_errors=True)
+                merge_steps(None, self.restart_step, segment, merging)
+            shutil.rmtree(final, ignore_errors=True)
+            os.replace(merging, final)
+            shutil.rmtree(segment, ignore_errors=True)
+        except Exception as exc:
+            warning = (f"the series {final} could not be merged ({type(exc).__name__}: {exc}); "
+                       f"the steps after {self.restart_step} are in {segment}")
+        return warning
+
+
+def _sibling(name: str, tag: str) -> str:
+    """``displacement.bp`` -> ``displacement.TAG.bp``."""
+    stem, suffix = os.path.splitext(name)
+    return f"{stem}.{tag}{suffix}"
+
+
+# -- merging BP files step by step (serial: one process, e.g. rank 0 alone)
+_DTYPES = {"double": np.float64, "float": np.float32, "int64_t": np.int64, "int32_t": np.int32,
+           "int16_t": np.int16, "int8_t": np.int8, "uint64_t": np.uint64, "uint32_t": np.uint32,
+           "uint16_t": np.uint16, "uint8_t": np.uint8, "char": np.int8, "long double": np.longdouble}
+
+
+def _adios2():
+    """The ADIOS2 bindings, MPI build (as adios4dolfinx and dolfinx use) when it is there."""
+    os.environ.setdefault("ADIOS2_ALWAYS_USE_MPI", "1")  # else a serial run gets the serial build
+    import adios2
+
+    bindings = adios2.bindings if hasattr(adios2, "bindings") else adios2
+    adios = bindings.ADIOS(MPI.COMM_SELF) if bindings.is_built_with_mpi else bindings.ADIOS()
+    return bindings, adios
+
+
+def merge_steps(first: Path | None, upto: float, second: Path, target: Path, time: str = "step") -> int:
+    """Write ``target`` (BP4): the steps of ``first`` whose ``time`` (a variable of every step) is
+    <= ``upto``, then the steps of ``second`` after the last time copied; every variable of every
+    step, block by block with each block's shape, and every attribute (of ``first``, then those
+    of ``second`` it lacks).  Serial (one process).  The number of steps written."""
+    b, adios = _adios2()
+    out_io = adios.DeclareIO("merge-target")
+    out_io.SetEngine("BP4")
+    sources = []
+    for k, path in enumerate(p for p in (first, second) if p is not None):
+        io = adios.DeclareIO(f"merge-source-{k}")
+        io.SetEngine("BP4")
+        sources.append((io, io.Open(str(path), b.Mode.Read), path is second))
+    writer = out_io.Open(str(target), b.Mode.Write)
+    defined: dict[str, object] = {}
+    attributes: set[str] = set()
+    written, last = 0, -np.inf
+    try:
+        for io, reader, is_second in sources:
+            for key in io.AvailableAttributes():
+                if key not in attributes:
+                    _copy_attribute(b, io, out_io, key)
+                    attributes.add(key)
+            while reader.BeginStep() == b.StepStatus.OK:
+                t = float(_read_variable(b, io, reader, time)[1][0][1].flat[0])
+                keep = t > last if is_second else t <= upto
+                if keep:
+                    writer.BeginStep()
+                    for name in io.AvailableVariables():
+                        _put_variable(b, io, reader, out_io, writer, defined, name)
+                    writer.EndStep()
+                    written, last = written + 1, t
+                reader.EndStep()
+                if not is_second and t >= upto:
+                    break
+    finally:
+        for _, reader, _ in sources:
+            reader.Close()
+        writer.Close()
+    return written
+
+
+def _copy_attribute(b, io, out_io, key: str) -> None:
+    attribute = io.InquireAttribute(key)
+    if attribute.Type() == "string":
+        values = attribute.DataString()
+        out_io.DefineAttribute(key, values[0] if attribute.SingleValue() else values)
+    else:
+        out_io.DefineAttribute(key, np.asarray(attribute.Data(), dtype=_DTYPES[attribute.Type()]))
+
+
+def _read_variable(b, io, reader, name: str) -> tuple[str, list[tuple[list[int], np.ndarray]]]:
+    """The kind ("value", "local value", "local", "global") and the blocks (count, data) of
+    variable ``name`` in the reader's current step."""
+    var = io.InquireVariable(name)
+    dtype = _DTYPES[var.Type()]
+    shape_id = var.ShapeID()
+    if shape_id == b.ShapeID.GlobalValue:
+        data = np.empty(1, dtype)
+        reader.Get(var, data, b.Mode.Sync)
+        return "value", [([], data)]
+    if shape_id == b.ShapeID.LocalArray:
+        blocks = []
+        for i, info in enumerate(reader.BlocksInfo(name, reader.CurrentStep())):
+            count = [int(c) for c in info["Count"].split(",")] if info["Count"] else []
+            var.SetBlockSelection(i)
+            data = np.empty(count, dtype)
+            reader.Get(var, data, b.Mode.Sync)
+            blocks.append((count, data))
+        return "local", blocks
+    shape = list(var.Shape())
+    var.SetSelection([[0] * len(shape), shape])
+    data = np.empty(shape, dtype)
+    reader.Get(var, data, b.Mode.Sync)
+    # a local value (one per writer) reads as a global array, one entry per block
+    return ("local value" if var.SingleValue() else "global"), [(shape, data)]
+
+
+def _put_variable(b, io, reader, out_io, writer, defined: dict, name: str) -> None:
+    kind, blocks = _read_variable(b, io, reader, name)
+    for count, data in blocks:
+        data = np.ascontiguousarray(data)
+        var = defined.get(name)
+        if kind == "value":
+            var = var or out_io.DefineVariable(name, data, [], [], [], False)
+            writer.Put(var, data, b.Mode.Sync)
+        elif kind == "local value":
+            var = var or out_io.DefineVariable(name, data[:1], [b.LocalValueDim], [], [], False)
+            for value in data:
+                writer.Put(var, np.array([value], dtype=data.dtype), b.Mode.Sync)
+        elif kind == "local":
+            var = var or out_io.DefineVariable(name, data, [], [], count, False)
+            var.SetSelection([[], count])
+            writer.Put(var, data, b.Mode.Sync)
+        else:
+            var = var or out_io.DefineVariable(name, data, count, [0] * len(count), count, False)
+            var.SetShape(count)
+            var.SetSelection([[0] * len(count), count])
+            writer.Put(var, data, b.Mode.Sync)
+        defined[name] = var
 
 
 _FIELDS = list(StepRecord.__dataclass_fields__)

@@ -41,7 +41,7 @@ from mpi4py import MPI
 
 from hypoflow.errors import HypoflowError, InputError
 
-__all__ = ["CheckpointStore", "find_checkpoints", "file_records"]
+__all__ = ["CheckpointStore", "file_damage", "file_records", "find_checkpoints"]
 
 MANIFEST = "manifest.json"
 MESH = "mesh.bp"
@@ -79,7 +79,7 @@ def file_records(directory: Path) -> dict[str, list[int]]:
             for path in sorted(directory.rglob("*")) if path.is_file()}
 
 
-def _damage(directory: Path, records: dict[str, list[int]] | None, prefix: str = "") -> str | None:
+def file_damage(directory: Path, records: dict[str, list[int]] | None, prefix: str = "") -> str | None:
     """What is wrong with the files of ``directory`` against ``records`` (None: intact)."""
     if not directory.is_dir():
         return f"{prefix or directory.name} does not exist"
@@ -201,7 +201,7 @@ class CheckpointStore:
                              f"(its checkpoints: {', '.join(map(str, steps))})")
         if verify:
             files = manifest.get("files", {})
-            damage = _damage(self.directory / MESH, files.get(MESH), prefix=f"{MESH}/")
+            damage = file_damage(self.directory / MESH, files.get(MESH), prefix=f"{MESH}/")
             if damage is not None:
                 raise InputError(f"restart: the mesh of the checkpoints in {where} is damaged ({damage}); "
                                  "no checkpoint is usable: start the run anew")
@@ -226,7 +226,7 @@ class CheckpointStore:
                 return f"{name} does not exist"
             missing = [n for n in ("state.bp", "log.json") if not (self._step_dir(step) / n).exists()]
             return f"{missing[0]} is missing" if missing else None
-        return _damage(self._step_dir(step), records)
+        return file_damage(self._step_dir(step), records)
 
     def copy_to(self, directory: Path, step: int) -> "CheckpointStore":
         """A new store at ``directory`` with this one's mesh and its checkpoint ``step``."""
@@ -299,5 +299,9 @@ class CheckpointStore:
         state = self._step_dir(step) / "state.bp"
         for f in functions:
             adios4dolfinx.read_function(state, f, time=float(step))
-        text = (self._step_dir(step) / "log.json").read_text() if self.comm.rank == 0 else None
-        return json.loads(self.comm.bcast(text, root=0))
+        path = self._step_dir(step) / "log.json"
+        text = path.read_text(errors="replace") if self.comm.rank == 0 else None
+        try:  # on every rank alike (an unverifiable checkpoint of before the records)
+            return json.loads(self.comm.bcast(text, root=0))
+        except json.JSONDecodeError as exc:
+            raise InputError(f"restart: {path} is damaged (not JSON: {exc.msg} at line {exc.lineno})") from None

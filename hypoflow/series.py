@@ -4,26 +4,35 @@
 ``state.bp``         σ (kPa: σ11, σ22, σ12, σ33) and e, L²-projected from the quadrature
                      points onto DG1 (for viewing only; the run keeps the quadrature values).
 In the Lagrangian frame both carry the moving mesh (VTXWriter writes the geometry every step).
+Once closed, each holds ``hypoflow-files.json``: the size and CRC-32 of its files.
 
 A restarted run keeps complete series.  It writes its own steps (from the checkpoint's step c
-on) into ``NAME.segment.bp`` beside ``NAME.bp``; when the series is closed (the run ended well,
-failed, or was interrupted: :meth:`TimeSeries.close` is called from a ``finally``), rank 0,
-after every rank has closed its writers, merges with :func:`merge_steps`: the steps of the
-series of the run it continues with time <= c, then the segment's steps after the last step
-copied, into ``NAME.merging.bp``, which then replaces ``NAME.bp``; the segment is removed.  The
-earlier series is that of the directory holding the checkpoints restarted from: the same
-``OUT.partial`` for a restart in place, or another run directory (its steps are copied, the
-source is left as it is).  So the series after a restart is the uninterrupted run's, step for
-step.  Step c itself comes from the earlier series (the restarted run has no Δu of step c);
-when there is no earlier series (or it cannot be read: a one-line warning on stderr), the series
-starts at the segment's first step, c, with Δu = 0 there.  Merging is a copy (BP4, every
-variable block by block as written, so a series written on M ranks continued on N has M blocks
-per step, then N; and every attribute), about (measured) ... for 100 steps at h = 0.1.
+on) into ``NAME.segment.bp`` beside ``NAME.bp``.  When the series is closed (the run ended
+well, failed, or was interrupted: :meth:`TimeSeries.close` is called from a ``finally``), rank
+0, after every rank has closed its writers, merges with :func:`merge_steps`: the steps of the
+earlier series with time <= c, then the segment's steps after the last one copied, into
+``NAME.merging.bp``, which then replaces ``NAME.bp``; the segment is removed; then a broadcast
+(the barrier: no rank goes on before the files are final, and rank 0 never raises there).
+
+The earlier series is the one in the run directory holding the checkpoints restarted from:
+``OUT.partial`` itself for a restart in place, or another run directory, whose steps are then
+copied (it is left as it is).  So the series after a restart is the uninterrupted run's, step
+for step, whichever directory it goes to.  Step c itself comes from the earlier series (the
+restarted run has no Δu of step c).  When there is no earlier series, or it is damaged (its
+files differ from their records: a damaged BP file makes ADIOS2 wait forever, so it is checked
+before it is read) or unreadable, a one-line warning goes to stderr and the series starts at
+the segment's first step, c, with Δu = 0 there.
+
+:func:`merge_steps` is a generic serial copy (BP4): every variable of every step, block by
+block with the block's shape as written (so a series written on M ranks and continued on N has
+M blocks per step, then N; the geometry is copied with every step), and every attribute.  Cost:
+0.3 s for the two files of 100 steps at h = 0.1 (65 MiB), 0.9 s with the other rank waiting.
 """
 
 from __future__ import annotations
 
 import csv
+import json
 import os
 import shutil
 import sys
@@ -35,12 +44,14 @@ import dolfinx.io
 import numpy as np
 from mpi4py import MPI
 
+from hypoflow.checkpoint import file_damage, file_records
 from hypoflow.driver import LoadStepDriver, StepRecord
+from hypoflow.errors import InputError
 from hypoflow.state import StateProjection
 
 __all__ = ["TimeSeries", "merge_steps", "plot_step_log", "write_step_log"]
 
-SERIES = ("displacement.bp", "state.bp")
+RECORDS = "hypoflow-files.json"  # in NAME.bp: size and CRC-32 of its files, once it is closed
 
 
 class TimeSeries:
@@ -86,13 +97,16 @@ class TimeSeries:
         if self._projection is not None:
             self._projection.destroy()
             self._projection = None
-        if self.earlier is None:
-            return
+        self.comm.barrier()  # every rank's writers are closed
         warnings = None
         if self.comm.rank == 0:
             warnings = []
             for name in self._names:
-                warning = self._merge(name)
+                warning = None if self.earlier is None else self._merge(name)
+                try:
+                    _write_records(self.directory / name)
+                except Exception as exc:  # rank 0 alone: never raise, the others wait below
+                    warning = warning or f"{self.directory / name} could not be recorded ({type(exc).__name__}: {exc})"
                 if warning is not None:
                     warnings.append(warning)
                     print(f"hypoflow: warning: {warning}", file=sys.stderr)
@@ -106,7 +120,11 @@ class TimeSeries:
         warning = None
         try:
             shutil.rmtree(merging, ignore_errors=True)
+            # a damaged BP file can make ADIOS2 wait forever: check the files before reading them
             try:
+                damage = series_damage(earlier) if earlier.is_dir() else None
+                if damage is not None:
+                    raise InputError(f"damaged: {damage}")
                 merge_steps(earlier if earlier.is_dir() else None, self.restart_step, segment, merging)
             except Exception as exc:  # the earlier series cannot be read: keep the segment alone
                 warning = (f"the earlier series {earlier} could not be read ({type(exc).__name__}: "
@@ -120,6 +138,26 @@ class TimeSeries:
             warning = (f"the series {final} could not be merged ({type(exc).__name__}: {exc}); "
                        f"the steps after {self.restart_step} are in {segment}")
         return warning
+
+
+def _write_records(path: Path) -> None:
+    """Record the size and checksum of the files of the closed BP file ``path`` (rank 0)."""
+    records = {name: r for name, r in file_records(path).items() if name != RECORDS}
+    (path / RECORDS).write_text(json.dumps(records) + "\n")
+
+
+def series_damage(path: Path) -> str | None:
+    """What is wrong with the BP file ``path`` against its records (None: intact, or without
+    records: written before them, or by a run that was killed before it closed its series)."""
+    try:
+        records = json.loads((path / RECORDS).read_text())
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError) as exc:
+        return f"{RECORDS} unreadable: {type(exc).__name__}"
+    if not isinstance(records, dict):
+        return f"{RECORDS} is not an object"
+    return file_damage(path, records)
 
 
 def _sibling(name: str, tag: str) -> str:
@@ -205,21 +243,23 @@ def _read_variable(b, io, reader, name: str) -> tuple[str, list[tuple[list[int],
         data = np.empty(1, dtype)
         reader.Get(var, data, b.Mode.Sync)
         return "value", [([], data)]
-    if shape_id == b.ShapeID.LocalArray:
+    single = var.SingleValue()
+    if shape_id == b.ShapeID.LocalArray or single:
+        # local values (one per writer) read as a global array with one entry per block, but its
+        # shape is not the step's when the number of writers changes: read them block by block
         blocks = []
         for i, info in enumerate(reader.BlocksInfo(name, reader.CurrentStep())):
-            count = [int(c) for c in info["Count"].split(",")] if info["Count"] else []
+            count = [int(c) for c in info["Count"].split(",")] if info["Count"] and not single else [1]
             var.SetBlockSelection(i)
             data = np.empty(count, dtype)
             reader.Get(var, data, b.Mode.Sync)
             blocks.append((count, data))
-        return "local", blocks
+        return ("local value" if single else "local"), blocks
     shape = list(var.Shape())
     var.SetSelection([[0] * len(shape), shape])
     data = np.empty(shape, dtype)
     reader.Get(var, data, b.Mode.Sync)
-    # a local value (one per writer) reads as a global array, one entry per block
-    return ("local value" if var.SingleValue() else "global"), [(shape, data)]
+    return "global", [(shape, data)]
 
 
 def _put_variable(b, io, reader, out_io, writer, defined: dict, name: str) -> None:
@@ -231,9 +271,8 @@ def _put_variable(b, io, reader, out_io, writer, defined: dict, name: str) -> No
             var = var or out_io.DefineVariable(name, data, [], [], [], False)
             writer.Put(var, data, b.Mode.Sync)
         elif kind == "local value":
-            var = var or out_io.DefineVariable(name, data[:1], [b.LocalValueDim], [], [], False)
-            for value in data:
-                writer.Put(var, np.array([value], dtype=data.dtype), b.Mode.Sync)
+            var = var or out_io.DefineVariable(name, data, [b.LocalValueDim], [], [], False)
+            writer.Put(var, data, b.Mode.Sync)
         elif kind == "local":
             var = var or out_io.DefineVariable(name, data, [], [], count, False)
             var.SetSelection([[], count])
@@ -251,8 +290,6 @@ _FIELDS = list(StepRecord.__dataclass_fields__)
 
 def write_step_log(records: Sequence[dict], directory: Path) -> None:
     """``steps.csv`` and ``steps.json`` (rank 0 only)."""
-    import json
-
     directory = Path(directory)
     with open(directory / "steps.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=_FIELDS)

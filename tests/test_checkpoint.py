@@ -225,11 +225,12 @@ def read_series(path: Path) -> list[dict]:
         for name in io.AvailableVariables():
             var = io.InquireVariable(name)
             dtype = types[var.Type()]
-            if var.ShapeID() == b.ShapeID.LocalArray:
+            if var.ShapeID() == b.ShapeID.LocalArray or (var.SingleValue() and var.ShapeID() == b.ShapeID.GlobalArray):
                 parts = []
                 for i, info in enumerate(reader.BlocksInfo(name, reader.CurrentStep())):
                     var.SetBlockSelection(i)
-                    data = np.empty([int(c) for c in info["Count"].split(",")], dtype)
+                    count = [int(c) for c in info["Count"].split(",")] if info["Count"] else [1]
+                    data = np.empty([1] if var.SingleValue() else count, dtype)
                     reader.Get(var, data, b.Mode.Sync)
                     parts.append(data)
                 step[name] = np.concatenate(parts).tolist()
@@ -290,3 +291,35 @@ def test_series_after_restart_equal_uninterrupted(tmp_path, frame) -> None:
             assert_same_series(tmp_path / "whole" / series, tmp_path / name / series)
     geometry = [np.asarray(s["geometry"]) for s in whole[1:]]
     assert (np.abs(geometry[4] - geometry[0]).max() > 1e-6) == (frame == "lagrangian")
+
+
+def series_steps(path: Path) -> list[float]:
+    return [s["step"][0] for s in read_series(path)[1:]]
+
+
+def test_damaged_earlier_series_is_a_warning_not_a_hang(damaged, tmp_path) -> None:
+    """A truncated displacement.bp of the run restarted from: the new series starts at the
+    checkpoint (one warning line); state.bp, intact, is complete."""
+    truncate(damaged / "displacement.bp" / "data.0")
+    result = hypoflow("run", "--steps", "4", "--restart", str(damaged), "--out", str(tmp_path / "more"), "--json")
+    assert result.returncode == 0, result.stderr
+    (line,) = result.stderr.splitlines()
+    assert line.startswith("hypoflow: warning: the earlier series") and "data.0 has 1024 bytes" in line
+    assert "holds steps 3 on only" in line
+    assert series_steps(tmp_path / "more" / "displacement.bp") == [3.0, 4.0]
+    assert series_steps(tmp_path / "more" / "state.bp") == [0.0, 1.0, 2.0, 3.0, 4.0]
+    assert not [f for f in (tmp_path / "more").iterdir() if ".segment" in f.name or ".merging" in f.name]
+
+
+@pytest.mark.mpi
+def test_series_after_restart_on_two_ranks(three_steps, tmp_path) -> None:
+    """A serial run continued under mpirun -n 2: the series has every step, the earlier ones as
+    written (one block), the new one in two blocks."""
+    result = hypoflow("run", "--steps", "4", "--restart", str(three_steps), "--out", str(tmp_path / "more"),
+                      "--json", mpi=2)
+    assert result.returncode == 0, result.stderr
+    for name in ("displacement.bp", "state.bp"):
+        earlier, merged = read_series(three_steps / name), read_series(tmp_path / "more" / name)
+        assert [s["step"] for s in merged[1:]] == [[0.0], [1.0], [2.0], [3.0], [4.0]]
+        assert merged[1:5] == earlier[1:5]
+        assert merged[5]["NumberOfNodes"] != earlier[4]["NumberOfNodes"]  # one entry per rank

@@ -23,7 +23,13 @@ verdict: every rank raises the same one-line :class:`~hypoflow.errors.InputError
 naming the damaged file and the newest earlier checkpoint that is intact (``--restart-step``).
 A damaged ``mesh.bp`` makes every checkpoint unusable.  Checkpoints written before the records
 existed (manifests without ``files``) are unverifiable: they are read as they are, once their
-directory, ``state.bp`` and ``log.json`` are found.
+directory, ``state.bp`` (with its ``md.idx``, ``md.0``, ``data.0``) and ``log.json`` are
+found (a truncated file of such a checkpoint cannot be told, and may still stall ADIOS2).
+
+The records are written by rank 0 after every rank has written the files (a barrier).  CRC-32
+(zlib, in 1 MiB chunks) finds truncated and overwritten bytes, not deliberate edits; at h = 0.1
+recording or checking a checkpoint (0.9 MB) or the mesh (0.13 MB) takes about 1 ms (SHA-256:
+as fast at this size, 1.2 GB/s against 2.2 GB/s for CRC-32 on large files).
 """
 
 from __future__ import annotations
@@ -47,6 +53,7 @@ MANIFEST = "manifest.json"
 MESH = "mesh.bp"
 FACETS = "facets"
 _CHUNK = 1 << 20
+_BP4_FILES = ("md.idx", "md.0", "data.0")
 
 
 def find_checkpoints(directory: Path) -> Path:
@@ -82,9 +89,10 @@ def file_records(directory: Path) -> dict[str, list[int]]:
 def file_damage(directory: Path, records: dict[str, list[int]] | None, prefix: str = "") -> str | None:
     """What is wrong with the files of ``directory`` against ``records`` (None: intact)."""
     if not directory.is_dir():
-        return f"{prefix or directory.name} does not exist"
-    if records is None:
-        return None
+        return f"{directory.name} does not exist"
+    if records is None:  # unverifiable: only what every BP4 file has must be there
+        missing = [name for name in _BP4_FILES if directory.suffix == ".bp" and not (directory / name).is_file()]
+        return f"{prefix}{missing[0]} is missing" if missing else None
     for name, (size, crc) in records.items():
         path = directory / name
         if not path.is_file():
@@ -225,7 +233,9 @@ class CheckpointStore:
             if not self._step_dir(step).is_dir():
                 return f"{name} does not exist"
             missing = [n for n in ("state.bp", "log.json") if not (self._step_dir(step) / n).exists()]
-            return f"{missing[0]} is missing" if missing else None
+            if missing:
+                return f"{missing[0]} is missing"
+            return file_damage(self._step_dir(step) / "state.bp", None, prefix="state.bp/")
         return file_damage(self._step_dir(step), records)
 
     def copy_to(self, directory: Path, step: int) -> "CheckpointStore":

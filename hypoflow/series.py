@@ -71,7 +71,7 @@ class TimeSeries:
             self._projection = StateProjection(driver.state)
             outputs.append(("state.bp", [self._projection.sigma_kpa, self._projection.void_ratio]))
         self._names = [name for name, _ in outputs]
-        if self.comm.rank == 0:
+        if self.comm.rank == 0 and self.earlier is not None:
             for name in self._names:  # a segment left by a run that was killed is superseded
                 shutil.rmtree(self._written(name), ignore_errors=True)
         self.comm.barrier()

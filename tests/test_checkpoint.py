@@ -181,8 +181,10 @@ def test_old_checkpoints_unverified_but_readable(damaged, tmp_path) -> None:
     result = hypoflow("run", "--steps", "4", "--restart", str(damaged), "--out", str(tmp_path / "more"), "--json")
     assert result.returncode == 0, result.stderr
     assert json.loads(result.stdout)["steps"] == 4
+    (damaged / "checkpoints" / "step_000003" / "state.bp" / "data.0").unlink()
+    assert "(state.bp/data.0 is missing); step 2 is intact" in restart_error(damaged)
     shutil.rmtree(damaged / "checkpoints" / "step_000003")
-    assert "step_000003 does not exist); step 2 is intact" in restart_error(damaged)
+    assert "(step_000003 does not exist); step 2 is intact" in restart_error(damaged)
 
 
 def test_restart_step_continues_from_an_earlier_checkpoint(damaged, tmp_path) -> None:

@@ -325,3 +325,17 @@ def test_series_after_restart_on_two_ranks(three_steps, tmp_path) -> None:
         assert [s["step"] for s in merged[1:]] == [[0.0], [1.0], [2.0], [3.0], [4.0]]
         assert merged[1:5] == earlier[1:5]
         assert merged[5]["NumberOfNodes"] != earlier[4]["NumberOfNodes"]  # one entry per rank
+
+
+def test_restart_step_flag(damaged, tmp_path) -> None:
+    """``hypoflow run --restart OUT --restart-step 2`` past a damaged step 3 (once cli.py has the flag)."""
+    if "--restart-step" not in hypoflow("run", "--help").stdout:
+        pytest.skip("hypoflow run has no --restart-step yet (cli.py)")
+    truncate(damaged / "checkpoints" / "step_000003" / "state.bp" / "data.0")
+    more = tmp_path / "more"
+    result = hypoflow("run", "--steps", "4", "--restart", str(damaged), "--restart-step", "2", "--out", str(more),
+                      "--json")
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout)["steps"] == 4
+    assert json.loads((more / "checkpoints" / "manifest.json").read_text())["checkpoints"] == [2, 4]
+    assert series_steps(more / "displacement.bp") == [0.0, 1.0, 2.0, 3.0, 4.0]

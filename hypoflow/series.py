@@ -23,6 +23,11 @@ files differ from their records: a damaged BP file makes ADIOS2 wait forever, so
 before it is read) or unreadable, a one-line warning goes to stderr and the series starts at
 the segment's first step, c, with Δu = 0 there.
 
+A restart killed before its merge (SIGKILL, a batch system's time limit) leaves its segment;
+the next restart folds it in first (rank 0, when the series is opened): the earlier series'
+steps up to the segment's first one, then the segment, into ``NAME.earlier.bp`` here, which is
+the earlier series to merge at close (and is removed then).
+
 :func:`merge_steps` is a generic serial copy (BP4): every variable of every step, block by
 block with the block's shape as written (so a series written on M ranks and continued on N has
 M blocks per step, then N; the geometry is copied with every step), and every attribute.  Cost:
@@ -71,12 +76,44 @@ class TimeSeries:
             self._projection = StateProjection(driver.state)
             outputs.append(("state.bp", [self._projection.sigma_kpa, self._projection.void_ratio]))
         self._names = [name for name, _ in outputs]
+        self._earlier: dict[str, Path] = {}
+        warnings = None
         if self.comm.rank == 0 and self.earlier is not None:
-            for name in self._names:  # a segment left by a run that was killed is superseded
-                shutil.rmtree(self._written(name), ignore_errors=True)
-        self.comm.barrier()
+            warnings = [w for w in map(self._prepare, self._names) if w is not None]
+            for warning in warnings:
+                print(f"hypoflow: warning: {warning}", file=sys.stderr)
+        self.comm.bcast(warnings, root=0)  # the barrier: the earlier series are ready
         self._writers = [dolfinx.io.VTXWriter(self.comm, self._written(name), functions, engine="BP4")
                          for name, functions in outputs]
+
+    def _prepare(self, name: str) -> str | None:
+        """Rank 0, after a restart: the earlier series of ``name`` to merge at close, and the
+        segment of a restart that was killed before it merged (``NAME.segment.bp`` in the
+        earlier directory: no records) folded into it, as ``NAME.earlier.bp`` here."""
+        earlier = self.earlier / _sibling(name, "earlier")  # a killed restart's own, when there
+        earlier = earlier if earlier.is_dir() else self.earlier / name
+        leftover = self.earlier / _sibling(name, "segment")
+        self._earlier[name] = earlier
+        if not leftover.is_dir():
+            return None
+        folded = self.directory / _sibling(name, "earlier")
+        folding = self.directory / _sibling(name, "folding")
+        try:
+            shutil.rmtree(folding, ignore_errors=True)
+            start = first_time(leftover)
+            damage = series_damage(earlier) if earlier.is_dir() else None
+            merge_steps(earlier if earlier.is_dir() and damage is None else None, start, leftover, folding)
+            shutil.rmtree(folded, ignore_errors=True)
+            os.replace(folding, folded)
+            self._earlier[name] = folded
+        except Exception as exc:
+            shutil.rmtree(folding, ignore_errors=True)
+            return (f"the steps of an interrupted restart in {leftover} could not be read ({type(exc).__name__}: "
+                    f"{' '.join(str(exc).split())[:200]}); they are left out of {self.directory / name}")
+        finally:
+            if self.earlier.resolve() == self.directory.resolve():
+                shutil.rmtree(leftover, ignore_errors=True)  # this run's segment goes there
+        return None
 
     def _written(self, name: str) -> Path:
         """Where the writer of ``name`` writes: the file itself, or its segment after a restart."""
@@ -116,7 +153,7 @@ class TimeSeries:
         """Rank 0: ``name`` = the earlier steps <= the restart step + the segment; a warning or None."""
         final, segment = self.directory / name, self.directory / _sibling(name, "segment")
         merging = self.directory / _sibling(name, "merging")
-        earlier = self.earlier / name
+        earlier = self._earlier[name]
         warning = None
         try:
             shutil.rmtree(merging, ignore_errors=True)
@@ -134,6 +171,8 @@ class TimeSeries:
             shutil.rmtree(final, ignore_errors=True)
             os.replace(merging, final)
             shutil.rmtree(segment, ignore_errors=True)
+            if earlier.parent.resolve() == self.directory.resolve() and earlier.name != name:
+                shutil.rmtree(earlier, ignore_errors=True)  # NAME.earlier.bp, now in NAME.bp
         except Exception as exc:
             warning = (f"the series {final} could not be merged ({type(exc).__name__}: {exc}); "
                        f"the steps after {self.restart_step} are in {segment}")
@@ -158,6 +197,20 @@ def series_damage(path: Path) -> str | None:
     if not isinstance(records, dict):
         return f"{RECORDS} is not an object"
     return file_damage(path, records)
+
+
+def first_time(path: Path, time: str = "step") -> float:
+    """The ``time`` of the first step of the BP file ``path`` (serial)."""
+    b, adios = _adios2()
+    io = adios.DeclareIO("first-time")
+    io.SetEngine("BP4")
+    reader = io.Open(str(path), b.Mode.Read)
+    try:
+        if reader.BeginStep() != b.StepStatus.OK:
+            raise InputError(f"{path} has no step")
+        return float(_read_variable(b, io, reader, time)[1][0][1].flat[0])
+    finally:
+        reader.Close()
 
 
 def _sibling(name: str, tag: str) -> str:

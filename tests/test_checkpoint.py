@@ -339,3 +339,33 @@ def test_restart_step_flag(damaged, tmp_path) -> None:
     assert json.loads(result.stdout)["steps"] == 4
     assert json.loads((more / "checkpoints" / "manifest.json").read_text())["checkpoints"] == [2, 4]
     assert series_steps(more / "displacement.bp") == [0.0, 1.0, 2.0, 3.0, 4.0]
+
+
+def test_series_after_a_killed_restart(tmp_path, monkeypatch) -> None:
+    """A restart in place that was killed before it merged its series leaves NAME.segment.bp;
+    the next restart in place (from a later checkpoint) folds it in: no step is missing."""
+    p = CaseParameters(h=0.2, l_over_b=0.05)
+    controls = lambda steps: RunControls(steps=steps, checkpoint_every=2)  # noqa: E731
+    whole = run(p, controls(5), tmp_path / "whole", progress=False)
+    whole.driver.destroy()
+    half = run(p, controls(2), tmp_path / "half", progress=False)
+    half.driver.destroy()
+    out, partial = tmp_path / "run", tmp_path / "run.partial"
+    (tmp_path / "half").rename(partial)
+    import hypoflow.series
+
+    with monkeypatch.context() as m:  # killed: steps 2..5 stay in the segment, unmerged
+        m.setattr(hypoflow.series.TimeSeries, "_merge", lambda self, name: None)
+        killed = run(p, controls(5), out, restart=partial, progress=False)
+        killed.driver.destroy()
+    out.rename(partial)
+    assert series_steps(partial / "displacement.bp") == [0.0, 1.0, 2.0]
+    assert series_steps(partial / "displacement.segment.bp") == [2.0, 3.0, 4.0, 5.0]
+    manifest = json.loads((partial / "checkpoints" / "manifest.json").read_text())
+    manifest["checkpoints"] = [0, 2, 4]  # killed after the checkpoint of step 4
+    (partial / "checkpoints" / "manifest.json").write_text(json.dumps(manifest))
+    again = run(p, controls(5), out, restart=partial, progress=False)
+    again.driver.destroy()
+    for series in ("displacement.bp", "state.bp"):
+        assert_same_series(tmp_path / "whole" / series, out / series)
+    assert sorted(f.name for f in out.iterdir() if f.suffix == ".bp") == ["displacement.bp", "state.bp"]

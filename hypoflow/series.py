@@ -47,7 +47,6 @@ from pathlib import Path
 import dolfinx
 import dolfinx.io
 import numpy as np
-from mpi4py import MPI
 
 from hypoflow.checkpoint import file_damage, file_records
 from hypoflow.driver import LoadStepDriver, StepRecord
@@ -226,13 +225,13 @@ _DTYPES = {"double": np.float64, "float": np.float32, "int64_t": np.int64, "int3
 
 
 def _adios2():
-    """The ADIOS2 bindings, MPI build (as adios4dolfinx and dolfinx use) when it is there."""
+    """The ADIOS2 bindings (the MPI build, as adios4dolfinx and dolfinx use, when it is there)
+    and an ADIOS object without MPI, so that rank 0 reading alone creates no communicator."""
     os.environ.setdefault("ADIOS2_ALWAYS_USE_MPI", "1")  # else a serial run gets the serial build
     import adios2
 
     bindings = adios2.bindings if hasattr(adios2, "bindings") else adios2
-    adios = bindings.ADIOS(MPI.COMM_SELF) if bindings.is_built_with_mpi else bindings.ADIOS()
-    return bindings, adios
+    return bindings, bindings.ADIOS()
 
 
 def merge_steps(first: Path | None, upto: float, second: Path, target: Path, time: str = "step") -> int:

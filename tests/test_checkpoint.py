@@ -216,7 +216,7 @@ def read_series(path: Path) -> list[dict]:
     import adios2
 
     b = adios2.bindings
-    adios = b.ADIOS(MPI.COMM_SELF) if b.is_built_with_mpi else b.ADIOS()
+    adios = b.ADIOS()  # without MPI
     io = adios.DeclareIO("read")
     io.SetEngine("BP4")
     reader = io.Open(str(path), b.Mode.Read)

@@ -276,7 +276,7 @@ def _run(args: argparse.Namespace) -> int:
     controls = RunControls(steps=args.steps, steady_tol=args.steady_tol, frame=frame,
                            checkpoint_every=args.checkpoint_every)
     result = run(params, controls, args.out, restart=args.restart, progress=not args.json,
-                 overwrite=args.overwrite)
+                 overwrite=args.overwrite, restart_step=args.restart_step)
     result.driver.destroy()
     s = result.summary
     if not _headline(s, args.json, f"{s['frame']} frame, {s['steps']} steps (stopped: {s['stopped']})"):
@@ -432,7 +432,11 @@ def _parser() -> argparse.ArgumentParser:
                      "(default paper, or the checkpoint's)")
     run.add_argument("--checkpoint-every", type=int, default=10, help="checkpoint every K steps, >= 1 (default 10)")
     run.add_argument("--restart", type=Path, default=None,
-                     help="continue from the newest checkpoint of this run directory (OUT or OUT.partial)")
+                     help="continue from the newest checkpoint (or that of --restart-step) of this run "
+                     "directory (OUT or OUT.partial)")
+    run.add_argument("--restart-step", type=int, default=None, metavar="N",
+                     help="with --restart: continue from the checkpoint of step N instead of the newest "
+                     "(e.g. when the newest is damaged)")
     _outputs(run, _run, "result directory", "print one JSON object at the end (no progress bar)")
 
     paper = sub.add_parser(

@@ -45,7 +45,7 @@ def restart_parameters(restart: Path, given: dict, frame: str | None, comm: MPI.
                        ) -> tuple[CaseParameters, str]:
     """The case and frame stored in a checkpoint; ``given`` (explicit options) must agree, except
     the resource guard ``max_cells``, which the restart may change."""
-    store = CheckpointStore.open(find_checkpoints(restart), comm)
+    store = CheckpointStore.open(find_checkpoints(restart), comm, verify=False)  # run() checks the files
     case = dict(store.parameters["case"])
     for name, value in given.items():
         if name == "max_cells":
@@ -66,20 +66,24 @@ def _progress(total: int, initial: int, enabled: bool):
 
 
 def run(p: CaseParameters, controls: RunControls, out: Path, restart: Path | None = None,
-        comm: MPI.Comm = MPI.COMM_WORLD, progress: bool = True, overwrite: bool = False) -> RunResult:
+        comm: MPI.Comm = MPI.COMM_WORLD, progress: bool = True, overwrite: bool = False,
+        restart_step: int | None = None) -> RunResult:
     """Run case ``p`` up to ``controls.steps`` steps (collective).  With ``restart`` (a run's
-    output or checkpoint directory), continue from its newest checkpoint; ``p`` and the frame
-    must then be the stored ones (:func:`restart_parameters`).  ``out`` is checked before any
-    work (:class:`~hypoflow.resultdir.ResultDirectory`; ``overwrite`` to replace a result)."""
+    output or checkpoint directory), continue from its newest checkpoint, or that of
+    ``restart_step``; ``p`` and the frame must then be the stored ones (:func:`restart_parameters`).
+    ``out`` is checked before any work (:class:`~hypoflow.resultdir.ResultDirectory`;
+    ``overwrite`` to replace a result)."""
     start = time.perf_counter()
     out = Path(out)
     partial = out.with_name(out.name + ".partial")
+    if restart_step is not None and restart is None:
+        raise InputError("restart_step needs restart (--restart-step needs --restart)", "restart_step")
     source = find_checkpoints(restart) if restart is not None else None
     keep = source is not None and source.resolve() == (partial / "checkpoints").resolve()
     target = ResultDirectory(out, comm, command="run", overwrite=overwrite, keep_partial=keep)
     target.check()
     if source is not None:
-        source_store = CheckpointStore.open(source, comm)
+        source_store = CheckpointStore.open(source, comm, step=restart_step)  # checked before any read
         if controls.steps <= source_store.last_step:
             raise InputError(f"steps must be > {source_store.last_step}, the step of the checkpoint in {source} "
                              f"(got {controls.steps})", "steps")
@@ -102,7 +106,9 @@ def run(p: CaseParameters, controls: RunControls, out: Path, restart: Path | Non
                 records = store.read(store.last_step, driver.checkpoint_functions())
                 driver.restore(store.last_step)
             resume = f"hypoflow run --restart {partial} --out {out} --steps {controls.steps}"
-            stopped = _advance(driver, controls, store, records, partial, progress and comm.rank == 0, resume)
+            earlier = source.parent if source is not None and source.name == "checkpoints" else None
+            stopped = _advance(driver, controls, store, records, partial, progress and comm.rank == 0, resume,
+                               earlier)
             summary = _summary(driver, controls, records, stopped, restart)
             render_pictures(render_run_state, driver, partial)
             summary["wall_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
@@ -114,10 +120,11 @@ def run(p: CaseParameters, controls: RunControls, out: Path, restart: Path | Non
 
 
 def _advance(driver: LoadStepDriver, controls: RunControls, store: CheckpointStore, records: list[dict],
-             partial: Path, progress: bool, resume: str) -> str:
+             partial: Path, progress: bool, resume: str, earlier: Path | None = None) -> str:
     """Steps until ``controls.steps`` or steady; appends to ``records``; why it stopped.  On an
-    error or Ctrl-C the message ends with ``resume``, the command that continues the run."""
-    series = TimeSeries(driver, partial)
+    error or Ctrl-C the message ends with ``resume``, the command that continues the run.  After
+    a restart the series continue those in ``earlier`` (:class:`TimeSeries`)."""
+    series = TimeSeries(driver, partial, earlier)
     series.write(driver.step_index)
     bar = _progress(controls.steps, driver.step_index, progress)
     try:

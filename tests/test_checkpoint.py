@@ -9,12 +9,11 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_run import hypoflow as run_hypoflow
 from mpi4py import MPI
 
 from hypoflow.case import CaseParameters
@@ -27,10 +26,8 @@ RUN_CASE = ["--h", "0.2"]  # as tests/test_cli.py
 TIMEOUT = 120  # s: a restart that hangs fails the test instead of the suite
 
 
-def hypoflow(*args: str, mpi: int | None = None) -> subprocess.CompletedProcess:
-    prefix = ["mpirun", "-n", str(mpi)] if mpi else []
-    return subprocess.run([*prefix, sys.executable, "-m", "hypoflow", *args], capture_output=True, text=True,
-                          timeout=TIMEOUT)
+def hypoflow(*args: str, mpi: int | None = None):
+    return run_hypoflow(*args, mpi=mpi or 0, timeout=TIMEOUT)
 
 
 @pytest.fixture(scope="module")
@@ -328,9 +325,7 @@ def test_series_after_restart_on_two_ranks(three_steps, tmp_path) -> None:
 
 
 def test_restart_step_flag(damaged, tmp_path) -> None:
-    """``hypoflow run --restart OUT --restart-step 2`` past a damaged step 3 (once cli.py has the flag)."""
-    if "--restart-step" not in hypoflow("run", "--help").stdout:
-        pytest.skip("hypoflow run has no --restart-step yet (cli.py)")
+    """``hypoflow run --restart OUT --restart-step 2`` past a damaged step 3."""
     truncate(damaged / "checkpoints" / "step_000003" / "state.bp" / "data.0")
     more = tmp_path / "more"
     result = hypoflow("run", "--steps", "4", "--restart", str(damaged), "--restart-step", "2", "--out", str(more),

@@ -269,7 +269,7 @@ def test_series_after_restart_equal_uninterrupted(tmp_path, frame) -> None:
     for name, steps, restart in (("whole", 4, None), ("half", 2, None), ("other", 4, "half"),
                                  ("half", 4, "half")):
         result = run(p, controls(steps), tmp_path / name, restart=None if restart is None else tmp_path / restart,
-                     progress=False)
+                     progress=False, overwrite=name == restart)
         result.driver.destroy()
     # in place: a run directory whose series went beyond its newest checkpoint (steps 0..4,
     # checkpoint 2), as a run that failed after step 4 leaves it

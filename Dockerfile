@@ -22,9 +22,10 @@ RUN apt-get update \
 
 # HOME (FFCx/DOLFINx JIT cache in $HOME/.cache/fenics, matplotlib's config) for any uid, also one
 # without a passwd entry; one machine for MPI: shared memory between ranks, no UCX/TCP probing
-# (./in-env adds the run-as-root permission when the uid is 0).
+# (./in-env adds the run-as-root permission when the uid is 0); the basic topology component,
+# since treematch's MPI_Dist_graph_create deadlocks at random in Open MPI 5.0 (see ./in-env).
 ENV HOME=/home/hypoflow \
-    OMPI_MCA_pml=ob1 OMPI_MCA_btl=self,sm OMPI_MCA_osc=^ucx \
+    OMPI_MCA_pml=ob1 OMPI_MCA_btl=self,sm OMPI_MCA_osc=^ucx OMPI_MCA_topo=basic \
     PRTE_MCA_rmaps_default_mapping_policy=:oversubscribe
 RUN mkdir -m 1777 /home/hypoflow
 

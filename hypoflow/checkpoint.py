@@ -45,6 +45,7 @@ import adios4dolfinx
 import dolfinx
 from mpi4py import MPI
 
+from hypoflow.collective import on_rank0
 from hypoflow.errors import HypoflowError, InputError
 
 __all__ = ["CheckpointStore", "file_damage", "file_records", "find_checkpoints"]
@@ -163,9 +164,7 @@ class CheckpointStore:
     def create(cls, directory: Path, comm: MPI.Comm, mesh: dolfinx.mesh.Mesh, facet_tags: dolfinx.mesh.MeshTags,
                parameters: dict) -> "CheckpointStore":
         store = cls(directory, comm)
-        if comm.rank == 0:
-            store.directory.mkdir(parents=True, exist_ok=True)
-        comm.barrier()
+        on_rank0(comm, store.directory.mkdir, parents=True, exist_ok=True)
         adios4dolfinx.write_mesh(store.directory / MESH, mesh, store_partition_info=True)
         adios4dolfinx.write_meshtags(store.directory / MESH, mesh, facet_tags, meshtag_name=FACETS)
         comm.barrier()
@@ -241,11 +240,13 @@ class CheckpointStore:
     def copy_to(self, directory: Path, step: int) -> "CheckpointStore":
         """A new store at ``directory`` with this one's mesh and its checkpoint ``step``."""
         directory = Path(directory)
-        if self.comm.rank == 0:
+
+        def copy_files() -> None:
             directory.mkdir(parents=True, exist_ok=True)
             shutil.copytree(self.directory / MESH, directory / MESH, dirs_exist_ok=True)
             shutil.copytree(self._step_dir(step), directory / self._step_dir(step).name, dirs_exist_ok=True)
-        self.comm.barrier()
+
+        on_rank0(self.comm, copy_files)
         copy = CheckpointStore(directory, self.comm)
         files = self.manifest.get("files", {})
         kept = {name: files[name] for name in (MESH, self._step_dir(step).name) if name in files}
@@ -254,9 +255,7 @@ class CheckpointStore:
         return copy
 
     def _save_manifest(self) -> None:
-        if self.comm.rank == 0:
-            _write_json(self.directory / MANIFEST, self.manifest)
-        self.comm.barrier()
+        on_rank0(self.comm, _write_json, self.directory / MANIFEST, self.manifest)
 
     def _records(self, directory: Path) -> dict[str, list[int]]:
         """The file records of ``directory`` (complete on every rank), computed on rank 0."""
@@ -283,22 +282,24 @@ class CheckpointStore:
     def write(self, step: int, functions: list[dolfinx.fem.Function], log: list[dict]) -> Path:
         final = self._step_dir(step)
         partial = final.with_name(final.name + ".partial")
-        if self.comm.rank == 0:
+        def fresh() -> None:
             shutil.rmtree(partial, ignore_errors=True)
             partial.mkdir(parents=True)
-        self.comm.barrier()
+
+        on_rank0(self.comm, fresh)
         state = partial / "state.bp"
         for f in functions:
             # numbered as the cells of mesh.bp, the order every run's mesh is read from
             adios4dolfinx.write_function_on_input_mesh(state, f, time=float(step))
-        if self.comm.rank == 0:
-            _write_json(partial / "log.json", log)
+        on_rank0(self.comm, _write_json, partial / "log.json", log)
         self.comm.barrier()  # every rank's part of state.bp is written before it is recorded
         records = self._records(partial)
-        if self.comm.rank == 0:
+
+        def complete() -> None:
             shutil.rmtree(final, ignore_errors=True)
             partial.rename(final)
-        self.comm.barrier()
+
+        on_rank0(self.comm, complete)
         self.manifest["checkpoints"] = sorted({*self.manifest["checkpoints"], step})
         self.manifest.setdefault("files", {})[final.name] = records
         self._save_manifest()

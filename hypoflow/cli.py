@@ -519,20 +519,23 @@ def main(argv: Sequence[str] | None = None) -> int:
 #: the parameters whose Python names the messages use, and the options a user typed
 _OPTION_NAMES = re.compile(r"(?<![-\w])(a_over_b|r_over_b|l_over_b|h_core|sigma33_kpa|delta_over_d|"
                            r"newton_rtol|newton_atol|max_cells|checkpoint_every|steady_tol|ranks_per_case|"
-                           r"integrate_from)(?![\w])")
+                           r"integrate_from|restart_step)(?![\w])")
 
 
 def _in_user_terms(exc: HypoflowError) -> str:
     """The message with the parameters named as the options the user typed (``a_over_b`` →
-    ``--a-over-b``; a one-word parameter, such as ``h``, only in the message of an error about it)."""
-    message = _OPTION_NAMES.sub(lambda m: "--" + m.group(1).replace("_", "-"), str(exc))
+    ``--a-over-b``; a one-word parameter, such as ``h``, only in the message of an error about
+    it).  Quoted text (the values and paths the user gave, ``'…'``) is left as it is."""
     parameter = getattr(exc, "parameter", None)
-    if parameter and "_" not in parameter:
-        message = re.sub(rf"(?<![-\w/.]){re.escape(parameter)}(?![\w/.])", "--" + parameter, message)
-    return message
+    single = (re.compile(rf"(?<![-\w/.]){re.escape(parameter)}(?![\w/.])")
+              if parameter and "_" not in parameter else None)
 
+    def rename(text: str) -> str:
+        text = _OPTION_NAMES.sub(lambda m: "--" + m.group(1).replace("_", "-"), text)
+        return single.sub("--" + parameter, text) if single is not None else text
 
-_document = None  # where --json writes its one document (the real stdout)
+    parts = re.split(r"('[^']*')", str(exc))
+    return "".join(part if i % 2 else rename(part) for i, part in enumerate(parts))
 
 
 def _keep_stdout_for_the_document() -> None:

@@ -13,7 +13,7 @@ from typing import TypeVar
 
 from mpi4py import MPI
 
-from hypoflow.errors import HypoflowError
+from hypoflow.errors import HypoflowError, InternalError
 
 __all__ = ["on_rank0", "os_error_message"]
 
@@ -31,7 +31,8 @@ def on_rank0(comm: MPI.Comm, work: Callable[..., T], *args, **kwargs) -> T:
     """``work(*args, **kwargs)`` on rank 0, its result on every rank (collective).
 
     A :class:`~hypoflow.errors.HypoflowError` raised by ``work`` is raised on every rank; any
-    other exception as a ``HypoflowError`` (an ``OSError`` naming the path and the reason)."""
+    ``OSError`` as a ``HypoflowError`` naming the path and the reason, any other exception as an
+    :class:`~hypoflow.errors.InternalError`."""
     result, failure = None, None
     if comm.rank == 0:
         try:
@@ -41,7 +42,7 @@ def on_rank0(comm: MPI.Comm, work: Callable[..., T], *args, **kwargs) -> T:
         except OSError as exc:
             failure = (HypoflowError, os_error_message(exc), None)
         except Exception as exc:  # noqa: BLE001 - raised alone, it would leave the others waiting
-            failure = (HypoflowError, f"{type(exc).__name__}: {exc}", None)
+            failure = (InternalError, f"internal error: {type(exc).__name__}: {exc} (please report it)", None)
     result, failure = comm.bcast((result, failure), root=0)
     if failure is not None:
         kind, message, parameter = failure

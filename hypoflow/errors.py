@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["HypoflowError", "InputError", "ConvergenceError", "InadmissibleStateError", "Interrupted",
+__all__ = ["HypoflowError", "InputError", "ConvergenceError", "InadmissibleStateError", "InternalError", "Interrupted",
            "check_finite", "check_range"]
 
 
@@ -26,6 +26,13 @@ class InputError(HypoflowError, ValueError):
     def __init__(self, message: str, parameter: str | None = None) -> None:
         super().__init__(message)
         self.parameter = parameter
+
+
+class InternalError(HypoflowError):
+    """A defect met on one rank and passed to all (:func:`hypoflow.collective.on_rank0`): reported
+    as such, with its own exit status, not as bad input."""
+
+    exit_status = 3
 
 
 class Interrupted(HypoflowError):

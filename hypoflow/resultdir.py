@@ -24,6 +24,7 @@ All checks run on rank 0 before any work and their verdict is broadcast
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import shutil
@@ -37,6 +38,7 @@ from hypoflow.errors import HypoflowError, InputError
 __all__ = ["MARKER", "ResultDirectory", "is_result"]
 
 MARKER = ".hypoflow-result"
+LOCK = ".hypoflow-lock"  # held (flock) by the command writing OUT.partial
 CHECKPOINT_MANIFEST = Path("checkpoints") / "manifest.json"
 
 
@@ -63,7 +65,7 @@ def _has_checkpoints(directory: Path) -> bool:
 
 def _contents(directory: Path) -> list[str]:
     """Every file and folder below ``directory``, relative, sorted (the marker itself excluded)."""
-    return sorted(str(p.relative_to(directory)) for p in Path(directory).rglob("*") if p.name != MARKER)
+    return sorted(str(p.relative_to(directory)) for p in Path(directory).rglob("*") if p.name not in (MARKER, LOCK))
 
 
 def _foreign(directory: Path) -> list[str]:
@@ -76,6 +78,41 @@ def _foreign(directory: Path) -> list[str]:
     if written is None:
         return []
     return sorted(set(_contents(directory)) - set(written))
+
+
+def _complete(directory: Path) -> bool:
+    """Whether the marker says the result was complete (it lists its contents only then)."""
+    try:
+        return "contents" in json.loads((Path(directory) / MARKER).read_text())
+    except (ValueError, OSError, TypeError):
+        return True
+
+
+def _lock(directory: Path) -> int:
+    """An exclusive lock on ``directory`` for as long as this process writes it (the descriptor)."""
+    fd = os.open(Path(directory) / LOCK, os.O_CREAT | os.O_RDWR, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        raise InputError(f"out: {directory} is being written by another hypoflow command; wait for it to end",
+                         "out") from None
+    return fd
+
+
+def _locked(directory: Path) -> bool:
+    """Whether another process holds the lock of ``directory``."""
+    path = Path(directory) / LOCK
+    if not path.is_file():
+        return False
+    fd = os.open(path, os.O_RDWR)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        return True
+    finally:
+        os.close(fd)  # closing also releases a lock it just took
+    return False
 
 
 def _partial_of(out: Path) -> Path:
@@ -139,6 +176,12 @@ class ResultDirectory:
         partial = self.partial
         if not partial.is_dir() or not is_result(partial):
             raise InputError(f"out: {partial} exists and is not hypoflow's; move it away", "out")
+        if _locked(partial):
+            raise InputError(f"out: {partial} is being written by another hypoflow command; wait for it to end, "
+                             "or choose another --out", "out")
+        if _complete(partial) and not self.overwrite:
+            raise InputError(f"out: {partial} holds a complete hypoflow result that was not renamed; move it away, "
+                             "or add --overwrite to discard it", "out")
         if _has_checkpoints(partial) and not self.overwrite:
             raise InputError(f"out: {partial} holds the checkpoints of an unfinished run: continue it with "
                              f"--restart {partial}, or add --overwrite to discard it", "out")
@@ -158,10 +201,14 @@ class ResultDirectory:
             raise InputError(f"out {self.given!r}: cannot write {self.partial}: {exc.strerror or exc}", "out") from None
 
     def _make(self) -> None:
+        if self.keep_partial and _locked(self.partial):
+            raise InputError(f"out: {self.partial} is being written by another hypoflow command; wait for it to "
+                             "end", "out")
         if not self.keep_partial:
             if self.partial.exists():
                 shutil.rmtree(self.partial)  # hypoflow's own, checked above
             self.partial.mkdir(parents=True)
+        self._lock = _lock(self.partial)
         from hypoflow import __version__
 
         (self.partial / MARKER).write_text(json.dumps({"command": self.command, "version": __version__}) + "\n")
@@ -184,6 +231,13 @@ class ResultDirectory:
         elif self.out.is_dir():
             self.out.rmdir()
         self.partial.rename(self.out)
+        (self.out / LOCK).unlink(missing_ok=True)
+        self._release()
+
+    def _release(self) -> None:
+        if getattr(self, "_lock", None) is not None:
+            os.close(self._lock)
+            self._lock = None
 
     def __enter__(self) -> Path:
         return self.open()
@@ -209,3 +263,5 @@ class ResultDirectory:
             on_rank0(self.comm, remove)
         except Exception:  # noqa: BLE001 - best effort while another error is on its way
             pass
+        if self.comm.rank == 0:
+            self._release()

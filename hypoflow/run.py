@@ -9,6 +9,7 @@ run that fails (Newton, an inadmissible state, a folded mesh) or is interrupted 
 from __future__ import annotations
 
 import dataclasses
+import shlex
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -56,7 +57,16 @@ def restart_parameters(restart: Path, given: dict, frame: str | None, comm: MPI.
     if frame is not None and frame != store.parameters["frame"]:
         raise InputError(f"frame = {frame!r} differs from the checkpoint's {store.parameters['frame']!r}: leave "
                          "frame out", "frame")
-    return CaseParameters(**case), store.parameters["frame"]
+    known = {f.name for f in dataclasses.fields(CaseParameters)}
+    unknown = sorted(set(case) - known)
+    if unknown:
+        raise InputError(f"restart: {store.directory / 'manifest.json'} is damaged (parameters.case has unknown "
+                         f"keys: {', '.join(unknown)})", "restart")
+    try:
+        return CaseParameters(**case), store.parameters["frame"]
+    except (InputError, TypeError) as exc:
+        raise InputError(f"restart: {store.directory / 'manifest.json'} is damaged (its case: {exc})",
+                         "restart") from None
 
 
 def _progress(total: int, initial: int, enabled: bool):
@@ -105,7 +115,7 @@ def run(p: CaseParameters, controls: RunControls, out: Path, restart: Path | Non
             else:
                 records = store.read(store.last_step, driver.checkpoint_functions())
                 driver.restore(store.last_step)
-            resume = f"hypoflow run --restart {partial} --out {out} --steps {controls.steps}"
+            resume = _resume_command(partial, out, controls)
             earlier = source.parent if source is not None and source.name == "checkpoints" else None
             stopped = _advance(driver, controls, store, records, partial, progress and comm.rank == 0, resume,
                                earlier)
@@ -113,10 +123,22 @@ def run(p: CaseParameters, controls: RunControls, out: Path, restart: Path | Non
             render_pictures(render_run_state, driver, partial)
             summary["wall_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
             on_rank0(comm, _write_results, p, controls, records, summary, partial)
-        except BaseException:
-            driver.destroy()
+        except (HypoflowError, KeyboardInterrupt):
+            driver.destroy()  # every rank is here: the error is collective
             raise
+        # any other exception may be on one rank only: no collective cleanup (the command aborts)
     return RunResult(summary, records, out, driver)
+
+
+def _resume_command(partial: Path, out: Path, controls: RunControls) -> str:
+    """The command that continues this run, quoted for a shell, from any directory."""
+    words = ["hypoflow", "run", "--restart", str(Path(partial).resolve()), "--out", str(Path(out).resolve()),
+             "--steps", str(controls.steps)]
+    if controls.checkpoint_every != RunControls.checkpoint_every:
+        words += ["--checkpoint-every", str(controls.checkpoint_every)]
+    if controls.steady_tol is not None:
+        words += ["--steady-tol", f"{controls.steady_tol:g}"]
+    return shlex.join(words)
 
 
 def _advance(driver: LoadStepDriver, controls: RunControls, store: CheckpointStore, records: list[dict],
@@ -127,6 +149,7 @@ def _advance(driver: LoadStepDriver, controls: RunControls, store: CheckpointSto
     series = TimeSeries(driver, partial, earlier)
     series.write(driver.step_index)
     bar = _progress(controls.steps, driver.step_index, progress)
+    stopped = "steps"
     try:
         with StopBetweenSteps() as stop:
             while driver.step_index < controls.steps:
@@ -145,17 +168,23 @@ def _advance(driver: LoadStepDriver, controls: RunControls, store: CheckpointSto
                 if interrupted:
                     raise Interrupted(f"interrupted after step {n}")
                 if steady:
-                    return "steady"
-        return "steps"
+                    stopped = "steady"
+                    break
     except (HypoflowError, KeyboardInterrupt) as exc:
-        # the step log of what was done, beside the checkpoints it can restart from
+        # every rank is here (the errors are collective): close the series, and keep the step log
+        # of what was done beside the checkpoints it can restart from
+        bar.close()
+        series.close()
         on_rank0(driver.comm, write_step_log, records, partial)
         what = Interrupted(f"interrupted during step {driver.step_index + 1}") if isinstance(exc, KeyboardInterrupt) else exc
         raise type(what)(f"{what}; last good checkpoint: step {store.last_step} in {store.directory}; "
                          f"continue with: {resume}") from None
-    finally:
-        bar.close()
-        series.close()
+    except BaseException:
+        bar.close()  # a failure on this rank alone: closing the series is collective; the command aborts
+        raise
+    bar.close()
+    series.close()
+    return stopped
 
 
 def _summary(driver: LoadStepDriver, controls: RunControls, records: list[dict], stopped: str,

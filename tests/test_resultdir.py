@@ -72,6 +72,55 @@ def test_unused_petsc_option_is_named_on_success(tmp_path: Path) -> None:
     json.loads(run.stdout)
 
 
+def test_a_complete_result_named_partial_is_kept(tmp_path: Path) -> None:
+    """A finished result under the name OUT.partial (a user's, or one whose rename was refused)
+    is not debris: writing OUT does not remove it without --overwrite."""
+    assert hypoflow("solve", *VISCOUS, "--out", "keep.partial", "--json", cwd=tmp_path).returncode == 0
+    before = listing(tmp_path)
+    assert_one_line_error(hypoflow("solve", *VISCOUS, "--out", "keep", cwd=tmp_path),
+                          "holds a complete hypoflow result that was not renamed")
+    assert listing(tmp_path) == before
+
+
+def test_a_partial_being_written_is_not_touched(tmp_path: Path) -> None:
+    """Another command holds the lock of OUT.partial: a second command into OUT is refused."""
+    from hypoflow.resultdir import _lock
+
+    partial = tmp_path / "busy.partial"
+    partial.mkdir()
+    (partial / MARKER).write_text('{"command": "solve"}\n')
+    fd = _lock(partial)
+    try:
+        before = listing(tmp_path)
+        assert_one_line_error(hypoflow("solve", *VISCOUS, "--out", "busy", cwd=tmp_path),
+                              "is being written by another hypoflow command")
+        assert listing(tmp_path) == before
+    finally:
+        import os
+
+        os.close(fd)
+    assert hypoflow("solve", *VISCOUS, "--out", "busy", "--json", cwd=tmp_path).returncode == 0
+    assert not (tmp_path / "busy" / ".hypoflow-lock").exists()
+
+
+def test_messages_keep_the_users_words(tmp_path: Path) -> None:
+    """Option names are translated (a_over_b -> --a-over-b), never inside a path the user typed."""
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "f").write_text("x\n")
+    line = assert_one_line_error(hypoflow("solve", *VISCOUS, "--out", "out", cwd=tmp_path), "not a hypoflow result")
+    assert line.startswith("hypoflow solve: error: --out 'out' exists")
+
+
+def test_a_checkpoint_case_edited_by_hand_is_one_line(tmp_path: Path) -> None:
+    assert hypoflow("run", *VISCOUS, "--steps", "1", "--out", "r", "--json", cwd=tmp_path).returncode == 0
+    manifest = tmp_path / "r" / "checkpoints" / "manifest.json"
+    data = json.loads(manifest.read_text())
+    data["parameters"]["case"]["bogus"] = 1
+    manifest.write_text(json.dumps(data))
+    assert_one_line_error(hypoflow("run", "--steps", "2", "--restart", "r", "--out", "s", cwd=tmp_path),
+                          "unknown keys: bogus")
+
+
 def test_empty_directory_is_used(tmp_path: Path) -> None:
     (tmp_path / "empty").mkdir()
     assert hypoflow("solve", *VISCOUS, "--out", "empty", "--json", cwd=tmp_path).returncode == 0

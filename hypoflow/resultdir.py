@@ -17,6 +17,9 @@ then only when the user said so:
   hypoflow's own debris and is cleared;
 * ``.``/``..``-style names, symbolic links, and any directory that contains the checkout, the
   working directory or the home directory: refused.
+* ``OUT.partial`` is locked (flock on :data:`LOCK`) by the command writing it: another command
+  into the same ``OUT`` is refused, and a complete result found under that name (its marker lists
+  its contents) is kept unless ``--overwrite``.
 
 All checks run on rank 0 before any work and their verdict is broadcast
 (:func:`hypoflow.collective.on_rank0`), so under ``mpirun`` a refusal ends every rank at once.

@@ -46,7 +46,7 @@ import dolfinx
 from mpi4py import MPI
 
 from hypoflow.collective import on_rank0
-from hypoflow.errors import HypoflowError, InputError
+from hypoflow.errors import InputError
 
 __all__ = ["CheckpointStore", "file_damage", "file_records", "find_checkpoints"]
 
@@ -136,22 +136,6 @@ def _schema_problem(manifest: Any) -> str | None:
     return None
 
 
-def _collective(comm: MPI.Comm, check) -> Any:
-    """``check()`` on rank 0, its result or its :class:`HypoflowError` on every rank."""
-    verdict: tuple[Any, str | None] = (None, None)
-    if comm.rank == 0:
-        try:
-            verdict = (check(), None)
-        except HypoflowError as exc:
-            verdict = (None, str(exc))
-        except Exception as exc:  # an unreadable file system entry: still the same error everywhere
-            verdict = (None, f"{type(exc).__name__}: {exc}")
-    result, error = comm.bcast(verdict, root=0)
-    if error is not None:
-        raise InputError(error)
-    return result
-
-
 class CheckpointStore:
     """The checkpoint directory of one run (all methods collective)."""
 
@@ -181,7 +165,8 @@ class CheckpointStore:
         continued from here writes them anew).  The manifest is always checked; with ``verify``
         also the files of ``mesh.bp`` and of that checkpoint, before anything is read."""
         store = cls(directory, comm)
-        store.manifest = _collective(comm, lambda: store._load_manifest(step, verify))
+        # an unreadable file system entry too is the same error on every rank
+        store.manifest = on_rank0(comm, store._load_manifest, step, verify, failure=InputError)
         return store
 
     def _load_manifest(self, step: int | None, verify: bool) -> dict:

@@ -27,25 +27,32 @@ def os_error_message(exc: OSError) -> str:
     return f"{path}{other}: {exc.strerror or exc}"
 
 
-def on_rank0(comm: MPI.Comm, work: Callable[..., T], *args, **kwargs) -> T:
+def on_rank0(comm: MPI.Comm, work: Callable[..., T], *args,
+             failure: Callable[[str], HypoflowError] | None = None, **kwargs) -> T:
     """``work(*args, **kwargs)`` on rank 0, its result on every rank (collective).
 
     A :class:`~hypoflow.errors.HypoflowError` raised by ``work`` is raised on every rank; any
     ``OSError`` as a ``HypoflowError`` naming the path and the reason, any other exception as an
-    :class:`~hypoflow.errors.InternalError`."""
-    result, failure = None, None
+    :class:`~hypoflow.errors.InternalError`.  With ``failure``, every error is instead raised as
+    ``failure(message)`` (e.g. a damaged file read is bad input, a picture that cannot be drawn
+    a warning)."""
+    result, caught = None, None
     if comm.rank == 0:
         try:
             result = work(*args, **kwargs)
         except HypoflowError as exc:
-            failure = (type(exc), str(exc), getattr(exc, "parameter", None))
+            caught = (type(exc), str(exc), getattr(exc, "parameter", None))
         except OSError as exc:
-            failure = (HypoflowError, os_error_message(exc), None)
+            caught = (HypoflowError, os_error_message(exc), None)
         except Exception as exc:  # noqa: BLE001 - raised alone, it would leave the others waiting
-            failure = (InternalError, f"internal error: {type(exc).__name__}: {exc} (please report it)", None)
-    result, failure = comm.bcast((result, failure), root=0)
-    if failure is not None:
-        kind, message, parameter = failure
+            caught = (InternalError, f"internal error: {type(exc).__name__}: {exc} (please report it)", None)
+            if failure is not None:
+                caught = (InternalError, f"{type(exc).__name__}: {exc}", None)
+    result, caught = comm.bcast((result, caught), root=0)
+    if caught is not None:
+        kind, message, parameter = caught
+        if failure is not None:
+            raise failure(message)
         error = kind(message)
         if parameter is not None:
             error.parameter = parameter

@@ -17,8 +17,8 @@ from pathlib import Path
 
 from mpi4py import MPI
 
-from hypoflow.case import STUDY_CASES, solve_case
 from hypoflow import strictjson
+from hypoflow.case import STUDY_CASES, solve_case
 from hypoflow.collective import on_rank0
 from hypoflow.errors import HypoflowError, InputError, check_range
 from hypoflow.figures import plot_core_angle, plot_trajectories

@@ -27,7 +27,7 @@ import subprocess
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable
+from typing import TYPE_CHECKING, Any
 
 import dolfinx
 import dolfinx.plot
@@ -36,6 +36,7 @@ import ufl
 from mpi4py import MPI
 
 from hypoflow.case import STUDY_CASES, CaseParameters, SolvedCase
+from hypoflow.collective import on_rank0
 from hypoflow.errors import HypoflowError
 from hypoflow.media import Hypoplastic
 
@@ -54,6 +55,10 @@ ARROWS_ACROSS = 24
 
 class RenderError(HypoflowError):
     """A picture could not be drawn (no X server could be started, VTK failed)."""
+
+
+def _render_failed(message: str) -> RenderError:
+    return RenderError(f"rendering failed: {message}")
 
 
 # -- a display for VTK ------------------------------------------------------------------------
@@ -332,21 +337,6 @@ def _regular_subset(points: np.ndarray, across: int) -> np.ndarray:
     return np.unique(nearest[distance < spacing / 2])
 
 
-def _collective(comm: MPI.Comm, draw: Callable[[], list[Path]]) -> list[Path]:
-    """``draw`` on rank 0; its paths (or its error, as :class:`RenderError`) on every rank, so a
-    failure on rank 0 never leaves the other ranks waiting."""
-    paths, error = None, None
-    if comm.rank == 0:
-        try:
-            paths = draw()
-        except Exception as exc:  # noqa: BLE001  -- reported on every rank
-            error = f"{type(exc).__name__}: {exc}"
-    paths, error = comm.bcast((paths, error), root=0)
-    if error is not None:
-        raise RenderError(f"rendering failed: {error}")
-    return paths
-
-
 def _gather(comm: MPI.Comm, item: Any) -> list | None:
     return comm.gather(item, root=0)
 
@@ -460,7 +450,7 @@ def render_case(case: SolvedCase, directory: Path, du: dolfinx.fem.Function | No
                          above_color="#052060" if clipped else None))
         return [_draw(p, boundary, directory) for p in pictures]
 
-    return _collective(comm, draw)
+    return on_rank0(comm, draw, failure=_render_failed)
 
 
 def _extremes(pieces: list[_Piece], name: str) -> str:
@@ -506,4 +496,4 @@ def render_run_state(driver: "LoadStepDriver", directory: Path) -> list[Path]:
         ]
         return [_draw(p, boundary, directory) for p in pictures]
 
-    return _collective(comm, draw)
+    return on_rank0(comm, draw, failure=_render_failed)

@@ -15,11 +15,11 @@ from pathlib import Path
 from mpi4py import MPI
 
 from hypoflow.case import CaseParameters, solve_case
+from hypoflow.collective import on_rank0
 from hypoflow.errors import HypoflowError, InputError
 from hypoflow.figures import plot_sweep
-from hypoflow.collective import on_rank0
-from hypoflow.resultdir import ResultDirectory
 from hypoflow.paper import write_table
+from hypoflow.resultdir import ResultDirectory
 
 __all__ = ["run_sweep", "sweep_rows"]
 

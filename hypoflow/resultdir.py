@@ -133,6 +133,7 @@ class ResultDirectory:
         self.partial = _partial_of(self.out)
         self.comm, self.command, self.overwrite = comm, command, overwrite
         self.keep_partial = keep_partial
+        self._lock: int | None = None  # rank 0's descriptor holding the lock of OUT.partial
 
     # -- the checks, before any work
     def check(self) -> None:
@@ -238,7 +239,7 @@ class ResultDirectory:
         self._release()
 
     def _release(self) -> None:
-        if getattr(self, "_lock", None) is not None:
+        if self._lock is not None:
             os.close(self._lock)
             self._lock = None
 

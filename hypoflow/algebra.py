@@ -28,6 +28,7 @@ class Algebra:
     dot: Callable[[Any, Any], Any]
     sqrt: Callable[[Any], Any]
     ln: Callable[[Any], Any]
+    sign: Callable[[Any], Any]
     identity: Callable[[], Any]
     as_matrix: Callable[[Any], Any]
 
@@ -38,6 +39,7 @@ UFL = Algebra(
     dot=ufl.dot,
     sqrt=ufl.sqrt,
     ln=ufl.ln,
+    sign=ufl.sign,
     identity=lambda: ufl.Identity(3),
     as_matrix=ufl.as_matrix,
 )
@@ -48,6 +50,7 @@ NUMPY = Algebra(
     dot=np.matmul,
     sqrt=np.sqrt,
     ln=np.log,
+    sign=np.sign,
     identity=lambda: np.eye(3),
     as_matrix=np.array,
 )

@@ -85,8 +85,8 @@ def ellipticity_map(
         raise TypeError("the ellipticity map is defined for the hypoplastic medium")
     mesh = problem.mesh
     L = ufl.variable(problem.grad_du)
-    d33 = ufl.variable(problem.extras[0])
-    increment = medium.increment(L, d33)
+    d33 = ufl.variable(medium.d33(problem.grad_du, problem.extras))
+    increment = medium.increment(L, d33, medium.norm_field(problem.extras))
     points = np.array([[1.0 / 3.0, 1.0 / 3.0]]) if points is None else points
     cells = _local_cells(mesh)
     dL = dolfinx.fem.Expression(ufl.diff(increment, L), points).eval(mesh, cells).reshape(-1, 3, 3, 2, 2)

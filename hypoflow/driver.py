@@ -1,7 +1,7 @@
 """The load-step driver: Eq. (13) iterated, each step the problem of :mod:`hypoflow.problem`
 solved from the current state (docs/model.md §4).
 
-One step: Newton for (Δu, Δε33[, λ], ω) with the state as coefficients of the forms compiled
+One step: Newton for (Δu[, λ], ω) (Δε33 condensed at every point, docs/model.md §2) with the state as coefficients of the forms compiled
 once; then Δσ, Δe at the quadrature points; the candidate state σ + Δσ, e + Δe checked
 (tr σ < 0, e > 0 everywhere); only then promoted, ``σ ← σ + Δσ, e ← e + Δe, u ← u + Δu``, and
 in the Lagrangian frame the mesh moved by Δu (:mod:`hypoflow.frames`).  A step that fails
@@ -63,6 +63,7 @@ class StepRecord:
     void_ratio_min: float | None
     void_ratio_max: float | None
     trace_abs_min_kpa: float | None  # min |tr σ| over the domain
+    sigma33_drift: float | None  # max |σ33 − σ33⁰| / |σ33⁰| over the state's points
     wall_s: float
 
     def as_dict(self) -> dict:
@@ -124,11 +125,18 @@ class LoadStepDriver:
         """Solve, check, promote (collective).  Raises a :class:`HypoflowError` naming the step."""
         n = self.step_index + 1
         start = time.perf_counter()
+        if self.state is not None:
+            margin = self.increment.plane_stress_margin()
+            if margin.value <= 0:
+                x1, x2 = margin.x
+                raise InadmissibleStateError(
+                    f"step {n}: the plane-stress condition has no unique root at (x1, x2) = ({x1:.4f}, {x2:.4f}): "
+                    f"1 - |gamma|/|beta| = {margin.value:.3g} (must be > 0; docs/model.md §2)")
         self.problem.reset_unknowns()
         result = self.problem.solve(f"step {n}")
         du = self.problem.increment(into=self.du)
         record = dict(steadiness_max=None, steadiness_median=None, void_ratio_min=None, void_ratio_max=None,
-                      trace_abs_min_kpa=None)
+                      trace_abs_min_kpa=None, sigma33_drift=None)
         if self.state is not None:
             self.increment.evaluate()
             check = self.increment.check()
@@ -140,7 +148,7 @@ class LoadStepDriver:
                                        p.d / self.problem.geometry.b, self.comm)
             self.increment.promote()
             record.update(steadiness_max=steadiness.max, steadiness_median=steadiness.median,
-                          **state_extremes(self.state))
+                          **state_extremes(self.state, self.initial.sigma33_mpa))
         self.u.x.array[:] += du.x.array
         if self.motion is not None:
             try:

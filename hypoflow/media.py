@@ -1,10 +1,10 @@
 """The media that fill the cylinder: what each contributes to the incremental problem.
 
 A medium gives the in-plane stress increment of an increment gradient and extra scalar fields
-with their equations: the hypoplastic medium's out-of-plane strain Δε33 with the plane-stress
-condition Δσ33 = 0 (docs/model.md §2), and, when nonlocal, the field λ that replaces ‖D‖; the viscous
-liquid's pressure with incompressibility.  The
-problem (:mod:`hypoflow.problem`) is the same for both.
+with their equations: for the nonlocal hypoplastic medium the field λ that replaces ‖D‖, for the
+viscous liquid its pressure with incompressibility.  The hypoplastic medium's out-of-plane strain
+Δε33 is not an unknown: the plane-stress condition Δσ33 = 0 fixes it at every point in closed form
+(docs/model.md §2), inside the forms.  The problem (:mod:`hypoflow.problem`) is the same for both.
 """
 
 from __future__ import annotations
@@ -18,8 +18,9 @@ import dolfinx
 import ufl
 
 from hypoflow.algebra import UFL
-from hypoflow.model import HypoplasticParameters, strain_rate_norm
-from hypoflow.plane import HomogeneousState, kinematics, stress_increment
+from hypoflow.model import HypoplasticParameters, strain_rate_norm, strain_rate_norm_squared
+from hypoflow.plane import (HomogeneousState, condensed_d33, kinematics, plane_stress_coefficients,
+                            plane_stress_margin, stress_increment)
 
 __all__ = ["Hypoplastic", "Medium", "Viscous"]
 
@@ -46,12 +47,12 @@ class Hypoplastic:
     """The hypoplastic law of :mod:`hypoflow.model` about the state (σ, e), unchanged.
 
     ``sigma`` is the 3×3 initial stress and ``e`` the void ratio (UFL: Constants or Functions,
-    MPa); ``delta`` regularises ‖D‖ (docs/model.md §1).  The extra unknown Δε33 lives in DG1, the space
-    of the strains of P2 displacements, and is fixed by ``Δσ33 = 0`` tested with DG1 (the
-    condition holds in the L² sense per cell, pointwise for the P1 part).
+    MPa); ``delta`` regularises ‖D‖ (docs/model.md §1).  Δε33 is the closed-form root of
+    ``Δσ33 = 0`` at each point where the forms evaluate the law (:meth:`d33`, docs/model.md §2), so
+    σ33 keeps its value at every point of the state, to round-off.
 
     With an internal length ``length > 0`` (ℓ) the medium is the implicit-gradient nonlocal
-    variant: in Eq. (3) ‖D‖ is replaced by a continuous field λ (P1, a second extra unknown) with
+    variant: in Eq. (3) ‖D‖ is replaced by a continuous field λ (P1, the extra unknown) with
     ``λ − ℓ² Δλ = √(tr D² + δ²)`` and zero flux on the boundary.  For a homogeneous field
     λ = ‖D‖, so homogeneous states and the Kepler patch test are unchanged; ``length = 0`` is
     exactly the local law (no λ at all).
@@ -81,35 +82,49 @@ class Hypoplastic:
         return self.length > 0
 
     def extra_fields(self, mesh):
-        fields = [("deps33", basix.ufl.element("DG", mesh.basix_cell(), 1))]
         if self.nonlocal_:
-            fields.append(("nonlocal_norm", basix.ufl.element("Lagrange", mesh.basix_cell(), 1)))
-        return fields
+            return [("nonlocal_norm", basix.ufl.element("Lagrange", mesh.basix_cell(), 1))]
+        return []
+
+    def norm_field(self, extras: Sequence[Any]) -> Any:
+        """λ (nonlocal) or None (the local ‖D‖)."""
+        return extras[0] if self.nonlocal_ else None
+
+    def d33(self, grad_du: Any, extras: Sequence[Any]) -> Any:
+        """Δε33 from ``Δσ33 = 0`` at the point (docs/model.md §2, Eqs. 2.1–2.2): with λ given the
+        condition is linear, ``Δε33 = −(α + γλ)/β``; with the local ‖D‖ it is the closed-form root."""
+        alpha, beta, gamma = plane_stress_coefficients(self.sigma, self.e, grad_du, self.params, UFL)
+        lam = self.norm_field(extras)
+        if lam is not None:
+            return -(alpha + gamma * lam) / beta
+        q = strain_rate_norm_squared(kinematics(grad_du, 0.0, UFL)[0], UFL, self.delta)
+        return condensed_d33(alpha, beta, gamma, q, UFL)
+
+    def plane_stress_margin(self) -> Any:
+        """``1 − |γ|/|β|`` of the state (UFL): > 0 where Δσ33 = 0 has one root (docs/model.md §2)."""
+        return plane_stress_margin(self.sigma, self.e, self.params, UFL)
 
     def increment(self, grad_du: Any, d33: Any, norm: Any = None) -> Any:
-        """Full 3×3 ``Δσ`` of Eq. (7); ``norm`` replaces the local ‖D‖ when given."""
+        """Full 3×3 ``Δσ`` of Eq. (7) for a given Δε33; ``norm`` replaces the local ‖D‖ when given."""
         return stress_increment(self.sigma, self.e, grad_du, d33, self.params, UFL, self.delta, norm)
 
     def full_increment(self, grad_du: Any, extras: Sequence[Any]) -> Any:
-        """Full 3×3 ``Δσ`` for ``∇Δu`` and the extra unknowns ([Δε33] or [Δε33, λ])."""
-        return self.increment(grad_du, extras[0], extras[1] if self.nonlocal_ else None)
+        """Full 3×3 ``Δσ`` for ``∇Δu`` and the extra unknowns ([] or [λ]), Δε33 condensed."""
+        return self.increment(grad_du, self.d33(grad_du, extras), self.norm_field(extras))
 
-    def local_norm(self, grad_du: Any, d33: Any) -> Any:
-        D, _ = kinematics(grad_du, d33, UFL)
+    def local_norm(self, grad_du: Any, extras: Sequence[Any]) -> Any:
+        """‖D‖ = √(tr D² + δ²) of the increment, D33 = Δε33 included."""
+        D, _ = kinematics(grad_du, self.d33(grad_du, extras), UFL)
         return strain_rate_norm(D, UFL, self.delta)
 
     def stress(self, grad_du, extras):
         return _in_plane(self.full_increment(grad_du, extras))
 
     def extra_residuals(self, grad_du, extras, tests):
-        residuals = [self.full_increment(grad_du, extras)[2, 2] * tests[0]]
-        if self.nonlocal_:
-            lam, q = extras[1], tests[1]
-            residuals.append(
-                (lam - self.local_norm(grad_du, extras[0])) * q
-                + self.length**2 * ufl.inner(ufl.grad(lam), ufl.grad(q))
-            )
-        return residuals
+        if not self.nonlocal_:
+            return []
+        lam, q = extras[0], tests[0]
+        return [(lam - self.local_norm(grad_du, extras)) * q + self.length**2 * ufl.inner(ufl.grad(lam), ufl.grad(q))]
 
 
 @dataclass

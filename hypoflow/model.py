@@ -27,6 +27,7 @@ __all__ = [
     "incremental_stress",
     "objective_stress_rate",
     "strain_rate_norm",
+    "strain_rate_norm_squared",
     "void_ratio_rate",
 ]
 
@@ -73,9 +74,14 @@ def deviator(T: Any, alg: Algebra) -> Any:
     return T - alg.tr(T) / 3 * alg.identity()
 
 
+def strain_rate_norm_squared(D: Any, alg: Algebra, delta: float = 0.0) -> Any:
+    """``‖D‖² = tr D² + δ²`` (docs/model.md §1)."""
+    return alg.tr(alg.dot(D, D)) + delta**2
+
+
 def strain_rate_norm(D: Any, alg: Algebra, delta: float = 0.0) -> Any:
     """``‖D‖ = √(tr D² + δ²)``: the regularised norm of docs/model.md §1 (``δ = 0``: exact)."""
-    return alg.sqrt(alg.tr(alg.dot(D, D)) + delta**2)
+    return alg.sqrt(strain_rate_norm_squared(D, alg, delta))
 
 
 def objective_stress_rate(

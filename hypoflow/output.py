@@ -18,6 +18,7 @@ from mpi4py import MPI
 from hypoflow import strictjson
 from hypoflow.case import SolvedCase
 from hypoflow.collective import on_rank0
+from hypoflow.media import Hypoplastic
 from hypoflow.render import RenderError, render_case
 from hypoflow.resultdir import ResultDirectory
 
@@ -52,9 +53,13 @@ def _fields(case: SolvedCase, du: dolfinx.fem.Function, out: Path) -> None:
     stress = problem.medium.stress(problem.grad_du, problem.extras)
     dsigma.interpolate(dolfinx.fem.Expression(stress, T1.element.interpolation_points()))
     Q1 = dolfinx.fem.functionspace(mesh, ("DG", 1))
+    fields = [(field.name, field) for field in problem.extras]
+    if isinstance(problem.medium, Hypoplastic):  # Δε33, condensed at the points, sampled on DG1
+        fields.insert(0, ("deps33", dolfinx.fem.Expression(problem.medium.d33(problem.grad_du, problem.extras),
+                                                           Q1.element.interpolation_points())))
     extras = []
-    for field in problem.extras:
-        extras.append(dolfinx.fem.Function(Q1, name=field.name))
+    for name, field in fields:
+        extras.append(dolfinx.fem.Function(Q1, name=name))
         extras[-1].interpolate(field)
     with dolfinx.io.VTXWriter(comm, out / "dsigma.bp", [dsigma, *extras], engine="BP4") as writer:
         writer.write(0.0)

@@ -1,9 +1,10 @@
 """Plane reduction of the law (docs/model.md §2, Eqs. 6–7) and the incremental tangent of homogeneous states.
 
 In-plane increments ``Δu = (Δu1, Δu2)`` give the in-plane gradient ``L = ∇Δu`` (2×2); the
-out-of-plane strain increment ``Δε33`` is an extra unknown fixed by the plane-stress condition
-``Δσ33 = 0``.  The 3×3 tensors the law needs are assembled here, for either algebra, so that the
-variational forms and the homogeneous computations use the same kinematics.
+out-of-plane strain increment ``Δε33`` is fixed by the plane-stress condition ``Δσ33 = 0`` at
+every point, in closed form (:func:`condensed_d33`, docs/model.md §2).  The 3×3 tensors the law
+needs are assembled here, for either algebra, so that the variational forms and the homogeneous
+computations use the same kinematics and the same condensation.
 """
 
 from __future__ import annotations
@@ -17,8 +18,8 @@ from scipy.optimize import brentq, minimize_scalar
 
 from hypoflow.algebra import NUMPY, Algebra
 from hypoflow.errors import ConvergenceError, InputError, check_finite
-from hypoflow.model import HypoplasticParameters, incremental_stress, strain_rate_norm
-from hypoflow.numerics import complex_step_jacobian, scalar_newton
+from hypoflow.model import HypoplasticParameters, incremental_stress, strain_rate_norm, strain_rate_norm_squared
+from hypoflow.numerics import complex_step_jacobian
 
 __all__ = [
     "HomogeneousState",
@@ -26,8 +27,11 @@ __all__ = [
     "condensed_tangent",
     "ellipticity_min_det",
     "kinematics",
+    "condensed_d33",
     "nonlocal_unstable_wavelength",
+    "plane_stress_coefficients",
     "plane_stress_d33",
+    "plane_stress_margin",
     "sampled_min_det",
     "stress_increment",
     "stress_tensor",
@@ -95,26 +99,58 @@ def stress_increment(
     return incremental_stress(sigma, e, D, W, params, alg, delta, norm)
 
 
+def plane_stress_coefficients(
+    sigma: Any, e: Any, L: Any, params: HypoplasticParameters, alg: Algebra
+) -> tuple[Any, Any, Any]:
+    """``(α, β, γ)`` with ``Δσ33 = α + β Δε33 + γ N`` exactly (docs/model.md §2, Eq. 2.1).
+
+    ``N`` is what multiplies the nonlinear term of Eq. (3) (‖D‖, or the nonlocal λ).  The law is
+    linear in ``D`` apart from that term, and the spin terms have no 33 component (σ13 = σ23 = 0),
+    so the three numbers are read off the law itself at ``(Δε33, N) = (0, 0), (1, 0), (0, 1)``:
+    no second statement of Eq. (3) that could drift.  ``β`` and ``γ`` depend on the state only.
+    """
+    def s33(d33: float, norm: float) -> Any:
+        return stress_increment(sigma, e, L, d33, params, alg, 0.0, norm)[2, 2]
+
+    alpha = s33(0.0, 0.0)
+    return alpha, s33(1.0, 0.0) - alpha, s33(0.0, 1.0) - alpha
+
+
+def condensed_d33(alpha: Any, beta: Any, gamma: Any, q: Any, alg: Algebra) -> Any:
+    """The root ``ε`` of ``α + β ε + γ √(q + ε²) = 0`` (docs/model.md §2, Eq. 2.2).
+
+    ``q = tr D_in² + δ²`` is the in-plane part of ‖D‖².  Squaring gives
+    ``(β² − γ²) ε² + 2αβ ε + α² − γ² q = 0``; for ``|β| > |γ|`` (:func:`plane_stress_margin`)
+    exactly one of its two roots solves the unsquared equation (the one where ``α + β ε`` has
+    the sign of ``−γ``), and it is ``ε = −(αβ + sign(β) γ s) / (β² − γ²)`` with
+    ``s = √(α² + q (β² − γ²))``.  ``γ = 0`` gives ``ε = −α/β``.
+    """
+    s = alg.sqrt(alpha**2 + q * (beta**2 - gamma**2))
+    return -(alpha * beta + alg.sign(beta) * gamma * s) / (beta**2 - gamma**2)
+
+
+def plane_stress_margin(sigma: Any, e: Any, params: HypoplasticParameters, alg: Algebra) -> Any:
+    """``1 − |γ|/|β|`` of :func:`plane_stress_coefficients`: > 0 where the plane-stress condition
+    has exactly one root for every in-plane increment (docs/model.md §2).  A state only."""
+    zero = alg.as_matrix([[0.0, 0.0], [0.0, 0.0]])
+    _, beta, gamma = plane_stress_coefficients(sigma, e, zero, params, alg)
+    return 1 - abs(gamma) / abs(beta)
+
+
 def plane_stress_d33(
     state: HomogeneousState,
     L: np.ndarray,
     params: HypoplasticParameters,
     delta: float = 0.0,
 ) -> float:
-    """The ``Δε33`` that makes ``Δσ33 = 0`` for the in-plane gradient ``L`` (docs/model.md §2).
-
-    ``Δσ33`` is nonlinear in ``Δε33`` through ``‖D‖``; solved by Newton from ``Δε33 = 0``.
-    """
+    """The ``Δε33`` that makes ``Δσ33 = 0`` for the in-plane gradient ``L`` (docs/model.md §2),
+    by :func:`condensed_d33`, the same condensation the variational forms use."""
     sigma = state.tensor()
-    scale = max(float(np.linalg.norm(L)), delta, 1e-300)
-
-    def residual(d33: complex) -> complex:
-        return stress_increment(sigma, state.void_ratio, L, d33, params, NUMPY, delta)[2, 2]
-
-    try:
-        return scalar_newton(residual, 0.0, tol=1e-15 * scale)
-    except ArithmeticError as exc:
-        raise ConvergenceError(f"plane-stress condition Δσ33 = 0: {exc}") from None
+    if plane_stress_margin(sigma, state.void_ratio, params, NUMPY) <= 0:
+        raise ConvergenceError("plane-stress condition Δσ33 = 0: no unique root in this state (|β| ≤ |γ|)")
+    alpha, beta, gamma = plane_stress_coefficients(sigma, state.void_ratio, L, params, NUMPY)
+    q = strain_rate_norm_squared(kinematics(L, 0.0, NUMPY)[0], NUMPY, delta)
+    return float(condensed_d33(alpha, beta, gamma, q, NUMPY))
 
 
 def condensed_tangent(

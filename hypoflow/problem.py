@@ -1,7 +1,7 @@
 """One load step of the medium around a free rigid core (docs/model.md §2–3, Eqs. 6–10).
 
 Unknowns: the increment ``Δu = w + ω ψ`` (P2) with ``w = d τ`` on the outer ellipse and ``w = 0``
-on the core, the medium's extra scalars (Δε33 and λ, or the pressure), the core's rotation increment
+on the core, the medium's extra scalars (the nonlocal λ, or the pressure), the core's rotation increment
 ``ω`` in a real (global) space.  ``ψ`` is a fixed field equal to the rigid rotation ``(−x2, x1)``
 on the core and zero on the outer boundary, so ``Δu = ω(−x2, x1)`` on the core (Eq. 9).  Testing
 with ``v + μ ψ`` makes the ``μ``-equation

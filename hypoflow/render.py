@@ -365,11 +365,11 @@ def _strain_rate_norm(case: SolvedCase) -> tuple[dolfinx.fem.Function, str, str]
     mesh = problem.mesh
     if isinstance(medium, Hypoplastic) and medium.nonlocal_:
         V = dolfinx.fem.functionspace(mesh, ("Lagrange", 2))
-        return (_interpolated(problem.extras[1] / scale, V), "λ / (d/b)",
+        return (_interpolated(problem.extras[0] / scale, V), "λ / (d/b)",
                 "nonlocal norm λ of the increment (λ − ℓ²Δλ = ‖D‖)")
     V = dolfinx.fem.functionspace(mesh, ("DG", 2))
     if isinstance(medium, Hypoplastic):
-        norm = medium.local_norm(problem.grad_du, problem.extras[0])  # with D33 and δ
+        norm = medium.local_norm(problem.grad_du, problem.extras)  # with D33 and δ
         what = "‖D‖ = √(tr D² + δ²) of the increment (D33 = Δε33 included)"
     else:
         D = ufl.sym(problem.grad_du)

@@ -116,13 +116,14 @@ class StateIncrement:
         self.problem, self.state = problem, state
         mesh = problem.mesh
         increment = medium.full_increment(problem.grad_du, problem.extras)
-        D, _ = kinematics(problem.grad_du, problem.extras[0], UFL)
+        D, _ = kinematics(problem.grad_du, medium.d33(problem.grad_du, problem.extras), UFL)
         points = state.points
         self._dsigma = dolfinx.fem.Expression(
             ufl.as_vector([increment[0, 0], increment[1, 1], increment[0, 1], increment[2, 2]]), points
         )
         self._de = dolfinx.fem.Expression(void_ratio_rate(state.void_ratio, D, UFL), points)
         self._x = dolfinx.fem.Expression(ufl.SpatialCoordinate(mesh), points)
+        self._margin = dolfinx.fem.Expression(medium.plane_stress_margin(), points)
         self.dsigma = dolfinx.fem.Function(state.sigma.function_space, name="dsigma")
         self.de = dolfinx.fem.Function(state.void_ratio.function_space, name="de")
         self.n_owned = mesh.topology.index_map(mesh.topology.dim).size_local
@@ -141,6 +142,15 @@ class StateIncrement:
         out[dofs] = x
         return out
 
+    def plane_stress_margin(self) -> WorstPoint:
+        """The least ``1 − |γ|/|β|`` over the points of the current state (docs/model.md §2): where it
+        is ≤ 0, Δσ33 = 0 has no unique root and the step cannot be posed (collective)."""
+        cells = np.arange(self.n_owned, dtype=np.int32)
+        margin = np.empty(len(cells) * len(self.state.points))
+        margin[self.state.void_ratio.function_space.dofmap.list[cells].ravel()] = (
+            self._margin.eval(self.problem.mesh, cells).ravel())
+        return _worst(self.problem.mesh.comm, margin, self.coordinates(), largest=False)
+
     def check(self) -> Admissibility:
         """Admissibility of σ + Δσ, e + Δe (collective), before anything is promoted."""
         s = owned_values(self.state.sigma) + owned_values(self.dsigma)
@@ -156,8 +166,9 @@ class StateIncrement:
         self.state.void_ratio.x.array[:] += self.de.x.array
 
 
-def state_extremes(state: MaterialState) -> dict[str, float]:
-    """min/max e and min |tr σ| (kPa) over all quadrature points (collective)."""
+def state_extremes(state: MaterialState, sigma33_initial_mpa: float) -> dict[str, float]:
+    """min/max e, min |tr σ| (kPa) and the drift of σ33, max |σ33 − σ33⁰|/|σ33⁰|, over all
+    quadrature points (collective)."""
     comm = state.mesh.comm
     e = owned_values(state.void_ratio)[:, 0]
     s = owned_values(state.sigma)
@@ -168,6 +179,8 @@ def state_extremes(state: MaterialState) -> dict[str, float]:
         "void_ratio_min": comm.allreduce(float(e.min()) if n else big, op=MPI.MIN),
         "void_ratio_max": comm.allreduce(float(e.max()) if n else -big, op=MPI.MAX),
         "trace_abs_min_kpa": 1e3 * comm.allreduce(float(trace.min()) if n else big, op=MPI.MIN),
+        "sigma33_drift": comm.allreduce(float(np.abs(s[:, 3] - sigma33_initial_mpa).max()) if n else 0.0,
+                                        op=MPI.MAX) / abs(sigma33_initial_mpa),
     }
 
 

@@ -72,6 +72,24 @@ def test_first_step_is_the_single_solve() -> None:
     driver.destroy()
 
 
+@pytest.mark.parametrize("l_over_b, steps", [(0.05, 6), (0.0, 1)])
+def test_plane_stress_holds_at_every_point(l_over_b, steps) -> None:
+    """docs/model.md §2: Δε33 is the root of Δσ33 = 0 at each point of the state, so σ33 keeps its
+    initial value at every point of every step to round-off (the issue's bound: 1e-8 |σ33⁰|),
+    whatever Newton's tolerance; and Δe uses that Δε33 (tr D ≠ 0 somewhere: the test can see it)."""
+    p = CaseParameters(h=0.2, l_over_b=l_over_b, newton_rtol=1e-8)
+    driver = driver_for(p, "paper")
+    sigma33 = p.sigma33_kpa * 1e-3
+    e0 = driver.state.void_ratio.x.array.copy()
+    for _ in range(steps):
+        record = driver.step()
+        assert record.sigma33_drift <= 1e-8
+    values = driver.state.sigma.x.array.reshape(-1, 4)[:, 3]
+    assert np.abs(values - sigma33).max() <= 1e-8 * abs(sigma33)
+    assert np.abs(driver.state.void_ratio.x.array - e0).max() > 1e-4  # the medium dilates near the core
+    driver.destroy()
+
+
 def test_forms_are_compiled_once(monkeypatch) -> None:
     """After the first step no form or expression is compiled (nor fetched from the JIT cache)."""
     driver = driver_for(CaseParameters(h=0.2, l_over_b=0.05), "lagrangian")

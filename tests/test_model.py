@@ -11,7 +11,10 @@ from ufl_eval import evaluate
 
 from hypoflow.algebra import NUMPY, UFL
 from hypoflow.model import back_stress, incremental_stress, void_ratio_rate
-from hypoflow.plane import kinematics, plane_stress_d33, stress_increment
+from hypoflow.model import strain_rate_norm_squared
+from hypoflow.plane import (condensed_d33, kinematics, plane_stress_coefficients, plane_stress_d33,
+                            plane_stress_margin, stress_increment)
+from scipy.optimize import brentq
 
 
 def _random_rates(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -103,6 +106,45 @@ def test_plane_stress_reduction(params, anisotropic_state, rng) -> None:
         # positively homogeneous, but not odd, in L
         assert plane_stress_d33(anisotropic_state, 3.0 * L, params) == pytest.approx(3.0 * d33, rel=1e-12)
         assert not math.isclose(plane_stress_d33(anisotropic_state, -L, params), -d33, rel_tol=1e-3)
+
+
+@pytest.mark.parametrize("delta", [0.0, 1e-2])
+def test_condensed_d33_is_the_only_root(params, anisotropic_state, rng, delta) -> None:
+    """docs/model.md §2: Δσ33 = α + βΔε33 + γN exactly, and the closed-form root is the one root of
+    Δσ33(Δε33) = 0, found independently by bracketing over a wide interval."""
+    sigma, e = anisotropic_state.tensor(), anisotropic_state.void_ratio
+    assert plane_stress_margin(sigma, e, params, NUMPY) > 0
+    for _ in range(5):
+        L = rng.normal(size=(2, 2))
+        alpha, beta, gamma = plane_stress_coefficients(sigma, e, L, params, NUMPY)
+        d33, norm = rng.normal(size=2)
+        direct = stress_increment(sigma, e, L, d33, params, NUMPY, delta, norm)[2, 2]
+        assert alpha + beta * d33 + gamma * norm == pytest.approx(direct, rel=1e-13, abs=1e-13 * abs(beta))
+
+        def s33(x: float) -> float:
+            return stress_increment(sigma, e, L, x, params, NUMPY, delta)[2, 2]
+
+        scale = 100 * np.abs(L).max()
+        grid = np.linspace(-scale, scale, 2001)
+        signs = np.sign([s33(x) for x in grid])
+        assert np.count_nonzero(np.diff(signs)) == 1  # one sign change: one root
+        root = brentq(s33, -scale, scale, xtol=1e-15, rtol=1e-15)
+        q = strain_rate_norm_squared(kinematics(L, 0.0, NUMPY)[0], NUMPY, delta)
+        assert condensed_d33(alpha, beta, gamma, q, NUMPY) == pytest.approx(root, rel=1e-12)
+
+
+def test_condensation_in_ufl_matches_numpy(params, anisotropic_state, rng) -> None:
+    """The forms' Δε33 (UFL) is the homogeneous computation's (NumPy) to round-off."""
+    sigma, e = anisotropic_state.tensor(), anisotropic_state.void_ratio
+    L = rng.normal(size=(2, 2))
+
+    def build(S, E, G):
+        alpha, beta, gamma = plane_stress_coefficients(S, E, G, params, UFL)
+        q = strain_rate_norm_squared(kinematics(G, 0.0, UFL)[0], UFL, 1e-3)
+        return condensed_d33(alpha, beta, gamma, q, UFL)
+
+    expected = plane_stress_d33(anisotropic_state, L, params, delta=1e-3)
+    assert float(evaluate(build, sigma, e, L)) == pytest.approx(expected, rel=1e-13)
 
 
 def test_kinematics_split(rng) -> None:

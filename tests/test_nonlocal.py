@@ -11,7 +11,9 @@ from hypoflow.case import CaseParameters, solve_case
 from hypoflow.convergence import newton_orders, richardson
 from hypoflow.geometry import EllipseWithCore, build_mesh
 from hypoflow.media import Hypoplastic
-from hypoflow.plane import condensed_tangent, ellipticity_min_det, nonlocal_unstable_wavelength
+from hypoflow.algebra import UFL
+from hypoflow.model import strain_rate_norm
+from hypoflow.plane import condensed_tangent, ellipticity_min_det, kinematics, nonlocal_unstable_wavelength
 from hypoflow.problem import CoreProblem
 from hypoflow.steady import kepler_direction, solve_steady_state
 
@@ -29,8 +31,8 @@ def test_kepler_patch_nonlocal() -> None:
     x = ufl.SpatialCoordinate(mesh)
     exact = (d / g.b) * ufl.as_vector([-(g.a_over_b) * x[1], x[0] / g.a_over_b])
     assert l2(mesh, problem.du - exact) < 1e-10 * l2(mesh, exact)
-    d33, lam = problem.extras
-    norm = medium.local_norm(ufl.grad(exact), 0.0)
+    (lam,) = problem.extras
+    norm = strain_rate_norm(kinematics(ufl.grad(exact), 0.0, UFL)[0], UFL, medium.delta)  # Δε33 = 0 there
     assert l2(mesh, lam - norm) < 1e-10 * l2(mesh, norm)
     area = np.pi * g.a * g.b
     assert l2(mesh, problem.medium.stress(problem.grad_du, problem.extras)) < 1e-8 * abs(S33) * d * np.sqrt(area)

@@ -41,7 +41,7 @@ def test_kepler_patch(medium) -> None:
         area = np.pi * g.a * g.b
         # relative to |σ33| d/b; the law's terms are some hundred times that and cancel
         assert l2(mesh, stress) < 1e-8 * 0.020 * (d / g.b) * np.sqrt(area)
-        assert l2(mesh, problem.extras[0]) < 1e-10 * d  # Δε33 = 0: no dilatancy at the steady state
+        assert l2(mesh, problem.medium.d33(problem.grad_du, problem.extras)) < 1e-10 * d  # Δε33 = 0: no dilatancy at the steady state
     assert result.newton.residuals[-1] < 1e-14 * result.newton.residuals[0]
     # quadratic at the end: each of the last residuals at most about the square of the one before
     r = np.array(result.newton.residuals) / result.newton.residuals[0]

@@ -273,8 +273,13 @@ def _run(args: argparse.Namespace) -> int:
     else:
         params = _case({**CASE_DEFAULTS, **given}, args.petsc)
         frame = args.frame or "paper"
-    controls = RunControls(steps=args.steps, steady_tol=args.steady_tol, frame=frame,
-                           checkpoint_every=args.checkpoint_every)
+    how = dict(steady_tol=args.steady_tol, frame=frame, checkpoint_every=args.checkpoint_every)
+    if args.cycles is not None:
+        from hypoflow.problem import cycle_steps
+
+        controls = RunControls.for_cycles(args.cycles, cycle_steps(params.geometry(), params.loading, params.d), **how)
+    else:
+        controls = RunControls(steps=args.steps, **how)
     result = run(params, controls, args.out, restart=args.restart, progress=not args.json,
                  overwrite=args.overwrite, restart_step=args.restart_step)
     result.driver.destroy()
@@ -423,8 +428,12 @@ def _parser() -> argparse.ArgumentParser:
         "keeps OUT.partial with its checkpoints. Extra arguments -hypoflow_* go to PETSc.",
     )
     _case_arguments(run, CASE_DEFAULTS, suppress=True)
-    run.add_argument("--steps", type=int, required=True,
-                     help="total number of steps, >= 1 (a restarted run continues up to it)")
+    length = run.add_mutually_exclusive_group(required=True)
+    length.add_argument("--steps", type=int,
+                        help="total number of steps, >= 1 (a restarted run continues up to it)")
+    length.add_argument("--cycles", type=float,
+                        help="total number of loading cycles, > 0: P/d steps a cycle for Eq. (8), 2 pi b/d for "
+                        "the Kepler loading, rounded up (a restarted run continues up to it)")
     run.add_argument("--steady-tol", type=float, default=None,
                      help="stop once the steadiness max|dsigma~/d~| is below this (> 0)")
     run.add_argument("--frame", default=None,
@@ -493,6 +502,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         # every rank meets the same error (input checks, broadcast file work, SNES reasons):
         # one prints it, all exit with the same status, none waits for another
         if _rank() == 0:
+            if getattr(args, "json", False) and getattr(exc, "summary", None) is not None:
+                _print_json(exc.summary)  # what a run did before it stopped
             print(f"hypoflow {args.command}: error: {_in_user_terms(exc)}", file=sys.stderr)
         return exc.exit_status
     except KeyboardInterrupt:
@@ -518,7 +529,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 #: the parameters whose Python names the messages use, and the options a user typed
 _OPTION_NAMES = re.compile(r"(?<![-\w])(a_over_b|r_over_b|l_over_b|h_core|sigma33_kpa|delta_over_d|"
-                           r"newton_rtol|newton_atol|max_cells|checkpoint_every|steady_tol|ranks_per_case|"
+                           r"newton_rtol|newton_atol|max_cells|checkpoint_every|steady_tol|ranks_per_case|cycles|"
                            r"integrate_from|restart_step)(?![\w])")
 
 

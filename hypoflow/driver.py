@@ -16,6 +16,7 @@ import time
 from dataclasses import asdict, dataclass
 
 import dolfinx
+import numpy as np
 from mpi4py import MPI
 
 from hypoflow.case import CaseParameters, initial_state, make_problem
@@ -23,19 +24,27 @@ from hypoflow.diagnostics import steadiness_of
 from hypoflow.errors import HypoflowError, InadmissibleStateError, InputError, check_range
 from hypoflow.frames import FRAMES, Frame, MeshMotion
 from hypoflow.problem import StepResult
-from hypoflow.state import MaterialState, StateIncrement, owned_values, state_extremes
+from hypoflow.state import MaterialState, PointHistory, StateIncrement, WorstPoint, owned_values, state_extremes
 
 __all__ = ["LoadStepDriver", "RunControls", "StepRecord"]
 
 
 @dataclass(frozen=True)
 class RunControls:
-    """How many steps, when to stop early, in which frame, how often to checkpoint."""
+    """How many steps (``cycles``: the loading cycles they make, when the run was asked for
+    cycles), when to stop early, in which frame, how often to checkpoint."""
 
     steps: int = 10
     steady_tol: float | None = None  # stop once steadiness max < steady_tol
     frame: Frame = "paper"
     checkpoint_every: int = 10
+    cycles: float | None = None
+
+    @classmethod
+    def for_cycles(cls, cycles: float, steps_per_cycle: float, **kwargs) -> "RunControls":
+        """The steps of ``cycles`` loading cycles (rounded up: the boundary travels at least that far)."""
+        check_range("cycles", cycles, gt=0.0)
+        return cls(steps=max(1, math.ceil(cycles * steps_per_cycle - 1e-9)), cycles=float(cycles), **kwargs)
 
     def __post_init__(self) -> None:
         if not isinstance(self.steps, int) or self.steps < 1:
@@ -85,6 +94,8 @@ class LoadStepDriver:
             self.state.set_homogeneous(self.initial)
             self.problem = make_problem(p, mesh, facets, self.initial, self.state.tensor(), self.state.void_ratio)
             self.increment = StateIncrement(self.problem, self.state)
+            self.history = PointHistory()
+            self._record_path(0, trace_d=None)
         else:
             self.problem = make_problem(p, mesh, facets, None)
         V = self.problem.V
@@ -119,6 +130,17 @@ class LoadStepDriver:
             self.motion.set_positions(self._positions)
             self.problem.refresh_geometry()
         self.step_index = step
+        if self.state is not None:
+            self.history = PointHistory(self.history.window)
+            self._record_path(step, trace_d=None)
+
+    def _record_path(self, step: int, trace_d) -> None:
+        """The state's margin (checked at the next step) and the points' path row of ``step``."""
+        self.margin = self.increment.plane_stress_margin()
+        e = owned_values(self.state.void_ratio)[:, 0]
+        scale = self.parameters.d / self.problem.geometry.b
+        self.history.record(step, owned_values(self.state.sigma), e,
+                            np.zeros_like(e) if trace_d is None else trace_d / scale, self.margin)
 
     # -- the step
     def step(self) -> StepRecord:
@@ -126,12 +148,11 @@ class LoadStepDriver:
         n = self.step_index + 1
         start = time.perf_counter()
         if self.state is not None:
-            margin = self.increment.plane_stress_margin()
+            margin = self.increment.least(self.margin)
             if margin.value <= 0:
-                x1, x2 = margin.x
-                raise InadmissibleStateError(
-                    f"step {n}: the plane-stress condition has no unique root at (x1, x2) = ({x1:.4f}, {x2:.4f}): "
-                    f"1 - |gamma|/|beta| = {margin.value:.3g} (must be > 0; docs/model.md §2)")
+                self._stop(n, margin, "plane_stress_margin",
+                           f"the plane-stress condition has no unique root: 1 - |gamma|/|beta| = {margin.value:.3g} "
+                           "(must be > 0; docs/model.md §2)")
         self.problem.reset_unknowns()
         result = self.problem.solve(f"step {n}")
         du = self.problem.increment(into=self.du)
@@ -141,12 +162,14 @@ class LoadStepDriver:
             self.increment.evaluate()
             check = self.increment.check()
             if not check.admissible:
-                raise InadmissibleStateError(self._inadmissible(n, check))
+                self._inadmissible(n, check)
             # docs/model.md §4, from the Δσ just evaluated at the state's points (the forms' quadrature)
             p = self.parameters
             steadiness = steadiness_of(owned_values(self.increment.dsigma)[:, :3], p.sigma33_kpa * 1e-3,
                                        p.d / self.problem.geometry.b, self.comm)
+            trace_d = self.increment.trace_d()
             self.increment.promote()
+            self._record_path(n, trace_d)
             record.update(steadiness_max=steadiness.max, steadiness_median=steadiness.median,
                           **state_extremes(self.state, self.initial.sigma33_mpa))
         self.u.x.array[:] += du.x.array
@@ -165,12 +188,19 @@ class LoadStepDriver:
             wall_s=self.comm.allreduce(time.perf_counter() - start, op=MPI.MAX), **record,
         )
 
-    @staticmethod
-    def _inadmissible(n: int, check) -> str:
+    def _inadmissible(self, n: int, check) -> None:
         if check.max_trace.value >= 0:
-            x1, x2 = check.max_trace.x
-            return (f"step {n}: the state left the admissible range: tr sigma = {check.max_trace.value * 1e3:+.4g} kPa "
-                    f"(must be < 0) at (x1, x2) = ({x1:.4f}, {x2:.4f})")
-        x1, x2 = check.min_void_ratio.x
-        return (f"step {n}: the state left the admissible range: void ratio e = {check.min_void_ratio.value:.4g} "
-                f"(must be > 0) at (x1, x2) = ({x1:.4f}, {x2:.4f})")
+            self._stop(n, check.max_trace, "trace",
+                       f"the state left the admissible range: tr sigma = {check.max_trace.value * 1e3:+.4g} kPa (must be < 0)")
+        self._stop(n, check.min_void_ratio, "void_ratio",
+                   f"the state left the admissible range: void ratio e = {check.min_void_ratio.value:.4g} (must be > 0)")
+
+    def _stop(self, n: int, where: WorstPoint, quantity: str, what: str) -> None:
+        """Raise the stop of step ``n`` at ``where``, with the path of that point (collective)."""
+        x1, x2 = where.x
+        path = self.history.path_of(where, self.comm)
+        shown = path[-3:]
+        trail = "; ".join(f"step {r['step']}: tr sigma {r['trace_kpa']:.4g} kPa, e {r['void_ratio']:.4g}, "
+                          f"tr D/(d/b) {r['trace_d_over_d']:+.3g}" for r in shown)
+        raise InadmissibleStateError(f"step {n}: {what} at (x1, x2) = ({x1:.4f}, {x2:.4f}) (there, {trail})",
+                                     point=(x1, x2), path=path, quantity=quantity)

@@ -46,7 +46,14 @@ class ConvergenceError(HypoflowError, ArithmeticError):
 
 
 class InadmissibleStateError(HypoflowError, ArithmeticError):
-    """A state outside the law's range: tr σ ≥ 0 (tension) or e ≤ 0 somewhere."""
+    """A state outside the law's range: tr σ ≥ 0 (tension), e ≤ 0, or no unique plane-stress root
+    somewhere.  ``point`` is (x1, x2) of the place and ``path`` the last steps there (rows of
+    :class:`hypoflow.state.PointHistory`), when known."""
+
+    def __init__(self, message: str, point: tuple[float, float] | None = None, path: list[dict] | None = None,
+                 quantity: str | None = None) -> None:
+        super().__init__(message)
+        self.point, self.path, self.quantity = point, path or [], quantity
 
 
 def check_finite(name: str, value: float) -> float:

@@ -30,7 +30,7 @@ from hypoflow.media import Medium
 from hypoflow.realspace import real_functionspace
 from hypoflow.solver import BlockedNonlinearProblem, LinearSolve, NewtonReport
 
-__all__ = ["QUADRATURE_DEGREE", "CoreProblem", "Loading", "Lift", "StepResult"]
+__all__ = ["QUADRATURE_DEGREE", "CoreProblem", "Loading", "Lift", "StepResult", "cycle_steps"]
 
 #: Degree of the cell quadrature of every form: the points where the law is evaluated and where
 #: the load-step driver keeps the state (:mod:`hypoflow.state`).
@@ -58,6 +58,14 @@ class StepResult:
     def lag_deg_per_cycle(self) -> float:
         """How far the core falls behind one revolution per loading cycle, degrees (< 0: it leads)."""
         return 360.0 * (1.0 - self.reduction_coefficient)
+
+
+def cycle_steps(geometry: EllipseWithCore, loading: Loading, d: float) -> float:
+    """Steps of one loading cycle, one revolution of a boundary point (docs/model.md §6): P/d for
+    Eq. (8); 2π b/d for the Kepler flow, whose angular rate is d/b."""
+    if loading == "kepler":
+        return 2 * math.pi / (d / geometry.b)
+    return geometry.perimeter / d
 
 
 def pace(lag_deg_per_cycle: float) -> str:
@@ -157,10 +165,8 @@ class CoreProblem:
 
     @property
     def cycle_steps(self) -> float:
-        """Steps of one loading cycle: one revolution of a boundary point (docs/model.md §6)."""
-        if self.loading == "kepler":
-            return 2 * math.pi / (self.d / self.geometry.b)  # the Kepler flow's angular rate is d/b
-        return self.geometry.perimeter / self.d
+        """Steps of one loading cycle (:func:`cycle_steps`)."""
+        return cycle_steps(self.geometry, self.loading, self.d)
 
     def _rotation_lift(self, lift: Lift, outer_dofs, core_dofs) -> dolfinx.fem.Function:
         """ψ = (−x2, x1) on the core, 0 on the outer boundary.

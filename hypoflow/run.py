@@ -2,13 +2,16 @@
 
 Everything is written into ``OUT.partial`` and renamed to ``OUT`` when the run ends well.  A
 run that fails (Newton, an inadmissible state, a folded mesh) or is interrupted (Ctrl-C) leaves
-``OUT.partial`` with its checkpoints and step log, and says which is the last good checkpoint;
-``--restart OUT.partial`` continues from it.
+``OUT.partial`` with its checkpoints, its step log and the summary of the steps done (``stopped``:
+``error`` or ``interrupted``, with where and how a state stopped), and says which is the last good
+checkpoint; ``--restart OUT.partial`` continues from it.  The error carries that summary
+(``summary`` attribute) for ``--json``.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import shlex
 import time
 from dataclasses import dataclass
@@ -20,7 +23,7 @@ from hypoflow.case import CaseParameters, summarise
 from hypoflow.checkpoint import CheckpointStore, find_checkpoints
 from hypoflow.driver import LoadStepDriver, RunControls
 from hypoflow.collective import on_rank0
-from hypoflow.errors import HypoflowError, InputError, Interrupted
+from hypoflow.errors import HypoflowError, InadmissibleStateError, InputError, Interrupted
 from hypoflow.geometry import build_mesh
 from hypoflow.interrupt import StopBetweenSteps
 from hypoflow.output import render_pictures, write_json
@@ -115,11 +118,12 @@ def run(p: CaseParameters, controls: RunControls, out: Path, restart: Path | Non
             else:
                 records = store.read(store.last_step, driver.checkpoint_functions())
                 driver.restore(store.last_step)
+            summary_of = lambda stopped: _summary(driver, controls, records, stopped, restart)  # noqa: E731
             resume = _resume_command(partial, out, controls)
             earlier = source.parent if source is not None and source.name == "checkpoints" else None
             stopped = _advance(driver, controls, store, records, partial, progress and comm.rank == 0, resume,
-                               earlier)
-            summary = _summary(driver, controls, records, stopped, restart)
+                               earlier, summary_of)
+            summary = summary_of(stopped)
             render_pictures(render_run_state, driver, partial)
             summary["wall_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
             on_rank0(comm, _write_results, p, controls, records, summary, partial)
@@ -142,14 +146,15 @@ def _resume_command(partial: Path, out: Path, controls: RunControls) -> str:
 
 
 def _advance(driver: LoadStepDriver, controls: RunControls, store: CheckpointStore, records: list[dict],
-             partial: Path, progress: bool, resume: str, earlier: Path | None = None) -> str:
-    """Steps until ``controls.steps`` or steady; appends to ``records``; why it stopped.  On an
-    error or Ctrl-C the message ends with ``resume``, the command that continues the run.  After
-    a restart the series continue those in ``earlier`` (:class:`TimeSeries`)."""
+             partial: Path, progress: bool, resume: str, earlier: Path | None, summary_of) -> str:
+    """Steps until ``controls.steps`` or steady; appends to ``records``; why it stopped (steps,
+    cycles, steady).  On an error or Ctrl-C the message ends with ``resume``, the command that
+    continues the run, and the error carries ``summary_of("error" | "interrupted")``, which is also
+    written.  After a restart the series continue those in ``earlier`` (:class:`TimeSeries`)."""
     series = TimeSeries(driver, partial, earlier)
     series.write(driver.step_index)
     bar = _progress(controls.steps, driver.step_index, progress)
-    stopped = "steps"
+    stopped = "steps" if controls.cycles is None else "cycles"
     try:
         with StopBetweenSteps() as stop:
             while driver.step_index < controls.steps:
@@ -175,10 +180,14 @@ def _advance(driver: LoadStepDriver, controls: RunControls, store: CheckpointSto
         # of what was done beside the checkpoints it can restart from
         bar.close()
         series.close()
-        on_rank0(driver.comm, write_step_log, records, partial)
         what = Interrupted(f"interrupted during step {driver.step_index + 1}") if isinstance(exc, KeyboardInterrupt) else exc
-        raise type(what)(f"{what}; last good checkpoint: step {store.last_step} in {store.directory}; "
-                         f"continue with: {resume}") from None
+        summary = summary_of("interrupted" if isinstance(what, Interrupted) else "error")
+        summary.update(error=str(what), stop=_stop_of(what, driver.step_index + 1))
+        on_rank0(driver.comm, _write_partial_results, records, summary, partial)
+        raised = type(what)(f"{what}; last good checkpoint: step {store.last_step} in {store.directory}; "
+                            f"continue with: {resume}")
+        raised.summary = summary
+        raise raised from None
     except BaseException:
         bar.close()  # a failure on this rank alone: closing the series is collective; the command aborts
         raise
@@ -187,23 +196,53 @@ def _advance(driver: LoadStepDriver, controls: RunControls, store: CheckpointSto
     return stopped
 
 
+def _stop_of(error: BaseException, step: int) -> dict:
+    """Where and how a state stopped (an inadmissible state's point, quantity and path)."""
+    stop = {"step": step, "kind": type(error).__name__, "point": None, "quantity": None, "path": []}
+    if isinstance(error, InadmissibleStateError):
+        stop.update(point=list(error.point) if error.point else None, quantity=error.quantity, path=error.path)
+    return stop
+
+
 def _summary(driver: LoadStepDriver, controls: RunControls, records: list[dict], stopped: str,
              restart: Path | None) -> dict:
-    """The keys of ``hypoflow solve --json`` for the last step, and the run's own."""
-    points = driver.state.points if driver.state is not None else None
-    summary, _ = summarise(driver.parameters, driver.problem, driver.last, ellipticity_points=points)
-    last = records[-1]
+    """The keys of ``hypoflow solve --json`` for the last step, and the run's own.  After an
+    error the problem holds the failed attempt, so the step's own keys are those of the last
+    good step in the step log, not recomputed."""
+    p = driver.parameters
+    if stopped in ("error", "interrupted") or not records:
+        summary = {"a_over_b": p.a_over_b, "r_over_b": p.r_over_b, "medium": p.medium,
+                   "l_over_b": p.l_over_b if p.medium == "hypoplastic" else None, "loading": p.loading,
+                   "h": p.h, "d": p.d, "dofs": driver.problem.dofs, "ranks": driver.comm.size}
+        if records:
+            summary.update({key: records[-1][key] for key in ("reduction_coefficient", "lag_deg_per_cycle", "omega")})
+    else:
+        points = driver.state.points if driver.state is not None else None
+        summary, _ = summarise(p, driver.problem, driver.last, ellipticity_points=points)
+    last = records[-1] if records else {}
     # the steadiness of the last step is that of its increment about the state *before* it was
     # promoted (the step log's value); recomputed now it would mix the new state and the old Δu
-    summary["steadiness_max"], summary["steadiness_median"] = last["steadiness_max"], last["steadiness_median"]
+    summary["steadiness_max"], summary["steadiness_median"] = last.get("steadiness_max"), last.get("steadiness_median")
+    steps_per_cycle = driver.problem.cycle_steps
+    drifts = [r["sigma33_drift"] for r in records if r.get("sigma33_drift") is not None]
     summary.update(
         steps=driver.step_index, frame=controls.frame, stopped=stopped, steady_tol=controls.steady_tol,
+        cycles=controls.cycles, steps_per_cycle=steps_per_cycle,
+        travel_over_b=driver.step_index * p.d / driver.problem.geometry.b,
+        cycles_completed=math.floor(driver.step_index / steps_per_cycle + 1e-9),
+        sigma33_drift=max(drifts) if drifts else None,
         steadiness_history=[r["steadiness_max"] for r in records],
         reduction_coefficient_history=[r["reduction_coefficient"] for r in records],
-        void_ratio_min=last["void_ratio_min"], void_ratio_max=last["void_ratio_max"],
-        trace_abs_min_kpa=last["trace_abs_min_kpa"], restarted_from=str(restart) if restart else None,
+        void_ratio_min=last.get("void_ratio_min"), void_ratio_max=last.get("void_ratio_max"),
+        trace_abs_min_kpa=last.get("trace_abs_min_kpa"), restarted_from=str(restart) if restart else None,
     )
     return summary
+
+
+def _write_partial_results(records: list[dict], summary: dict, partial: Path) -> None:
+    """What a run that stopped leaves beside its checkpoints: the step log and the summary (rank 0)."""
+    write_step_log(records, partial, summary.get("stop"))
+    write_json(partial / "summary.json", summary)
 
 
 def _write_results(p: CaseParameters, controls: RunControls, records: list[dict], summary: dict,

@@ -51,7 +51,7 @@ import numpy as np
 from hypoflow.checkpoint import file_damage, file_records
 from hypoflow.driver import LoadStepDriver, StepRecord
 from hypoflow.errors import InputError
-from hypoflow.state import StateProjection
+from hypoflow.state import PointHistory, StateProjection
 
 __all__ = ["TimeSeries", "merge_steps", "plot_step_log", "write_step_log"]
 
@@ -340,15 +340,30 @@ def _put_variable(b, io, reader, out_io, writer, defined: dict, name: str) -> No
 _FIELDS = list(StepRecord.__dataclass_fields__)
 
 
-def write_step_log(records: Sequence[dict], directory: Path) -> None:
-    """``steps.csv`` and ``steps.json`` (rank 0 only)."""
+#: the columns of the path of the point where a run stopped (``stop_`` + PointHistory's names)
+_STOP_FIELDS = [f"stop_{name}" for name in PointHistory.COLUMNS[1:]]
+
+
+def write_step_log(records: Sequence[dict], directory: Path, stop: dict | None = None) -> None:
+    """``steps.csv`` and ``steps.json`` (rank 0 only).  After a stop at a point (``stop``, from
+    the run's summary), the columns ``stop_*`` give that point's path over the last steps, so
+    that the log shows how it got there."""
     directory = Path(directory)
+    path = {row["step"]: row for row in (stop or {}).get("path", [])}
+    fields = _FIELDS + (_STOP_FIELDS if path else [])
+    rows = []
+    for r in records:
+        row = dict(r)
+        if path:
+            there = path.get(r["step"], {})
+            row.update({f"stop_{name}": there.get(name) for name in PointHistory.COLUMNS[1:]})
+        rows.append(row)
     with open(directory / "steps.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=_FIELDS)
+        writer = csv.DictWriter(f, fieldnames=fields)
         writer.writeheader()
-        for r in records:
-            writer.writerow({k: ("" if r[k] is None else r[k]) for k in _FIELDS})
-    (directory / "steps.json").write_text(json.dumps(list(records), indent=1) + "\n")
+        for row in rows:
+            writer.writerow({k: ("" if row.get(k) is None else row[k]) for k in fields})
+    (directory / "steps.json").write_text(json.dumps(rows, indent=1) + "\n")
 
 
 def plot_step_log(records: Sequence[dict], path: Path, title: str) -> None:

@@ -27,7 +27,8 @@ from hypoflow.algebra import UFL
 from hypoflow.problem import QUADRATURE_DEGREE, CoreProblem
 from hypoflow.solver import LinearSolve
 
-__all__ = ["COMPONENTS", "Admissibility", "MaterialState", "StateIncrement", "StateProjection", "WorstPoint", "owned_values", "state_extremes"]
+__all__ = ["COMPONENTS", "Admissibility", "MaterialState", "PointHistory", "StateIncrement", "StateProjection", "WorstPoint",
+           "owned_values", "state_extremes"]
 
 #: order of the stored stress components
 COMPONENTS = ("sigma11", "sigma22", "sigma12", "sigma33")
@@ -73,6 +74,8 @@ class WorstPoint:
 
     value: float
     x: tuple[float, float]
+    rank: int = 0  # where the point is owned, and its index among that rank's points
+    index: int = -1
 
 
 @dataclass(frozen=True)
@@ -91,12 +94,12 @@ def _worst(comm: MPI.Comm, values: np.ndarray, coords: np.ndarray, largest: bool
     """Global extreme of ``values`` with the coordinates where it occurs (collective)."""
     if values.size:
         i = int(np.argmax(values) if largest else np.argmin(values))
-        local = (float(values[i]), float(coords[i, 0]), float(coords[i, 1]))
+        local = (float(values[i]), float(coords[i, 0]), float(coords[i, 1]), comm.rank, i)
     else:
-        local = (-np.inf if largest else np.inf, np.nan, np.nan)
+        local = (-np.inf if largest else np.inf, np.nan, np.nan, comm.rank, -1)
     candidates = comm.allgather(local)
-    value, x1, x2 = (max if largest else min)(candidates, key=lambda c: c[0])
-    return WorstPoint(value, (x1, x2))
+    value, x1, x2, rank, index = (max if largest else min)(candidates, key=lambda c: c[0])
+    return WorstPoint(value, (x1, x2), rank, index)
 
 
 def owned_values(f: dolfinx.fem.Function) -> np.ndarray:
@@ -142,14 +145,22 @@ class StateIncrement:
         out[dofs] = x
         return out
 
-    def plane_stress_margin(self) -> WorstPoint:
-        """The least ``1 − |γ|/|β|`` over the points of the current state (docs/model.md §2): where it
-        is ≤ 0, Δσ33 = 0 has no unique root and the step cannot be posed (collective)."""
+    def plane_stress_margin(self) -> np.ndarray:
+        """``1 − |γ|/|β|`` of the current state at the owned points, in the state's dof order
+        (docs/model.md §2): where it is ≤ 0, Δσ33 = 0 has no unique root and a step cannot be posed."""
         cells = np.arange(self.n_owned, dtype=np.int32)
         margin = np.empty(len(cells) * len(self.state.points))
         margin[self.state.void_ratio.function_space.dofmap.list[cells].ravel()] = (
             self._margin.eval(self.problem.mesh, cells).ravel())
-        return _worst(self.problem.mesh.comm, margin, self.coordinates(), largest=False)
+        return margin
+
+    def least(self, values: np.ndarray) -> WorstPoint:
+        """The least of ``values`` at the owned points, where it is (collective)."""
+        return _worst(self.problem.mesh.comm, values, self.coordinates(), largest=False)
+
+    def trace_d(self) -> np.ndarray:
+        """tr D of the step just solved at the owned points (from Δe = (1 + e) tr D, Eq. 4)."""
+        return owned_values(self.de)[:, 0] / (1 + owned_values(self.state.void_ratio)[:, 0])
 
     def check(self) -> Admissibility:
         """Admissibility of σ + Δσ, e + Δe (collective), before anything is promoted."""
@@ -164,6 +175,34 @@ class StateIncrement:
         """σ ← σ + Δσ, e ← e + Δe (Eq. 13)."""
         self.state.sigma.x.array[:] += self.dsigma.x.array
         self.state.void_ratio.x.array[:] += self.de.x.array
+
+
+class PointHistory:
+    """The last ``window`` steps of the path of every point of the state on this rank: tr σ (kPa),
+    e, tr D/(d/b) of the step, and the plane-stress margin; so that a run that stops can show how
+    the point where it stopped got there (issue: the stress path at that point)."""
+
+    COLUMNS = ("step", "trace_kpa", "void_ratio", "trace_d_over_d", "plane_stress_margin")
+
+    def __init__(self, window: int = 100) -> None:
+        self.window = window
+        self._rows: list[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+
+    def record(self, step: int, sigma: np.ndarray, void_ratio: np.ndarray, trace_d_over_d: np.ndarray,
+               margin: np.ndarray) -> None:
+        trace_kpa = 1e3 * (sigma[:, 0] + sigma[:, 1] + sigma[:, 3])
+        self._rows.append((step, trace_kpa, void_ratio.copy(), trace_d_over_d.copy(), margin.copy()))
+        del self._rows[: -self.window]
+
+    def path(self, index: int) -> list[dict]:
+        """The rows of point ``index`` (this rank's numbering), oldest first."""
+        return [dict(zip(self.COLUMNS, (step, *(float(a[index]) for a in arrays))))
+                for step, *arrays in self._rows]
+
+    def path_of(self, worst: WorstPoint, comm: MPI.Comm) -> list[dict]:
+        """The path of the point ``worst`` names, on every rank (collective)."""
+        return comm.bcast(self.path(worst.index) if comm.rank == worst.rank and worst.index >= 0 else [],
+                          root=worst.rank)
 
 
 def state_extremes(state: MaterialState, sigma33_initial_mpa: float) -> dict[str, float]:

@@ -281,7 +281,7 @@ def _run(args: argparse.Namespace) -> int:
     else:
         controls = RunControls(steps=args.steps, **how)
     result = run(params, controls, args.out, restart=args.restart, progress=not args.json,
-                 overwrite=args.overwrite, restart_step=args.restart_step)
+                 overwrite=args.overwrite, restart_step=args.restart_step, track_points=args.track_points)
     result.driver.destroy()
     s = result.summary
     if not _headline(s, args.json, f"{s['frame']} frame, {s['steps']} steps (stopped: {s['stopped']})"):
@@ -443,6 +443,10 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--restart", type=Path, default=None,
                      help="continue from the newest checkpoint (or that of --restart-step) of this run "
                      "directory (OUT or OUT.partial)")
+    run.add_argument("--track-points", type=int, default=None, metavar="N",
+                     help="follow N points of the major semi-axis, in [2, 10000], through each step's field and "
+                     "through the first step's frozen (trajectories.png, trajectories.json; paper frame, not "
+                     "with --restart)")
     run.add_argument("--restart-step", type=int, default=None, metavar="N",
                      help="with --restart: continue from the checkpoint of step N instead of the newest "
                      "(e.g. when the newest is damaged)")
@@ -530,7 +534,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 #: the parameters whose Python names the messages use, and the options a user typed
 _OPTION_NAMES = re.compile(r"(?<![-\w])(a_over_b|r_over_b|l_over_b|h_core|sigma33_kpa|delta_over_d|"
                            r"newton_rtol|newton_atol|max_cells|checkpoint_every|steady_tol|ranks_per_case|cycles|"
-                           r"integrate_from|restart_step)(?![\w])")
+                           r"integrate_from|restart_step|track_points)(?![\w])")
 
 
 def _in_user_terms(exc: HypoflowError) -> str:

@@ -101,6 +101,36 @@ def plot_core_angle(results: Sequence[tuple[TrajectoryResult, str]], path: Path)
     plt.close(fig)
 
 
+def run_core_angles_deg(records: Sequence[dict], steps_per_cycle: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cycles after each step of a run's log and the core's angle relative to the boundary, in
+    degrees: turned by each step's own ω (evolving) and by the first step's ω (frozen)."""
+    steps = np.array([0, *[r["step"] for r in records]], dtype=float)
+    omega = np.array([0.0, *[r["omega"] for r in records]])
+    boundary = 2 * math.pi * steps / steps_per_cycle
+    evolving = np.degrees(np.cumsum(omega) - boundary)
+    frozen = np.degrees(steps * (omega[1] if len(omega) > 1 else 0.0) - boundary)
+    return steps / steps_per_cycle, evolving, frozen
+
+
+def plot_run_core_angle(records: Sequence[dict], steps_per_cycle: float, path: Path, title: str) -> None:
+    """The core's angle relative to the loading over a run: the evolving state's ω step by step
+    beside the first step's ω frozen (what `hypoflow paper` draws)."""
+    plt = _pyplot()
+    cycles, evolving, frozen = run_core_angles_deg(records, steps_per_cycle)
+    fig, ax = plt.subplots(figsize=(7.2, 4.4))
+    ax.plot(cycles, evolving, "-", color="C0", lw=1.4, label=f"evolving state ({evolving[-1]:+.3g}°)")
+    ax.plot(cycles, frozen, "--", color="C3", lw=1.2, label=f"first step's field, frozen ({frozen[-1]:+.3g}°)")
+    ax.axhline(0.0, color="k", lw=0.9, label="boundary (k = 1)")
+    ax.set_xlabel(f"loading cycles ({steps_per_cycle:.1f} steps a cycle)")
+    ax.set_ylabel("core angle − boundary angle, degrees\n(> 0: core leads)")
+    ax.set_title(title, fontsize=9)
+    ax.grid(True, lw=0.4, color="0.85")
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def plot_sweep(rows: Sequence[dict], path: Path, title: str) -> None:
     """k(a/b, r/b): filled contours when both lists have two or more values, else a line."""
     plt = _pyplot()

@@ -23,6 +23,7 @@ from hypoflow.case import CaseParameters, summarise
 from hypoflow.checkpoint import CheckpointStore, find_checkpoints
 from hypoflow.driver import LoadStepDriver, RunControls
 from hypoflow.collective import on_rank0
+from hypoflow.figures import plot_run_core_angle
 from hypoflow.errors import HypoflowError, InadmissibleStateError, InputError, Interrupted
 from hypoflow.geometry import build_mesh
 from hypoflow.interrupt import StopBetweenSteps
@@ -30,6 +31,7 @@ from hypoflow.output import render_pictures, write_json
 from hypoflow.render import render_run_state
 from hypoflow.resultdir import ResultDirectory
 from hypoflow.series import TimeSeries, plot_step_log, write_step_log
+from hypoflow.tracking import RunTracking
 
 __all__ = ["RunResult", "run", "restart_parameters"]
 
@@ -80,13 +82,19 @@ def _progress(total: int, initial: int, enabled: bool):
 
 def run(p: CaseParameters, controls: RunControls, out: Path, restart: Path | None = None,
         comm: MPI.Comm = MPI.COMM_WORLD, progress: bool = True, overwrite: bool = False,
-        restart_step: int | None = None) -> RunResult:
+        restart_step: int | None = None, track_points: int | None = None) -> RunResult:
     """Run case ``p`` up to ``controls.steps`` steps (collective).  With ``restart`` (a run's
     output or checkpoint directory), continue from its newest checkpoint, or that of
     ``restart_step``; ``p`` and the frame must then be the stored ones (:func:`restart_parameters`).
     ``out`` is checked before any work (:class:`~hypoflow.resultdir.ResultDirectory`;
-    ``overwrite`` to replace a result)."""
+    ``overwrite`` to replace a result).  ``track_points``: follow that many points of the major
+    semi-axis through the evolving field and the frozen first step (:mod:`hypoflow.tracking`)."""
     start = time.perf_counter()
+    if track_points is not None:
+        RunTracking.check(track_points, controls.frame)
+    if track_points is not None and restart is not None:
+        raise InputError("track_points cannot continue a restarted run (the points' positions are not in the "
+                         "checkpoints): track a run from its start", "track_points")
     out = Path(out)
     partial = out.with_name(out.name + ".partial")
     if restart_step is not None and restart is None:
@@ -112,18 +120,21 @@ def run(p: CaseParameters, controls: RunControls, out: Path, restart: Path | Non
         mesh, facets = store.read_mesh()  # the run always computes on the checkpoint's mesh
         driver = LoadStepDriver(p, mesh, facets, controls.frame)
         try:
+            tracking = RunTracking(driver, track_points) if track_points is not None else None
             if source is None:
                 records: list[dict] = []
                 store.write(0, driver.checkpoint_functions(), records)
             else:
                 records = store.read(store.last_step, driver.checkpoint_functions())
                 driver.restore(store.last_step)
-            summary_of = lambda stopped: _summary(driver, controls, records, stopped, restart)  # noqa: E731
+            summary_of = lambda stopped: _summary(driver, controls, records, stopped, restart, tracking)  # noqa: E731
             resume = _resume_command(partial, out, controls)
             earlier = source.parent if source is not None and source.name == "checkpoints" else None
             stopped = _advance(driver, controls, store, records, partial, progress and comm.rank == 0, resume,
-                               earlier, summary_of)
+                               earlier, summary_of, tracking)
             summary = summary_of(stopped)
+            if tracking is not None:
+                tracking.write(partial, summary)
             render_pictures(render_run_state, driver, partial)
             summary["wall_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
             on_rank0(comm, _write_results, p, controls, records, summary, partial)
@@ -146,7 +157,8 @@ def _resume_command(partial: Path, out: Path, controls: RunControls) -> str:
 
 
 def _advance(driver: LoadStepDriver, controls: RunControls, store: CheckpointStore, records: list[dict],
-             partial: Path, progress: bool, resume: str, earlier: Path | None, summary_of) -> str:
+             partial: Path, progress: bool, resume: str, earlier: Path | None, summary_of,
+             tracking: RunTracking | None = None) -> str:
     """Steps until ``controls.steps`` or steady; appends to ``records``; why it stopped (steps,
     cycles, steady).  On an error or Ctrl-C the message ends with ``resume``, the command that
     continues the run, and the error carries ``summary_of("error" | "interrupted")``, which is also
@@ -160,6 +172,8 @@ def _advance(driver: LoadStepDriver, controls: RunControls, store: CheckpointSto
             while driver.step_index < controls.steps:
                 record = driver.step().as_dict()
                 records.append(record)
+                if tracking is not None:
+                    tracking.after_step(record)
                 n = record["step"]
                 series.write(n)
                 steady = (controls.steady_tol is not None and record["steadiness_max"] is not None
@@ -183,6 +197,8 @@ def _advance(driver: LoadStepDriver, controls: RunControls, store: CheckpointSto
         what = Interrupted(f"interrupted during step {driver.step_index + 1}") if isinstance(exc, KeyboardInterrupt) else exc
         summary = summary_of("interrupted" if isinstance(what, Interrupted) else "error")
         summary.update(error=str(what), stop=_stop_of(what, driver.step_index + 1))
+        if tracking is not None:
+            tracking.write(partial, summary)
         on_rank0(driver.comm, _write_partial_results, records, summary, partial)
         raised = type(what)(f"{what}; last good checkpoint: step {store.last_step} in {store.directory}; "
                             f"continue with: {resume}")
@@ -205,7 +221,7 @@ def _stop_of(error: BaseException, step: int) -> dict:
 
 
 def _summary(driver: LoadStepDriver, controls: RunControls, records: list[dict], stopped: str,
-             restart: Path | None) -> dict:
+             restart: Path | None, tracking: RunTracking | None = None) -> dict:
     """The keys of ``hypoflow solve --json`` for the last step, and the run's own.  After an
     error the problem holds the failed attempt, so the step's own keys are those of the last
     good step in the step log, not recomputed."""
@@ -231,6 +247,8 @@ def _summary(driver: LoadStepDriver, controls: RunControls, records: list[dict],
         travel_over_b=driver.step_index * p.d / driver.problem.geometry.b,
         cycles_completed=math.floor(driver.step_index / steps_per_cycle + 1e-9),
         sigma33_drift=max(drifts) if drifts else None,
+        core_angle_relative_deg=_relative_core_angles(records, steps_per_cycle),
+        track_points=len(tracking.start) if tracking is not None else None,
         steadiness_history=[r["steadiness_max"] for r in records],
         reduction_coefficient_history=[r["reduction_coefficient"] for r in records],
         void_ratio_min=last.get("void_ratio_min"), void_ratio_max=last.get("void_ratio_max"),
@@ -239,17 +257,40 @@ def _summary(driver: LoadStepDriver, controls: RunControls, records: list[dict],
     return summary
 
 
+def _relative_core_angles(records: list[dict], steps_per_cycle: float) -> dict | None:
+    """The core's angle relative to the boundary's after the last step, degrees (> 0: it leads),
+    turned by each step's own ω (evolving) and by the first step's ω frozen (the paper's picture)."""
+    if not records:
+        return None
+    steps = records[-1]["step"]
+    boundary = 2 * math.pi * steps / steps_per_cycle
+    first = records[0]["omega"] if records[0]["step"] == 1 else None
+    return {"evolving": math.degrees(sum(r["omega"] for r in records) - boundary) if first is not None else None,
+            "frozen_first_step": math.degrees(steps * first - boundary) if first is not None else None}
+
+
 def _write_partial_results(records: list[dict], summary: dict, partial: Path) -> None:
-    """What a run that stopped leaves beside its checkpoints: the step log and the summary (rank 0)."""
+    """What a run that stopped leaves beside its checkpoints: the step log, its figures and the
+    summary (rank 0)."""
     write_step_log(records, partial, summary.get("stop"))
+    _plot_run(records, summary, partial)
     write_json(partial / "summary.json", summary)
+
+
+def _plot_run(records: list[dict], summary: dict, partial: Path) -> None:
+    """steadiness.png and core_angle.png of the step log (rank 0)."""
+    if not records:
+        return
+    medium = summary["medium"] + (f", l/b = {summary['l_over_b']:g}" if summary.get("l_over_b") else "")
+    title = f"{medium}, a/b = {summary['a_over_b']:g}, r/b = {summary['r_over_b']}, {summary['frame']} frame"
+    plot_step_log(records, partial / "steadiness.png", title)
+    if summary["r_over_b"] is not None:
+        plot_run_core_angle(records, summary["steps_per_cycle"], partial / "core_angle.png", title)
 
 
 def _write_results(p: CaseParameters, controls: RunControls, records: list[dict], summary: dict,
                    partial: Path) -> None:
-    """The step log, its plot and the summary (rank 0)."""
+    """The step log, its figures and the summary (rank 0)."""
     write_step_log(records, partial)
-    medium = p.medium + (f", l/b = {p.l_over_b:g}" if p.l_over_b else "")
-    plot_step_log(records, partial / "steadiness.png",
-                  f"{medium}, a/b = {p.a_over_b:g}, r/b = {p.r_over_b}, {controls.frame} frame")
+    _plot_run(records, summary, partial)
     write_json(partial / "summary.json", summary)

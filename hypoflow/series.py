@@ -339,6 +339,9 @@ def _put_variable(b, io, reader, out_io, writer, defined: dict, name: str) -> No
 
 _FIELDS = list(StepRecord.__dataclass_fields__)
 
+#: the steadiness the paper reports for its iterated field (docs/model.md §4)
+PAPER_STEADINESS = 0.07
+
 
 #: the columns of the path of the point where a run stopped (``stop_`` + PointHistory's names)
 _STOP_FIELDS = [f"stop_{name}" for name in PointHistory.COLUMNS[1:]]
@@ -379,6 +382,7 @@ def plot_step_log(records: Sequence[dict], path: Path, title: str) -> None:
     if records and records[0]["steadiness_max"] is not None:
         top.semilogy(steps, [r["steadiness_max"] for r in records], "o-", label="max")
         top.semilogy(steps, [r["steadiness_median"] for r in records], "s-", label="median")
+        top.axhline(PAPER_STEADINESS, color="0.5", lw=0.8, ls="--", label=f"the paper's {PAPER_STEADINESS:g}")
         top.legend()
     else:
         top.text(0.5, 0.5, "no state (viscous liquid)", ha="center", va="center", transform=top.transAxes)

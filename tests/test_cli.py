@@ -119,7 +119,7 @@ def test_run_json_files_and_restart(tmp_path) -> None:
     assert result["steps"] == 2 and len(result["steadiness_history"]) == 2 and result["l_over_b"] == 0.05
     assert {p.name for p in out.iterdir()} == {".hypoflow-result", "checkpoints", "displacement.bp", "state.bp",
                                                "steps.csv", "steps.json", "steadiness.png", "summary.json",
-                                               "void_ratio.png", "trace_sigma.png"}
+                                               "void_ratio.png", "trace_sigma.png", "core_angle.png"}
     assert json.loads((out / "checkpoints" / "manifest.json").read_text())["checkpoints"] == [0, 1, 2]
     assert len((out / "steps.csv").read_text().splitlines()) == 3
     # --steps is the total: the restart does steps 3 and 4, into the same directory
@@ -168,15 +168,15 @@ def test_run_inadmissible_state_keeps_checkpoint(tmp_path) -> None:
 
 
 def test_run_newton_failure_keeps_checkpoint(tmp_path) -> None:
-    """d = 0.03 b: the second step's Newton does not converge; step 1 is kept and is the state a
-    one-step run reaches."""
+    """The local law (l/b = 0): the second step's Newton does not converge; step 1 is kept and is
+    the state a one-step run reaches."""
     out = tmp_path / "run"
-    run = hypoflow("run", *RUN_CASE, "--d", "0.03", "--steps", "3", "--checkpoint-every", "1", "--out", str(out))
+    run = hypoflow("run", *RUN_CASE, "--l-over-b", "0", "--steps", "3", "--checkpoint-every", "1", "--out", str(out))
     assert run.returncode == 2
     line = run.stderr.splitlines()[-1]
     assert "step 2: Newton did not converge" in line and "last good checkpoint: step 1" in line
     assert not out.exists()
-    one = hypoflow("run", *RUN_CASE, "--d", "0.03", "--steps", "1", "--out", str(tmp_path / "one"), "--json")
+    one = hypoflow("run", *RUN_CASE, "--l-over-b", "0", "--steps", "1", "--out", str(tmp_path / "one"), "--json")
     assert one.returncode == 0, one.stderr
     assert np.array_equal(sorted_final_state(tmp_path / "run.partial"), sorted_final_state(tmp_path / "one"))
 

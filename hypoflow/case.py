@@ -14,6 +14,7 @@ from mpi4py import MPI
 from hypoflow.diagnostics import EllipticityMap, ellipticity_map, steadiness
 from hypoflow.errors import InputError, check_range
 from hypoflow.geometry import EllipseWithCore, build_mesh
+from hypoflow.interface import CoreInterface, check_interface
 from hypoflow.media import Hypoplastic, Viscous
 from hypoflow.plane import HomogeneousState
 from hypoflow.problem import CoreProblem, Loading, StepResult
@@ -26,6 +27,12 @@ STUDY_CASES: dict[str, tuple[float, float]] = {"A": (1.1, 0.21), "B": (1.3, 0.21
 
 #: the largest mesh a case builds unless told otherwise (cells; about 7 unknowns a cell)
 DEFAULT_MAX_CELLS = 1_000_000
+
+#: why load steps from an evolving state refuse the frictional core (docs/model.md §9): Nitsche's
+#: traction needs the stress on the core's facets, and the state is a field of cell points
+FRICTIONAL_RUN_REFUSAL = ("core 'frictional' is for a single load step (solve, sweep) so far: the load-step "
+                          "state lives at the cells' quadrature points, and the contact law needs the stress "
+                          "on the core's facets")
 
 Initial = Literal["steady", "paper"]
 MediumName = Literal["hypoplastic", "viscous"]
@@ -48,6 +55,8 @@ class CaseParameters:
     newton_atol: float = 0.0
     petsc_options: dict = field(default_factory=dict)
     max_cells: int = DEFAULT_MAX_CELLS  # a guard against meshes the machine cannot hold
+    core: CoreInterface = "bonded"  # the interface at the core (docs/model.md §9)
+    wall_friction_deg: float | None = None  # δ of the frictional core, in (0, 90) degrees
 
     def __post_init__(self) -> None:
         check_range("a_over_b", self.a_over_b, ge=1.0)
@@ -71,6 +80,7 @@ class CaseParameters:
         if self.initial not in ("steady", "paper"):
             raise InputError(f"initial must be 'steady' or 'paper' (got {self.initial!r})", "initial")
         geometry = self.geometry()  # checks r/b, h, h_core now, before any mesh is built
+        check_interface(self.core, self.wall_friction_deg, self.medium, self.r_over_b is not None)
         check_range("max_cells", self.max_cells, ge=1)
         cells = geometry.estimated_cells()
         if cells > self.max_cells:
@@ -119,8 +129,11 @@ def make_problem(
             medium = Hypoplastic(sigma, void_ratio, **kwargs)
     else:
         medium = Viscous()
+    if sigma is not None and p.core == "frictional":
+        raise InputError(FRICTIONAL_RUN_REFUSAL, "core")
     return CoreProblem(mesh, facets, geometry, medium, d=p.d, loading=p.loading,
-                       petsc_options=p.petsc_options, rtol=p.newton_rtol, atol=p.newton_atol)
+                       petsc_options=p.petsc_options, rtol=p.newton_rtol, atol=p.newton_atol,
+                       core=p.core, wall_friction_deg=p.wall_friction_deg)
 
 
 def summarise(
@@ -152,6 +165,7 @@ def summarise(
         "steadiness_median": None,
         "ellipticity_lost_fraction": None,
         "core_moment": problem.core_moment() if ellipticity_points is None or p.medium != "hypoplastic" else None,
+        **problem.interface_report(),
         "dofs": problem.dofs,
         "cells": mesh.topology.index_map(2).size_global,
         "ranks": comm.size,

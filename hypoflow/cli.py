@@ -201,6 +201,11 @@ def _solve(args: argparse.Namespace) -> int:
           f"{pace(s['lag_deg_per_cycle'])}")
     print(f"  Newton: {s['newton_iterations']} iterations, max-norm residuals "
           + ", ".join(f"{r:.1e}" for r in s["newton_residuals"]))
+    if s["core"] == "frictional":
+        print(f"  frictional core, delta = {s['wall_friction_deg']:g} deg: open {100 * s['open_fraction']:.1f} %, "
+              f"slipping {100 * s['slip_fraction']:.1f} % of the perimeter (the initial traction outside the "
+              f"cone on {100 * s['wall_inadmissible_start_fraction']:.1f} %); slip up to "
+              f"{s['wall_slip_max_over_d']:.3g} d")
     if s["steadiness_max"] is not None:
         print(f"  steadiness max|dsigma~/d~| = {s['steadiness_max']:.4g} (median {s['steadiness_median']:.4g}); "
               f"ellipticity lost in {100 * s['ellipticity_lost_fraction']:.1f} % of the area")
@@ -216,7 +221,7 @@ DEFAULT_L_OVER_B = 0.05
 CASE_DEFAULTS = {"a_over_b": 1.1, "r_over_b": 0.21, "medium": "hypoplastic", "l_over_b": None, "h": 0.1,
                  "h_core": None, "d": 0.01, "initial": "steady", "sigma33_kpa": -20.0, "delta_over_d": 1e-6,
                  "loading": "constant-speed", "newton_rtol": 1e-10, "newton_atol": 0.0,
-                 "max_cells": 1_000_000}
+                 "max_cells": 1_000_000, "core": "bonded", "wall_friction_deg": None}
 
 
 def _radius(text: str) -> float | None:
@@ -258,6 +263,9 @@ def _case_arguments(parser: argparse.ArgumentParser, defaults: dict, suppress: b
     add("--newton-rtol", "stop when max|F| <= rtol max|F0|, in [0, 1)", type=float)
     add("--newton-atol", "or when max|F| <= atol, in [0, 1e-6] (the paper: 1e-9 with --newton-rtol 0)", type=float)
     add("--max-cells", "refuse a mesh estimated above this many cells (about 7 unknowns a cell), >= 1", type=int)
+    add("--core", "the interface at the core: bonded (Eq. 9) or frictional contact (docs/model.md §9)",
+        choices=("bonded", "frictional"))
+    add("--wall-friction-deg", "wall friction angle delta of the frictional core, degrees, in (0, 90)", type=float)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -273,6 +281,10 @@ def _run(args: argparse.Namespace) -> int:
     else:
         params = _case({**CASE_DEFAULTS, **given}, args.petsc)
         frame = args.frame or "paper"
+    if params.core == "frictional":
+        from hypoflow.case import FRICTIONAL_RUN_REFUSAL
+
+        raise InputError(FRICTIONAL_RUN_REFUSAL, "core")
     controls = RunControls(steps=args.steps, steady_tol=args.steady_tol, frame=frame,
                            checkpoint_every=args.checkpoint_every)
     result = run(params, controls, args.out, restart=args.restart, progress=not args.json,
@@ -519,7 +531,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 #: the parameters whose Python names the messages use, and the options a user typed
 _OPTION_NAMES = re.compile(r"(?<![-\w])(a_over_b|r_over_b|l_over_b|h_core|sigma33_kpa|delta_over_d|"
                            r"newton_rtol|newton_atol|max_cells|checkpoint_every|steady_tol|ranks_per_case|"
-                           r"integrate_from|restart_step)(?![\w])")
+                           r"integrate_from|restart_step|wall_friction_deg)(?![\w])")
 
 
 def _in_user_terms(exc: HypoflowError) -> str:

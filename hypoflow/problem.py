@@ -9,6 +9,11 @@ with ``v + μ ψ`` makes the ``μ``-equation
     ∫ Δσ : ∇ψ dx = ∮_core x × (Δσ n) ds = M = 0     (Eq. 10)
 
 by the divergence theorem and equilibrium, whatever ψ is inside the domain.
+
+With the frictional core (docs/model.md §9) the core's Dirichlet condition on ``w`` is dropped:
+``w`` on the core is the relative increment of the medium against the core, and the contact
+traction ``T`` of :mod:`hypoflow.interface` acts there instead (Nitsche, Eq. 9.8); the
+``μ``-equation is the zero moment of ``T`` on the core (Eq. 9.9).
 """
 
 from __future__ import annotations
@@ -21,23 +26,35 @@ import dolfinx
 import dolfinx.fem.petsc
 import numpy as np
 import ufl
+from mpi4py import MPI
 from petsc4py import PETSc
 
 from hypoflow.errors import InputError, check_range
 from hypoflow.geometry import CORE, OUTER, EllipseWithCore, outer_tangent
+from hypoflow.interface import NITSCHE_GAMMA0, CoreInterface, gamma0_ladder, check_interface, stiffness_scale_mpa, wall_traction
 from hypoflow.kepler import kepler_velocity
 from hypoflow.media import Medium
 from hypoflow.realspace import real_functionspace
 from hypoflow.solver import BlockedNonlinearProblem, LinearSolve, NewtonReport
 
-__all__ = ["QUADRATURE_DEGREE", "CoreProblem", "Loading", "Lift", "StepResult"]
+__all__ = ["CONTACT_QUADRATURE_DEGREE", "QUADRATURE_DEGREE", "CoreProblem", "FrictionalWall", "INTERFACE_KEYS", "Loading", "Lift", "StepResult"]
 
 #: Degree of the cell quadrature of every form: the points where the law is evaluated and where
 #: the load-step driver keeps the state (:mod:`hypoflow.state`).
 QUADRATURE_DEGREE = 4
 
+#: Degree of the quadrature on the core's facets for the contact law (docs/model.md §9): the
+#: points where Eqs. (9.4)–(9.6) are evaluated and where the open and slipping fractions are
+#: measured (5 Gauss points a facet, so a facet that is partly slipping is resolved within it).
+CONTACT_QUADRATURE_DEGREE = 8
+
 Loading = Literal["constant-speed", "kepler"]
 Lift = Literal["harmonic", "boundary"]
+
+#: what :meth:`CoreProblem.interface_report` gives besides ``core`` and ``wall_friction_deg``
+#: (None for the bonded core); the keys of ``hypoflow solve --json``
+INTERFACE_KEYS = ("open_fraction", "slip_fraction", "wall_inadmissible_start_fraction", "wall_slip_rms_over_d",
+                  "wall_slip_max_over_d", "wall_traction_change_rms_kpa")
 
 
 @dataclass(frozen=True)
@@ -90,6 +107,10 @@ class CoreProblem:
         petsc_options: dict | None = None,
         rtol: float = 1e-10,
         atol: float = 0.0,
+        core: CoreInterface = "bonded",
+        wall_friction_deg: float | None = None,
+        wall_stress: np.ndarray | None = None,
+        nitsche_gamma0: float = NITSCHE_GAMMA0,
     ) -> None:
         self.mesh, self.geometry, self.medium = mesh, geometry, medium
         self._facet_tags = facet_tags
@@ -98,6 +119,9 @@ class CoreProblem:
             raise InputError(f"loading must be 'constant-speed' or 'kepler' (got {loading!r})")
         self.loading = loading
         self.has_core = geometry.r_over_b is not None
+        self.wall_friction_deg = check_interface(core, wall_friction_deg, medium.name, self.has_core)
+        self.core = core
+        self.wall: FrictionalWall | None = None
 
         self.V = dolfinx.fem.functionspace(mesh, ("Lagrange", 2, (2,)))
         self.w = dolfinx.fem.Function(self.V, name="w")
@@ -119,7 +143,8 @@ class CoreProblem:
         unknowns = [self.w, *self.extras]
         if self.has_core:
             core_dofs = dolfinx.fem.locate_dofs_topological(self.V, fdim, facet_tags.find(CORE))
-            bcs.append(dolfinx.fem.dirichletbc(np.zeros(2), core_dofs, self.V))
+            if core == "bonded":  # Eq. (9); the frictional wall's w is the relative increment there
+                bcs.append(dolfinx.fem.dirichletbc(np.zeros(2), core_dofs, self.V))
             self.psi = self._rotation_lift(lift, outer_dofs, core_dofs)
             R = real_functionspace(mesh)
             self.omega = dolfinx.fem.Function(R, name="omega")
@@ -133,8 +158,15 @@ class CoreProblem:
         dx = ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": QUADRATURE_DEGREE})
         F = [ufl.inner(sigma, ufl.grad(v)) * dx]
         F += [r * dx for r in medium.extra_residuals(self.grad_du, self.extras, extra_tests)]
-        if self.has_core:
+        if self.has_core and core == "bonded":
             F.append(ufl.inner(sigma, ufl.grad(self.psi)) * mu * dx)
+        elif self.has_core:
+            self.wall = FrictionalWall(self, sigma, core_dofs, self.wall_friction_deg, nitsche_gamma0, wall_stress)
+            T, ds_core = self.wall.traction.vector, self.wall.ds
+            # Eq. (9.8): the traction change T − t⁰ acts on the medium instead of the condition w = 0
+            F[0] = F[0] - ufl.inner(T - self.wall.t0, v) * ds_core
+            # Eq. (9.9): the zero moment of the contact traction on the core
+            F.append(ufl.inner(T, self.wall.x_perp) * mu * ds_core)
         options = dict(petsc_options or {})
         if medium.name == "viscous":
             # singular but consistent (the pressure's constant): MUMPS' null-pivot detection
@@ -200,6 +232,8 @@ class CoreProblem:
         self.problem.destroy()
         if self._lift is not None and self._lift[2] is not None:
             self._lift[2].destroy()
+        if self.wall is not None:
+            self.wall.destroy()
 
     def refresh_geometry(self) -> None:
         """Recompute the boundary data and ψ after the mesh has moved (Lagrangian frame).
@@ -223,7 +257,7 @@ class CoreProblem:
 
     # -- solving
     def solve(self, what: str = "load step") -> StepResult:
-        report = self.problem.solve(what)
+        report = self.problem.solve(what) if self.wall is None else self.wall.solve(what)
         return StepResult(omega=self.omega_value, d=self.d, cycle_steps=self.cycle_steps, newton=report)
 
     def increment(self, into: dolfinx.fem.Function | None = None) -> dolfinx.fem.Function:
@@ -245,7 +279,9 @@ class CoreProblem:
         return float(self.omega.x.array[0]) if self.has_core else 0.0
 
     def core_moment(self) -> float:
-        """The moment of the tractions on the core, ∮ x × (Δσ n) ds, as a boundary integral.
+        """The moment of the tractions on the core, ∮ x × (Δσ n) ds, as a boundary integral; for
+        the frictional core, of the contact traction T (Eq. 9.9: the total traction, whose moment
+        at the start of the step is zero).
 
         Independent of the μ-equation (a different integral over different points); with n the
         normal pointing out of the medium, i.e. into the core.
@@ -253,6 +289,170 @@ class CoreProblem:
         ds = ufl.Measure("ds", domain=self.mesh, subdomain_data=self._facet_tags, metadata={"quadrature_degree": 6})
         x = ufl.SpatialCoordinate(self.mesh)
         n = ufl.FacetNormal(self.mesh)
-        t = ufl.dot(self.medium.stress(self.grad_du, self.extras), n)
+        if self.wall is not None:
+            # not the contact law's own quadrature (CONTACT_QUADRATURE_DEGREE): an independent check
+            ds = ufl.Measure("ds", domain=self.mesh, subdomain_data=self._facet_tags,
+                             metadata={"quadrature_degree": 2 * CONTACT_QUADRATURE_DEGREE})
+            t = self.wall.traction.vector
+        else:
+            t = ufl.dot(self.medium.stress(self.grad_du, self.extras), n)
         moment = dolfinx.fem.assemble_scalar(dolfinx.fem.form((x[0] * t[1] - x[1] * t[0]) * ds(CORE)))
         return self.mesh.comm.allreduce(moment)
+
+    # -- the interface at the core (docs/model.md §9)
+    def interface_report(self) -> dict:
+        """The wall after the last solve (collective): for the frictional core the fractions of the
+        core's perimeter that are open (T_n = 0) and slipping (|T_τ| at the bound), and more (see
+        :meth:`FrictionalWall.report`); for the bonded core the fractions are None."""
+        numbers = dict.fromkeys(INTERFACE_KEYS) if self.wall is None else self.wall.report()
+        return {"core": self.core, "wall_friction_deg": self.wall_friction_deg, **numbers}
+
+    def promote_interface(self) -> None:
+        """After a promoted step (collective): the wall's traction and opening become those at the
+        end of the step (Eq. 9.10).  Nothing for the bonded core.  The driver calls it with the
+        state's promotion."""
+        if self.wall is not None:
+            self.wall.promote()
+
+    def interface_functions(self) -> list[dolfinx.fem.Function]:
+        """The wall's state (what a checkpoint of a frictional run must hold); empty when bonded."""
+        return [] if self.wall is None else [self.wall.traction_change, self.wall.opening]
+
+
+class FrictionalWall:
+    """The frictional core's wall (docs/model.md §9): its state at the start of the step (the
+    traction t⁰ and the opening g ≥ 0), the contact traction T of the step's unknowns, and the
+    numbers it reports.
+
+    t⁰ = σ_w n + τ⁰ (Eq. 9.3): σ_w is the stress the wall started from (``wall_stress``, 3×3 MPa, or
+    the medium's ``sigma`` when that is a Constant) and τ⁰ the change of the wall traction over
+    the promoted steps, a P2 field on the core.  τ⁰ and g are updated by :meth:`promote` with
+    L²(core) projections onto the traces of P2: that projection keeps ∮ t⁰·v ds for every test
+    function v, so the medium's equilibrium carries over from step to step exactly.
+    """
+
+    def __init__(self, problem: CoreProblem, dsigma, core_dofs: np.ndarray, wall_friction_deg: float,
+                 gamma0: float, wall_stress: np.ndarray | None) -> None:
+        mesh = problem.mesh
+        self.problem = problem
+        check_range("nitsche_gamma0", gamma0, gt=0.0)
+        if wall_stress is None:
+            if not isinstance(problem.medium.sigma, dolfinx.fem.Constant):
+                # a quadrature field of the state cannot be evaluated on facets
+                raise TypeError("a frictional core on a medium whose stress is a field needs wall_stress")
+            wall_stress = problem.medium.sigma.value
+        wall_stress = np.asarray(wall_stress, dtype=float)
+        self.ds = ufl.Measure("ds", domain=mesh, subdomain_data=problem._facet_tags,
+                              metadata={"quadrature_degree": CONTACT_QUADRATURE_DEGREE})(CORE)
+        self.n = n = ufl.FacetNormal(mesh)
+        x = ufl.SpatialCoordinate(mesh)
+        self.x_perp = ufl.as_vector([-x[1], x[0]])
+        self.wall_stress = dolfinx.fem.Constant(mesh, wall_stress[:2, :2].copy())
+        self.traction_change = dolfinx.fem.Function(problem.V, name="wall_traction_change")  # τ⁰, MPa
+        self.opening = dolfinx.fem.Function(dolfinx.fem.functionspace(mesh, ("Lagrange", 2)), name="wall_opening")
+        self.t0 = ufl.dot(self.wall_stress, n) + self.traction_change
+        # Eq. (9.7), h the size of the facet's cell (its longest edge: FFCx has no CellDiameter of
+        # curved cells); at the core the cells are the finest, h_core
+        self.stiffness_mpa = dolfinx.fem.Constant(mesh, stiffness_scale_mpa(float(np.trace(wall_stress)),
+                                                                            problem.medium.params))
+        self.cell_size = _cell_size(mesh)
+        # Constants, not numbers in the forms: another δ or γ₀ compiles nothing new
+        self.gamma0_target = float(gamma0)
+        self.gamma0 = dolfinx.fem.Constant(mesh, float(gamma0))
+        self.gamma = self.gamma0 * self.stiffness_mpa / self.cell_size
+        self.jump = problem.du - problem.omega * self.x_perp  # Eq. (9.2); = w on the core
+        self.friction = dolfinx.fem.Constant(mesh, float(np.tan(np.radians(wall_friction_deg))))
+        self.traction = wall_traction(self.t0 + ufl.dot(dsigma, n), self.jump, self.opening, n, self.gamma,
+                                      self.friction)
+        self._core_dofs = core_dofs
+        self._projections: list | None = None
+        self._perimeter = self._integral(1.0)
+
+    def _integral(self, integrand) -> float:
+        form = dolfinx.fem.form(integrand * self.ds if not isinstance(integrand, float) else
+                                dolfinx.fem.Constant(self.problem.mesh, integrand) * self.ds)
+        return self.problem.mesh.comm.allreduce(dolfinx.fem.assemble_scalar(form))
+
+    def solve(self, what: str) -> NewtonReport:
+        """Newton at each γ₀ of :func:`~hypoflow.interface.gamma0_ladder`, each stage from the
+        last (docs/model.md §9); the report counts the iterations of all stages and lists their
+        residuals in order."""
+        total = NewtonReport(0)
+        for gamma0 in gamma0_ladder(self.gamma0_target):
+            self.gamma0.value = gamma0
+            stage = self.problem.problem.solve(f"{what} (Nitsche gamma0 = {gamma0:.3g})")
+            total.iterations += stage.iterations
+            total.residuals += stage.residuals
+            total.reason = stage.reason
+        return total
+
+    def report(self) -> dict:
+        """Fractions of the core's perimeter (by length, at the contact law's quadrature points):
+        ``open_fraction`` (P_n ≥ 0, T_n = 0) and ``slip_fraction`` (closed, |P_τ| > tan δ(−T_n));
+        ``wall_inadmissible_start_fraction``, where the traction t⁰ the step started from lies
+        outside the friction cone (|t⁰_τ| > tan δ (−t⁰_n)); the slip increment [Δu]_τ over d, RMS
+        over the perimeter and its largest nodal value; the RMS of the traction change |T − t⁰|,
+        kPa (collective).  The keys are :data:`INTERFACE_KEYS`."""
+        T, t0, n = self.traction, self.t0, self.n
+        tau = ufl.as_vector([-n[1], n[0]])
+        outside = ufl.conditional(ufl.gt(abs(ufl.dot(t0, tau)), self.friction * (-ufl.dot(t0, n))), 1.0, 0.0)
+        length = self._perimeter
+        slip_ms = self._integral(ufl.dot(self.jump, tau) ** 2) / length
+        change_ms = self._integral(ufl.inner(T.vector - t0, T.vector - t0)) / length
+        # the nodal relative increment: w on the core (ψ = x⊥ there)
+        V = self.problem.V
+        owned = self._core_dofs[self._core_dofs < V.dofmap.index_map.size_local]
+        w = self.problem.w.x.array.reshape(-1, 2)[owned]
+        x = V.tabulate_dof_coordinates()[owned, :2]
+        tangent = np.column_stack([-x[:, 1], x[:, 0]]) / np.linalg.norm(x, axis=1)[:, None]
+        slip_max = np.max(np.abs(np.sum(w * tangent, axis=1)), initial=0.0)
+        d = self.problem.d
+        return {
+            "open_fraction": self._integral(T.open()) / length,
+            "slip_fraction": self._integral(T.slipping()) / length,
+            "wall_inadmissible_start_fraction": self._integral(outside) / length,
+            "wall_slip_rms_over_d": float(np.sqrt(slip_ms)) / d,
+            "wall_slip_max_over_d": self.problem.mesh.comm.allreduce(float(slip_max), op=MPI.MAX) / d,
+            "wall_traction_change_rms_kpa": 1e3 * float(np.sqrt(change_ms)),
+        }
+
+    def promote(self) -> None:
+        """t⁰ ← T and g ← max(g − [Δu]_n, 0) at the end of the step (Eq. 9.10), by L²(core)
+        projections onto the P2 traces (the other degrees of freedom stay 0)."""
+        if self._projections is None:
+            self._projections = [self._projection(self.traction_change, self.traction.vector
+                                                  - ufl.dot(self.wall_stress, self.n)),
+                                 self._projection(self.opening, ufl.max_value(self.opening
+                                                                              - ufl.dot(self.jump, self.n), 0.0))]
+        # both from the end of the step before either changes (each reads the other)
+        new = [(target, solve.solve().x.array.copy()) for target, solve in self._projections]
+        for target, values in new:
+            target.x.array[:] = values
+        self.opening.x.array[:] = np.maximum(self.opening.x.array, 0.0)  # the projection's undershoot
+
+    def _projection(self, target: dolfinx.fem.Function, value) -> LinearSolve:
+        space = target.function_space
+        result = dolfinx.fem.Function(space)
+        p, q = ufl.TrialFunction(space), ufl.TestFunction(space)
+        fdim = self.problem.mesh.topology.dim - 1
+        on_core = dolfinx.fem.locate_dofs_topological(space, fdim, self.problem._facet_tags.find(CORE))
+        blocks = space.dofmap.index_map.size_local + space.dofmap.index_map.num_ghosts
+        elsewhere = np.setdiff1d(np.arange(blocks, dtype=np.int32), on_core)
+        zero = np.zeros(space.dofmap.index_map_bs) if space.dofmap.index_map_bs > 1 else 0.0
+        bc = (dolfinx.fem.dirichletbc(zero, elsewhere, space) if space.dofmap.index_map_bs > 1
+              else dolfinx.fem.dirichletbc(dolfinx.default_scalar_type(0.0), elsewhere, space))
+        return LinearSolve(ufl.inner(p, q) * self.ds, ufl.inner(value, q) * self.ds, result, bcs=[bc])
+
+    def destroy(self) -> None:
+        for _, solve in self._projections or []:
+            solve.destroy()
+
+
+def _cell_size(mesh: dolfinx.mesh.Mesh) -> dolfinx.fem.Function:
+    """The longest edge of each cell (vertex to vertex), a DG0 field, ghost cells included."""
+    tdim = mesh.topology.dim
+    cells = np.arange(mesh.topology.index_map(tdim).size_local + mesh.topology.index_map(tdim).num_ghosts,
+                      dtype=np.int32)
+    size = dolfinx.fem.Function(dolfinx.fem.functionspace(mesh, ("DG", 0)), name="cell_size")
+    size.x.array[size.function_space.dofmap.list[cells, 0]] = mesh.h(tdim, cells)
+    return size

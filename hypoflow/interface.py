@@ -30,10 +30,10 @@ CoreInterface = Literal["bonded", "frictional"]
 CORE_INTERFACES: tuple[str, ...] = ("bonded", "frictional")
 
 #: γ₀ of the Nitsche parameter γ = γ₀ E/h (Eq. 9.7), and the γ₀ a step's Newton starts from
-#: (docs/model.md §9, measured on case A): with the wall sticking, k differs from the bonded k by
-#: 4e-5/γ₀ (h = 0.2), so 100 keeps that within 1e-6; with a slipping wall Newton from zero
-#: converges at γ₀ = 10 (5–7 iterations) but not at 100, so each step climbs
-#: γ₀ = 10, 31.6, 100 (:func:`gamma0_ladder`), each stage from the one before (2–4 iterations).
+#: (docs/model.md §9, measured on case A): with the wall sticking, k differs from the bonded k
+#: like 1/γ₀ (at γ₀ = 100: 4e-7 at h = 0.2, 1e-8 at h = 0.05); with a slipping wall Newton from
+#: zero converges at γ₀ = 10 but may cycle at 100, so each step climbs γ₀ = 10, 31.6, 100
+#: (:func:`gamma0_ladder`), each stage from the one before, with a backtracking line search.
 NITSCHE_GAMMA0 = 100.0
 NITSCHE_GAMMA0_START = 10.0
 
@@ -64,7 +64,7 @@ def check_interface(core: str, wall_friction_deg: float | None, medium: str, has
                              "with core 'bonded'; add --core frictional)", "wall_friction_deg")
         return None
     if not has_core:
-        raise InputError("core 'frictional' needs a core (got r_over_b None)", "core")
+        raise InputError("core 'frictional' needs r_over_b in (0, 1) (got none)", "core")
     if medium != "hypoplastic":
         raise InputError(f"core 'frictional' is for the hypoplastic medium only (got medium {medium!r})", "core")
     if wall_friction_deg is None:

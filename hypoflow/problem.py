@@ -177,8 +177,27 @@ class CoreProblem:
         )
         if medium.name == "viscous":
             self.problem.A.setNullSpace(self._pressure_nullspace(unknowns))
+        if self.wall is not None and "snes_linesearch_type" not in options:
+            self._backtracking_line_search()
         self.dofs = sum(u.function_space.dofmap.index_map.size_global * u.function_space.dofmap.index_map_bs
                         for u in unknowns)
+
+    def _backtracking_line_search(self) -> None:
+        """The frictional wall's Newton with a backtracking line search (docs/model.md §9): with
+        full steps the stick/slip sets can cycle (case A, h = 0.1: δ = 40° from zero at γ₀ = 10,
+        δ = 20° at γ₀ = 100).  Set on this SNES alone: PETSc's options database is shared by every
+        solver of the process, so the entry is put back once this SNES has read it."""
+        database = PETSc.Options()
+        key = self.problem.snes.getOptionsPrefix() + "snes_linesearch_type"
+        before = database.getString(key) if database.hasName(key) else None
+        database.setValue(key, "bt")
+        try:
+            self.problem.snes.setFromOptions()
+        finally:
+            if before is None:
+                database.delValue(key)
+            else:
+                database.setValue(key, before)
 
     # -- boundary data
     def _outer_increment(self, x: np.ndarray) -> np.ndarray:
@@ -378,12 +397,21 @@ class FrictionalWall:
         last (docs/model.md §9); the report counts the iterations of all stages and lists their
         residuals in order."""
         total = NewtonReport(0)
-        for gamma0 in gamma0_ladder(self.gamma0_target):
-            self.gamma0.value = gamma0
-            stage = self.problem.problem.solve(f"{what} (Nitsche gamma0 = {gamma0:.3g})")
-            total.iterations += stage.iterations
-            total.residuals += stage.residuals
-            total.reason = stage.reason
+        newton = self.problem.problem
+        atol = newton.atol
+        try:
+            for gamma0 in gamma0_ladder(self.gamma0_target):
+                self.gamma0.value = gamma0
+                stage = newton.solve(f"{what} (Nitsche gamma0 = {gamma0:.3g})")
+                if not total.residuals:
+                    # the later stages start close to their solution: their tolerance is the first
+                    # stage's (relative to the step's load), not relative to their own start
+                    newton.atol = max(atol, newton.rtol * stage.residuals[0])
+                total.iterations += stage.iterations
+                total.residuals += stage.residuals
+                total.reason = stage.reason
+        finally:
+            newton.atol = atol
         return total
 
     def report(self) -> dict:
@@ -420,10 +448,11 @@ class FrictionalWall:
         """t⁰ ← T and g ← max(g − [Δu]_n, 0) at the end of the step (Eq. 9.10), by L²(core)
         projections onto the P2 traces (the other degrees of freedom stay 0)."""
         if self._projections is None:
-            self._projections = [self._projection(self.traction_change, self.traction.vector
-                                                  - ufl.dot(self.wall_stress, self.n)),
-                                 self._projection(self.opening, ufl.max_value(self.opening
-                                                                              - ufl.dot(self.jump, self.n), 0.0))]
+            self._projections = [
+                (self.traction_change, self._projection(self.traction_change, self.traction.vector
+                                                        - ufl.dot(self.wall_stress, self.n))),
+                (self.opening, self._projection(self.opening, ufl.max_value(self.opening
+                                                                            - ufl.dot(self.jump, self.n), 0.0)))]
         # both from the end of the step before either changes (each reads the other)
         new = [(target, solve.solve().x.array.copy()) for target, solve in self._projections]
         for target, values in new:
@@ -441,7 +470,10 @@ class FrictionalWall:
         zero = np.zeros(space.dofmap.index_map_bs) if space.dofmap.index_map_bs > 1 else 0.0
         bc = (dolfinx.fem.dirichletbc(zero, elsewhere, space) if space.dofmap.index_map_bs > 1
               else dolfinx.fem.dirichletbc(dolfinx.default_scalar_type(0.0), elsewhere, space))
-        return LinearSolve(ufl.inner(p, q) * self.ds, ufl.inner(value, q) * self.ds, result, bcs=[bc])
+        # the zero cell term gives the matrix the pattern of the whole space, so that the rows off
+        # the core hold the unit diagonal of their condition (a ds form alone has no entries there)
+        pattern = dolfinx.fem.Constant(self.problem.mesh, 0.0) * ufl.inner(p, q) * ufl.dx(domain=self.problem.mesh)
+        return LinearSolve(ufl.inner(p, q) * self.ds + pattern, ufl.inner(value, q) * self.ds, result, bcs=[bc])
 
     def destroy(self) -> None:
         for _, solve in self._projections or []:

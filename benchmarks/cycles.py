@@ -29,6 +29,9 @@ CONFIGURATIONS: dict[str, list[str]] = {
     "bonded-l0.05-sigma33-100": ["--l-over-b", "0.05", "--sigma33-kpa", "-100"],
     "bonded-l0.05-lagrangian": ["--l-over-b", "0.05", "--frame", "lagrangian"],
     "bonded-l0.05-hcore0.0125": ["--l-over-b", "0.05", "--h-core", "0.0125"],
+    "bonded-l0.05-d0.0025": ["--l-over-b", "0.05", "--d", "0.0025"],
+    "bonded-l0.05-d0.01": ["--l-over-b", "0.05", "--d", "0.01"],
+    "no-core-l0.05": ["--l-over-b", "0.05", "--r-over-b", "none"],
 }
 
 
@@ -46,7 +49,8 @@ def frictional(names: list[str]) -> None:
 
 def run_one(name: str, options: list[str], cycles: float, d: float, extra: list[str]) -> dict:
     out = OUT / name
-    command = [sys.executable, "-m", "hypoflow", "run", *options, "--d", str(d), "--cycles", str(cycles),
+    # the configuration's own options after the common ones: argparse keeps the last of a repeated option
+    command = [sys.executable, "-m", "hypoflow", "run", "--d", str(d), *options, "--cycles", str(cycles),
                "--checkpoint-every", "200", "--out", str(out), "--overwrite", "--json", *extra]
     print("  $", shlex.join(["hypoflow", *command[3:]]), file=sys.stderr, flush=True)
     start = time.perf_counter()

@@ -28,12 +28,6 @@ STUDY_CASES: dict[str, tuple[float, float]] = {"A": (1.1, 0.21), "B": (1.3, 0.21
 #: the largest mesh a case builds unless told otherwise (cells; about 7 unknowns a cell)
 DEFAULT_MAX_CELLS = 1_000_000
 
-#: why load steps from an evolving state refuse the frictional core (docs/model.md §9): Nitsche's
-#: traction needs the stress on the core's facets, and the state is a field of cell points
-FRICTIONAL_RUN_REFUSAL = ("core 'frictional' is for a single load step (solve, sweep) so far: the load-step "
-                          "state lives at the cells' quadrature points, and the contact law needs the stress "
-                          "on the core's facets")
-
 Initial = Literal["steady", "paper"]
 MediumName = Literal["hypoplastic", "viscous"]
 
@@ -116,6 +110,7 @@ def make_problem(
     state: HomogeneousState | None,
     sigma: Any = None,
     void_ratio: Any = None,
+    wall_state: tuple[Any, Any] | None = None,
 ) -> CoreProblem:
     """The load-step problem of case ``p`` on ``mesh``.  The hypoplastic medium is taken about
     ``sigma``/``void_ratio`` (UFL, e.g. the driver's state fields) or, when they are not given,
@@ -129,11 +124,17 @@ def make_problem(
             medium = Hypoplastic(sigma, void_ratio, **kwargs)
     else:
         medium = Viscous()
+    wall = {}
     if sigma is not None and p.core == "frictional":
-        raise InputError(FRICTIONAL_RUN_REFUSAL, "core")
+        # the state lives at cell quadrature points, which the contact law on the core's facets
+        # cannot read: its increment there is the law about ``wall_state`` (σ, e evaluable on
+        # facets), and the wall's traction starts from the homogeneous state (docs/model.md §9)
+        if wall_state is None:
+            raise TypeError("a frictional core about a state field needs wall_state")
+        wall = dict(wall_medium=Hypoplastic(*wall_state, **kwargs), wall_stress=state.tensor())
     return CoreProblem(mesh, facets, geometry, medium, d=p.d, loading=p.loading,
                        petsc_options=p.petsc_options, rtol=p.newton_rtol, atol=p.newton_atol,
-                       core=p.core, wall_friction_deg=p.wall_friction_deg)
+                       core=p.core, wall_friction_deg=p.wall_friction_deg, **wall)
 
 
 def summarise(

@@ -24,7 +24,10 @@ from hypoflow.diagnostics import steadiness_of
 from hypoflow.errors import HypoflowError, InadmissibleStateError, InputError, check_range
 from hypoflow.frames import FRAMES, Frame, MeshMotion
 from hypoflow.problem import StepResult
-from hypoflow.state import MaterialState, PointHistory, StateIncrement, WorstPoint, owned_values, state_extremes
+from hypoflow.algebra import UFL
+from hypoflow.plane import stress_tensor
+from hypoflow.state import (MaterialState, PointHistory, StateIncrement, StateProjection, WorstPoint, owned_values,
+                            state_extremes)
 
 __all__ = ["LoadStepDriver", "RunControls", "StepRecord"]
 
@@ -73,6 +76,8 @@ class StepRecord:
     void_ratio_max: float | None
     trace_abs_min_kpa: float | None  # min |tr σ| over the domain
     sigma33_drift: float | None  # max |σ33 − σ33⁰| / |σ33⁰| over the state's points
+    slip_fraction: float | None  # frictional core: fractions of its perimeter slipping and open
+    open_fraction: float | None
     wall_s: float
 
     def as_dict(self) -> dict:
@@ -89,10 +94,22 @@ class LoadStepDriver:
         self.parameters, self.frame, self.comm = p, frame, mesh.comm
         self.initial = initial_state(p)
         self.state: MaterialState | None = None
+        self.wall_state: StateProjection | None = None
+        if p.core == "frictional" and frame != "paper":
+            raise InputError("core 'frictional' runs in the paper frame only (in the lagrangian frame the wall's "
+                             "traction would have to move with the mesh)", "frame")
         if self.initial is not None:
             self.state = MaterialState(mesh)
             self.state.set_homogeneous(self.initial)
-            self.problem = make_problem(p, mesh, facets, self.initial, self.state.tensor(), self.state.void_ratio)
+            # the frictional wall reads the state on the core's facets: its DG1 image, updated with it
+            self.wall_state = StateProjection(self.state) if p.core == "frictional" else None
+            wall = None
+            if self.wall_state is not None:
+                self.wall_state.update()
+                s = 1e-3 * self.wall_state.sigma_kpa
+                wall = (stress_tensor(s[0], s[1], s[2], s[3], UFL), self.wall_state.void_ratio)
+            self.problem = make_problem(p, mesh, facets, self.initial, self.state.tensor(), self.state.void_ratio,
+                                        wall_state=wall)
             self.increment = StateIncrement(self.problem, self.state)
             self.history = PointHistory()
             self._record_path(0, trace_d=None)
@@ -113,12 +130,15 @@ class LoadStepDriver:
     def destroy(self) -> None:
         """Free the PETSc objects now; every rank at the same point (see :mod:`hypoflow.solver`)."""
         self.problem.destroy()
+        if self.wall_state is not None:
+            self.wall_state.destroy()
 
     # -- what a checkpoint holds
     def checkpoint_functions(self) -> list[dolfinx.fem.Function]:
         """Everything a restart needs: the state, u and (Lagrangian frame) the node positions; each
         step's Newton starts from zero, so nothing of the last increment is needed."""
         functions = self.state.functions() if self.state is not None else []
+        functions += self.problem.interface_functions()
         functions.append(self.u)
         if self.motion is not None:
             functions.append(self.motion.positions(self._positions))
@@ -130,6 +150,8 @@ class LoadStepDriver:
             self.motion.set_positions(self._positions)
             self.problem.refresh_geometry()
         self.step_index = step
+        if self.wall_state is not None:
+            self.wall_state.update()
         if self.state is not None:
             self.history = PointHistory(self.history.window)
             self._record_path(step, trace_d=None)
@@ -157,7 +179,7 @@ class LoadStepDriver:
         result = self.problem.solve(f"step {n}")
         du = self.problem.increment(into=self.du)
         record = dict(steadiness_max=None, steadiness_median=None, void_ratio_min=None, void_ratio_max=None,
-                      trace_abs_min_kpa=None, sigma33_drift=None)
+                      trace_abs_min_kpa=None, sigma33_drift=None, slip_fraction=None, open_fraction=None)
         if self.state is not None:
             self.increment.evaluate()
             check = self.increment.check()
@@ -168,7 +190,13 @@ class LoadStepDriver:
             steadiness = steadiness_of(owned_values(self.increment.dsigma)[:, :3], p.sigma33_kpa * 1e-3,
                                        p.d / self.problem.geometry.b, self.comm)
             trace_d = self.increment.trace_d()
+            if self.problem.wall is not None:
+                wall = self.problem.interface_report()
+                record.update(slip_fraction=wall["slip_fraction"], open_fraction=wall["open_fraction"])
             self.increment.promote()
+            self.problem.promote_interface()  # the wall's traction and opening (docs/model.md §9)
+            if self.wall_state is not None:
+                self.wall_state.update()
             self._record_path(n, trace_d)
             record.update(steadiness_max=steadiness.max, steadiness_median=steadiness.median,
                           **state_extremes(self.state, self.initial.sigma33_mpa))

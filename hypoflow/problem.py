@@ -120,6 +120,7 @@ class CoreProblem:
         wall_friction_deg: float | None = None,
         wall_stress: np.ndarray | None = None,
         nitsche_gamma0: float = NITSCHE_GAMMA0,
+        wall_medium: Medium | None = None,
     ) -> None:
         self.mesh, self.geometry, self.medium = mesh, geometry, medium
         self._facet_tags = facet_tags
@@ -170,7 +171,11 @@ class CoreProblem:
         if self.has_core and core == "bonded":
             F.append(ufl.inner(sigma, ufl.grad(self.psi)) * mu * dx)
         elif self.has_core:
-            self.wall = FrictionalWall(self, sigma, core_dofs, self.wall_friction_deg, nitsche_gamma0, wall_stress)
+            # the medium's law about a state that can be evaluated on the core's facets (a state of
+            # cell quadrature points cannot: the driver passes its DG1 image, docs/model.md §9)
+            wall_dsigma = sigma if wall_medium is None else wall_medium.stress(self.grad_du, self.extras)
+            self.wall = FrictionalWall(self, wall_dsigma, core_dofs, self.wall_friction_deg, nitsche_gamma0,
+                                       wall_stress)
             T, ds_core = self.wall.traction.vector, self.wall.ds
             # Eq. (9.8): the traction change T − t⁰ acts on the medium instead of the condition w = 0
             F[0] = F[0] - ufl.inner(T - self.wall.t0, v) * ds_core

@@ -229,9 +229,11 @@ def _summary(driver: LoadStepDriver, controls: RunControls, records: list[dict],
     if stopped in ("error", "interrupted") or not records:
         summary = {"a_over_b": p.a_over_b, "r_over_b": p.r_over_b, "medium": p.medium,
                    "l_over_b": p.l_over_b if p.medium == "hypoplastic" else None, "loading": p.loading,
-                   "h": p.h, "d": p.d, "dofs": driver.problem.dofs, "ranks": driver.comm.size}
+                   "h": p.h, "d": p.d, "dofs": driver.problem.dofs, "ranks": driver.comm.size,
+                   "core": p.core, "wall_friction_deg": p.wall_friction_deg}
         if records:
-            summary.update({key: records[-1][key] for key in ("reduction_coefficient", "lag_deg_per_cycle", "omega")})
+            summary.update({key: records[-1][key] for key in ("reduction_coefficient", "lag_deg_per_cycle", "omega",
+                                                              "slip_fraction", "open_fraction")})
     else:
         points = driver.state.points if driver.state is not None else None
         summary, _ = summarise(p, driver.problem, driver.last, ellipticity_points=points)

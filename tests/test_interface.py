@@ -169,11 +169,23 @@ def test_bad_interface_input(args, message, tmp_path) -> None:
     assert_one_line_error(hypoflow("solve", "--h", "0.3", *args, cwd=tmp_path, timeout=120), message)
 
 
-def test_run_refuses_the_frictional_core(tmp_path) -> None:
-    assert_one_line_error(hypoflow("run", "--steps", "1", "--h", "0.3", "--core", "frictional",
-                                   "--wall-friction-deg", "30", "--out", "r", cwd=tmp_path, timeout=120),
-                          "--core 'frictional' is for a single load step")
-    assert not any(tmp_path.iterdir())
+def test_run_with_the_frictional_core_and_its_restart(tmp_path) -> None:
+    """`hypoflow run` with a slipping wall: its first step is `hypoflow solve` (the wall reads the
+    state's DG1 image, exact for the homogeneous start), σ33 stays put at every point, and a
+    restart from step 1 reproduces steps 2–3 (the checkpoint holds the wall's traction and opening)."""
+    common = ["--h", "0.3", "--core", "frictional", "--wall-friction-deg", "30", "--json"]
+    single = json.loads(hypoflow("solve", *common, cwd=tmp_path, timeout=300).stdout)
+    whole = hypoflow("run", *common, "--steps", "3", "--checkpoint-every", "1", "--out", "whole", cwd=tmp_path,
+                     timeout=300)
+    assert whole.returncode == 0, whole.stderr
+    s = json.loads(whole.stdout)
+    k = s["reduction_coefficient_history"]
+    assert k[0] == pytest.approx(single["reduction_coefficient"], rel=1e-12)
+    assert s["core"] == "frictional" and 0 < s["slip_fraction"] < 1 and s["sigma33_drift"] <= 1e-8
+    again = hypoflow("run", "--steps", "3", "--restart", "whole", "--restart-step", "1", "--out", "again", "--json",
+                     cwd=tmp_path, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert json.loads(again.stdout)["reduction_coefficient_history"] == k
 
 
 @pytest.mark.mpi

@@ -29,7 +29,7 @@ import ufl
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from hypoflow.errors import InputError, check_range
+from hypoflow.errors import ConvergenceError, InputError, check_range
 from hypoflow.geometry import CORE, OUTER, EllipseWithCore, outer_tangent
 from hypoflow.interface import NITSCHE_GAMMA0, CoreInterface, gamma0_ladder, check_interface, stiffness_scale_mpa, wall_traction
 from hypoflow.kepler import kepler_velocity
@@ -51,6 +51,13 @@ CONTACT_QUADRATURE_DEGREE = 8
 
 Loading = Literal["constant-speed", "kepler"]
 Lift = Literal["harmonic", "boundary"]
+
+#: the line searches a stage of the frictional wall's Newton tries, in turn, each from the stage's
+#: start (docs/model.md §9): with full steps the stick/slip sets can cycle (case A, h = 0.1:
+#: δ = 40° from zero at γ₀ = 10, δ = 20° at γ₀ = 100), and each of these line searches was seen to
+#: cycle at some step where another converged (δ = 30°, d = 0.005: l2 at step 43, bt at step 17 of
+#: δ = 40°).
+WALL_LINE_SEARCHES = ("bt", "l2", "nleqerr", "cp")
 
 #: what :meth:`CoreProblem.interface_report` gives besides ``core`` and ``wall_friction_deg``
 #: (None for the bonded core); the keys of ``hypoflow solve --json``
@@ -192,26 +199,10 @@ class CoreProblem:
         if medium.name == "viscous":
             self.problem.A.setNullSpace(self._pressure_nullspace(unknowns))
         if self.wall is not None and "snes_linesearch_type" not in options:
-            self._backtracking_line_search()
+            # the line searches the wall's stages try in turn (a user's choice is kept alone)
+            self.wall.line_searches = WALL_LINE_SEARCHES
         self.dofs = sum(u.function_space.dofmap.index_map.size_global * u.function_space.dofmap.index_map_bs
                         for u in unknowns)
-
-    def _backtracking_line_search(self) -> None:
-        """The frictional wall's Newton with a backtracking line search (docs/model.md §9): with
-        full steps the stick/slip sets can cycle (case A, h = 0.1: δ = 40° from zero at γ₀ = 10,
-        δ = 20° at γ₀ = 100).  Set on this SNES alone: PETSc's options database is shared by every
-        solver of the process, so the entry is put back once this SNES has read it."""
-        database = PETSc.Options()
-        key = self.problem.snes.getOptionsPrefix() + "snes_linesearch_type"
-        before = database.getString(key) if database.hasName(key) else None
-        database.setValue(key, "bt")
-        try:
-            self.problem.snes.setFromOptions()
-        finally:
-            if before is None:
-                database.delValue(key)
-            else:
-                database.setValue(key, before)
 
     # -- boundary data
     def _outer_increment(self, x: np.ndarray) -> np.ndarray:
@@ -396,6 +387,8 @@ class FrictionalWall:
         self.traction = wall_traction(self.t0 + ufl.dot(dsigma, n), self.jump, self.opening, n, self.gamma,
                                       self.friction)
         self._core_dofs = core_dofs
+        self.line_searches: tuple[str | None, ...] = (None,)  # None: the SNES's own
+        self._line_search: str | None = None  # the one the SNES has now
         self._projections: list | None = None
         self._perimeter = self._integral(1.0)
 
@@ -414,7 +407,7 @@ class FrictionalWall:
         try:
             for gamma0 in gamma0_ladder(self.gamma0_target):
                 self.gamma0.value = gamma0
-                stage = newton.solve(f"{what} (Nitsche gamma0 = {gamma0:.3g})")
+                stage = self._stage(f"{what} (Nitsche gamma0 = {gamma0:.3g})", total)
                 if not total.residuals:
                     # the later stages start close to their solution: their tolerance is the first
                     # stage's (relative to the step's load), not relative to their own start
@@ -425,6 +418,26 @@ class FrictionalWall:
         finally:
             newton.atol = atol
         return total
+
+    def _stage(self, what: str, total: NewtonReport) -> NewtonReport:
+        """One γ₀ stage: Newton with each of :attr:`line_searches` in turn, each from the stage's
+        start, until one converges (the iterations of the failed ones are counted in ``total``)."""
+        newton = self.problem.problem
+        start = [u.x.array.copy() for u in newton.u]
+        failure = None
+        for kind in self.line_searches:
+            if kind is not None and kind != self._line_search:
+                _set_line_search(newton.snes, kind)
+                self._line_search = kind
+            try:
+                return newton.solve(what)
+            except ConvergenceError as exc:
+                failure = exc
+                total.iterations += newton.snes.getIterationNumber()
+                for u, values in zip(newton.u, start):
+                    u.x.array[:] = values
+        tried = ", ".join(k for k in self.line_searches if k is not None)
+        raise ConvergenceError(f"{failure}" + (f" (line searches tried: {tried})" if tried else "")) from None
 
     def report(self) -> dict:
         """Fractions of the core's perimeter (by length, at the contact law's quadrature points):
@@ -490,6 +503,23 @@ class FrictionalWall:
     def destroy(self) -> None:
         for _, solve in self._projections or []:
             solve.destroy()
+
+
+def _set_line_search(snes: PETSc.SNES, kind: str) -> None:
+    """``snes``'s line search, on this SNES alone: petsc4py 3.22 has no SNESLineSearch object,
+    and PETSc's options database is shared by every solver of the process, so the entry is put
+    back once this SNES has read it."""
+    database = PETSc.Options()
+    key = snes.getOptionsPrefix() + "snes_linesearch_type"
+    before = database.getString(key) if database.hasName(key) else None
+    database.setValue(key, kind)
+    try:
+        snes.setFromOptions()
+    finally:
+        if before is None:
+            database.delValue(key)
+        else:
+            database.setValue(key, before)
 
 
 def _cell_size(mesh: dolfinx.mesh.Mesh) -> dolfinx.fem.Function:

@@ -17,6 +17,7 @@ from hypoflow.geometry import EllipseWithCore, build_mesh
 from hypoflow.media import Hypoplastic, Viscous
 from hypoflow.plane import HomogeneousState
 from hypoflow.problem import CoreProblem, Loading, StepResult
+from hypoflow.solver import DEFAULT_NEWTON_SCHEME, check_newton_scheme
 from hypoflow.steady import check_sigma33_kpa, check_steady_a_over_b, paper_initial_state, solve_steady_state
 
 __all__ = ["STUDY_CASES", "CaseParameters", "SolvedCase", "initial_state", "make_problem", "solve_case", "summarise"]
@@ -46,6 +47,7 @@ class CaseParameters:
     loading: Loading = "constant-speed"
     newton_rtol: float = 1e-10
     newton_atol: float = 0.0
+    newton_scheme: str = DEFAULT_NEWTON_SCHEME  # hypoflow.solver: "reuse" (warm start, kept LU) or "fresh"
     petsc_options: dict = field(default_factory=dict)
     max_cells: int = DEFAULT_MAX_CELLS  # a guard against meshes the machine cannot hold
 
@@ -66,6 +68,7 @@ class CaseParameters:
         check_range("newton_atol", self.newton_atol, ge=0.0, le=1e-6)
         if self.newton_rtol == 0 and self.newton_atol == 0:
             raise InputError("newton_rtol and newton_atol must not both be 0 (no stopping criterion)", "newton_rtol")
+        check_newton_scheme(self.newton_scheme)
         if self.medium not in ("hypoplastic", "viscous"):
             raise InputError(f"medium must be 'hypoplastic' or 'viscous' (got {self.medium!r})", "medium")
         if self.initial not in ("steady", "paper"):
@@ -120,7 +123,8 @@ def make_problem(
     else:
         medium = Viscous()
     return CoreProblem(mesh, facets, geometry, medium, d=p.d, loading=p.loading,
-                       petsc_options=p.petsc_options, rtol=p.newton_rtol, atol=p.newton_atol)
+                       petsc_options=p.petsc_options, rtol=p.newton_rtol, atol=p.newton_atol,
+                       newton_scheme=p.newton_scheme)
 
 
 def summarise(

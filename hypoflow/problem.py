@@ -28,7 +28,7 @@ from hypoflow.geometry import CORE, OUTER, EllipseWithCore, outer_tangent
 from hypoflow.kepler import kepler_velocity
 from hypoflow.media import Medium
 from hypoflow.realspace import real_functionspace
-from hypoflow.solver import BlockedNonlinearProblem, LinearSolve, NewtonReport
+from hypoflow.solver import DEFAULT_NEWTON_SCHEME, BlockedNonlinearProblem, LinearSolve, NewtonReport
 
 __all__ = ["QUADRATURE_DEGREE", "CoreProblem", "Loading", "Lift", "StepResult"]
 
@@ -90,6 +90,7 @@ class CoreProblem:
         petsc_options: dict | None = None,
         rtol: float = 1e-10,
         atol: float = 0.0,
+        newton_scheme: str = DEFAULT_NEWTON_SCHEME,
     ) -> None:
         self.mesh, self.geometry, self.medium = mesh, geometry, medium
         self._facet_tags = facet_tags
@@ -141,7 +142,7 @@ class CoreProblem:
             # together with the null space attached to the matrix
             options = {"mat_mumps_icntl_24": 1, "mat_mumps_icntl_25": 0, **options}
         self.problem = BlockedNonlinearProblem(
-            F, unknowns, bcs=bcs, petsc_options=options, rtol=rtol, atol=atol
+            F, unknowns, bcs=bcs, petsc_options=options, rtol=rtol, atol=atol, newton_scheme=newton_scheme
         )
         if medium.name == "viscous":
             self.problem.A.setNullSpace(self._pressure_nullspace(unknowns))

@@ -13,9 +13,26 @@ different moments on different ranks (an exception caught on one rank only keeps
 frame, and the objects there, alive until the cyclic collector runs): a hang under mpirun.
 
 Convergence is measured in the max norm of the residual, as in the paper (``max_i |F_i| < ε``):
-converged when ``‖F‖∞ ≤ max(atol, rtol ‖F₀‖∞)``.  The default is relative (``rtol = 1e-10``,
+converged when ``‖F‖∞ ≤ max(atol, rtol ‖F₀‖∞)``, with ``F₀`` the residual of the zero guess
+(the step's load) whatever Newton starts from.  The default is relative (``rtol = 1e-10``,
 ``atol = 0``) because the residual scales with the load parameter d; the paper's absolute
 criterion is ``rtol = 0, atol = 1e-9``.
+
+Two schemes (``newton_scheme``, docs/model.md §4 "Cost of a step"):
+
+``fresh``
+    each iteration's Jacobian is factorised (MUMPS LU, KSP ``preonly``): exact Newton.
+``reuse`` (the default)
+    the linear systems are solved by GMRES preconditioned by an LU factorisation that is kept
+    across iterations and across solves, in a matrix of its own, and refreshed (a copy of the
+    Jacobian, factorised numerically) only when the last linear solve needed more than
+    :data:`REFACTOR_AFTER_KRYLOV_ITS` Krylov iterations.  A solve that starts from zero is exact
+    Newton (a factorisation at every iteration, GMRES then converges in one iteration): it is the
+    ``fresh`` scheme's Newton to round-off.  A solve from a nonzero guess (a warm start) that fails
+    is redone from zero that way.
+
+In both the sparsity pattern of the matrices is fixed, so MUMPS' analysis (the symbolic
+factorisation) is done once per problem.
 """
 
 from __future__ import annotations
@@ -27,21 +44,48 @@ from dataclasses import dataclass, field
 import dolfinx
 import dolfinx.fem.petsc
 import ufl
+from mpi4py import MPI
 from petsc4py import PETSc
 
 from hypoflow.errors import ConvergenceError, InputError
 
-__all__ = ["BlockedNonlinearProblem", "LinearSolve", "NewtonReport", "DEFAULT_PETSC_OPTIONS", "check_petsc_options",
+__all__ = ["BlockedNonlinearProblem", "LinearSolve", "NewtonReport", "DEFAULT_PETSC_OPTIONS", "NEWTON_SCHEMES",
+           "DEFAULT_NEWTON_SCHEME", "REFACTOR_AFTER_KRYLOV_ITS", "check_newton_scheme", "check_petsc_options",
            "unused_petsc_options"]
 
+#: What both schemes share.  The Krylov method is the scheme's (``preonly`` or GMRES) and is set
+#: on the KSP object itself, not in the options database: the database is one per process, and a
+#: value put there for one problem would be read by the next one, whatever its scheme.
 DEFAULT_PETSC_OPTIONS: dict[str, object] = {
     "snes_type": "newtonls",
     "snes_linesearch_type": "basic",
     "snes_max_it": 25,
-    "ksp_type": "preonly",
     "pc_type": "lu",
     "pc_factor_mat_solver_type": "mumps",
 }
+
+NEWTON_SCHEMES = ("reuse", "fresh")
+DEFAULT_NEWTON_SCHEME = "reuse"
+
+#: ``reuse``: the factorisation is refreshed once a linear solve needed more GMRES iterations than
+#: this.  A GMRES iteration costs about one triangular solve with the factors, 1/20 to 1/25 of a
+#: numeric factorisation (10k and 40k DOFs, 1 rank), and a step makes 2 to 3 linear solves; of
+#: 3, 5, 8, 12 and 20, 8 gave the cheapest steps on one rank at both sizes (benchmarks/step_cost.py,
+#: docs/results.md "Cost of a step of a run").
+REFACTOR_AFTER_KRYLOV_ITS = 8
+#: GMRES' relative tolerance (preconditioned residual) in the ``reuse`` scheme: an inexact Newton
+#: step; Newton's own criterion on ‖F‖∞ decides convergence, so this changes the path, not the
+#: answer beyond Newton's tolerance.
+KRYLOV_RTOL = 1e-6
+KRYLOV_MAX_IT = 100
+
+
+def check_newton_scheme(scheme: object) -> str:
+    """``scheme`` if it is one of :data:`NEWTON_SCHEMES`, else a one-line :class:`InputError`."""
+    if scheme not in NEWTON_SCHEMES:
+        raise InputError(f"newton_scheme must be one of {', '.join(NEWTON_SCHEMES)} (got {scheme!r})",
+                         "newton_scheme")
+    return scheme
 
 
 def check_petsc_options(options: dict[str, object], prefix: str = "hypoflow_") -> None:
@@ -89,11 +133,16 @@ def unused_petsc_options(options: dict[str, object], prefix: str = "hypoflow_") 
 
 @dataclass
 class NewtonReport:
-    """What one solve did: iterations, the max-norm residual history, PETSc's reason."""
+    """What one solve did: iterations, the max-norm residual history, PETSc's reason; whether it
+    started from the zero guess (``cold``), its Krylov iterations, and (``reuse`` scheme) the
+    Newton iterations of a warm start that failed and was redone from zero."""
 
     iterations: int
     residuals: list[float] = field(default_factory=list)
     reason: int = 0
+    cold: bool = True
+    linear_iterations: int = 0
+    failed_warm_iterations: int | None = None
 
     @property
     def converged(self) -> bool:
@@ -105,7 +154,8 @@ def _is_empty(form: ufl.Form) -> bool:
 
 
 class BlockedNonlinearProblem:
-    """``F_i(u_0, …, u_n) = 0`` for the blocks ``u``, solved by SNES with a blocked Jacobian."""
+    """``F_i(u_0, …, u_n) = 0`` for the blocks ``u``, solved by SNES with a blocked Jacobian, by
+    the ``newton_scheme`` of the module docstring."""
 
     def __init__(
         self,
@@ -118,7 +168,9 @@ class BlockedNonlinearProblem:
         rtol: float = 1e-10,
         atol: float = 0.0,
         jit_options: dict | None = None,
+        newton_scheme: str = DEFAULT_NEWTON_SCHEME,
     ) -> None:
+        self.scheme = check_newton_scheme(newton_scheme)
         self.u = list(u)
         self.bcs = list(bcs)
         if J is None:
@@ -132,13 +184,35 @@ class BlockedNonlinearProblem:
         self.a = dolfinx.fem.form(J, jit_options=jit_options)
         self.rtol, self.atol = rtol, atol
 
+        if self.scheme == "reuse":
+            # GMRES' multiple dot products and updates through BLAS gemv (PETSc's default) round
+            # differently with the alignment malloc gives the Krylov basis: two identical runs
+            # then differ at round-off and a restart does not reproduce a run bit for bit; PETSc's
+            # own loops do not depend on it.  Process-wide options, read when a vector is created,
+            # so before b (the Krylov basis is duplicated from it).
+            for key in ("vec_mdot_use_gemv", "vec_maxpy_use_gemv"):
+                if not PETSc.Options().hasName(key):
+                    PETSc.Options().setValue(key, 0)
         self.b = dolfinx.fem.petsc.create_vector_block(self.L)
         self.x = self.b.duplicate()
         self.A = dolfinx.fem.petsc.create_matrix_block(self.a)
+        # reuse: the factorised matrix is a copy of A taken only when the factorisation is to be
+        # refreshed; PCSetUp refactorises only when its matrix has changed
+        self.P = dolfinx.fem.petsc.create_matrix_block(self.a) if self.scheme == "reuse" else self.A
+        self._exact = True  # reuse: factorise every Jacobian (a solve from zero)
+        self._reference: float | None = None  # ‖F₀‖∞ when the start is not the zero guess
 
         comm = self.u[0].function_space.mesh.comm
+        self.comm = comm
         self.snes = PETSc.SNES().create(comm)
         self.snes.setOptionsPrefix(petsc_options_prefix)
+        ksp = self.snes.getKSP()
+        if self.scheme == "reuse":
+            ksp.setType("gmres")
+            ksp.setGMRESRestart(KRYLOV_MAX_IT)
+            ksp.setTolerances(rtol=KRYLOV_RTOL, atol=0.0, max_it=KRYLOV_MAX_IT)
+        else:
+            ksp.setType("preonly")
         options = PETSc.Options()
         for key, value in {**DEFAULT_PETSC_OPTIONS, **(petsc_options or {})}.items():
             # command-line options (-hypoflow_snes_...) win over the defaults given here
@@ -150,7 +224,7 @@ class BlockedNonlinearProblem:
         # Without the cycle the objects go, by reference counting, at the same line everywhere.
         me = weakref.ref(self)
         self.snes.setFunction(lambda snes, x, b: me()._F(snes, x, b), self.b)
-        self.snes.setJacobian(lambda snes, x, A, P: me()._J(snes, x, A, P), self.A)
+        self.snes.setJacobian(lambda snes, x, A, P: me()._J(snes, x, A, P), self.A, self.P)
         self.snes.setConvergenceTest(lambda snes, it, norms: me()._converged(snes, it, norms))
         self.snes.setFromOptions()
         self._report = NewtonReport(0)
@@ -182,36 +256,63 @@ class BlockedNonlinearProblem:
         dolfinx.fem.petsc.assemble_vector_block(b, self.L, self.a, bcs=self.bcs, x0=x, alpha=-1.0)
         b.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
 
-    def _J(self, _snes: PETSc.SNES, x: PETSc.Vec, A: PETSc.Mat, _P: PETSc.Mat) -> None:
+    def _J(self, snes: PETSc.SNES, x: PETSc.Vec, A: PETSc.Mat, P: PETSc.Mat) -> None:
+        # zeroEntries and the assembly keep A's nonzero pattern (dolfinx inserts every entry of
+        # every cell matrix, the real-space ω row and column included): MUMPS' analysis is done
+        # once per problem (counted in tests/test_driver.py)
         A.zeroEntries()
         dolfinx.fem.petsc.assemble_matrix_block(A, self.a, bcs=self.bcs)
         A.assemble()
+        if P is not A and (self._exact or snes.getKSP().getIterationNumber() > REFACTOR_AFTER_KRYLOV_ITS):
+            if P.assembled:
+                A.copy(P, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+            else:  # the first time: P's pattern from the forms, as A's (values added to zeros)
+                P.zeroEntries()
+                dolfinx.fem.petsc.assemble_matrix_block(P, self.a, bcs=self.bcs)
+                P.assemble()
 
     def _converged(self, snes: PETSc.SNES, it: int, _norms) -> int:
         fnorm = snes.getFunction()[0].norm(PETSc.NormType.NORM_INFINITY)
         self._report.residuals.append(float(fnorm))
         self._report.iterations = it
+        reference = self._report.residuals[0] if self._reference is None else self._reference
         if fnorm != fnorm:  # NaN
             return PETSc.SNES.ConvergedReason.DIVERGED_FNORM_NAN
         if fnorm <= self.atol:
             return PETSc.SNES.ConvergedReason.CONVERGED_FNORM_ABS
-        if it > 0 and fnorm <= self.rtol * self._report.residuals[0]:
+        # from the zero guess the first residual is the reference and cannot pass (rtol < 1);
+        # a warm start may be converged already
+        if fnorm <= self.rtol * reference:
             return PETSc.SNES.ConvergedReason.CONVERGED_FNORM_RELATIVE
         if it >= snes.getTolerances()[3]:
             return PETSc.SNES.ConvergedReason.DIVERGED_MAX_IT
         return PETSc.SNES.ConvergedReason.ITERATING
 
     def solve(self, what: str = "load step") -> NewtonReport:
-        """Newton from the current values of ``u``, with the Dirichlet values imposed first.
+        """Newton from the current values of ``u`` (all zero: a cold start; else a warm start),
+        with the Dirichlet values imposed first.  Collective.
 
-        Raises :class:`ConvergenceError` with the residual history if SNES does not converge.
+        Raises :class:`ConvergenceError` with the residual history if SNES does not converge
+        (``reuse``: a warm start that fails is redone from zero first, and the message is that
+        of the cold solve).
         """
-        self._report = NewtonReport(0)
+        cold = self._is_zero()
+        self._reference = None if cold else self._zero_guess_residual()
+        self._exact = cold
+        self._report = NewtonReport(0, cold=cold)
         self._impose_dirichlet()
         self._functions_to_vec(self.x)
         self.snes.solve(None, self.x)
         self._report.reason = int(self.snes.getConvergedReason())
+        self._report.linear_iterations = int(self.snes.getLinearSolveIterations())
         self._vec_to_functions(self.x)
+        if not self._report.converged and not cold and self.scheme == "reuse":
+            failed = self._report.iterations
+            for ui in self.u:
+                ui.x.array[:] = 0.0
+            report = self.solve(what)
+            report.failed_warm_iterations = failed
+            return report
         if not self._report.converged:
             history = ", ".join(f"{r:.3e}" for r in self._report.residuals)
             raise ConvergenceError(
@@ -219,6 +320,26 @@ class BlockedNonlinearProblem:
                 f"{self._report.iterations} iterations; max-norm residual history: {history}"
             )
         return self._report
+
+    def _is_zero(self) -> bool:
+        """Whether every unknown is zero on every rank (collective)."""
+        local = not any(ui.x.array.any() for ui in self.u)
+        return bool(self.comm.allreduce(local, op=MPI.LAND))
+
+    def _zero_guess_residual(self) -> float:
+        """``‖F₀‖∞``, the residual of the Dirichlet-satisfying zero guess (the step's load), with
+        ``u`` left as it was: the reference of the relative criterion for a warm start, so that
+        it means the same as from zero."""
+        saved = [ui.x.array.copy() for ui in self.u]
+        for ui in self.u:
+            ui.x.array[:] = 0.0
+        self._impose_dirichlet()
+        self._functions_to_vec(self.x)
+        self._F(self.snes, self.x, self.b)
+        reference = self.b.norm(PETSc.NormType.NORM_INFINITY)
+        for ui, values in zip(self.u, saved):
+            ui.x.array[:] = values
+        return float(reference)
 
     def _impose_dirichlet(self) -> None:
         # start from Dirichlet-satisfying values, so that ‖F₀‖ measures equilibrium, not the
@@ -231,7 +352,7 @@ class BlockedNonlinearProblem:
 
     def destroy(self) -> None:
         """Free the PETSc objects now (collective); otherwise they go with this object."""
-        for obj in (self.snes, self.A, self.b, self.x):
+        for obj in (self.snes, self.A, self.b, self.x) + ((self.P,) if self.P is not self.A else ()):
             obj.destroy()
 
 

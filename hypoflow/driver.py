@@ -5,8 +5,15 @@ One step: Newton for (Δu, Δε33[, λ], ω) with the state as coefficients of t
 once; then Δσ, Δe at the quadrature points; the candidate state σ + Δσ, e + Δe checked
 (tr σ < 0, e > 0 everywhere); only then promoted, ``σ ← σ + Δσ, e ← e + Δe, u ← u + Δu``, and
 in the Lagrangian frame the mesh moved by Δu (:mod:`hypoflow.frames`).  A step that fails
-(Newton, or an inadmissible state) changes nothing.  The next step's Newton starts from the
-last increment, which is the answer once the flow is steady.
+(Newton, or an inadmissible state) changes nothing.
+
+Where a step's Newton starts (docs/model.md §4 "Cost of a step"): with the ``reuse`` scheme
+(the default, :mod:`hypoflow.solver`) from the last step's unknowns, which are the answer once
+the flow is steady, and with the factorisation kept; with ``fresh`` from zero.  The first step,
+the step after a failed one, and the step after a checkpoint was taken start from zero under
+either scheme: a checkpoint holds the state, not the last increment, so a run restarted from it
+starts that way, and the uninterrupted run does the same so that a restart reproduces it bit
+for bit.
 """
 
 from __future__ import annotations
@@ -93,6 +100,10 @@ class LoadStepDriver:
         self._positions = dolfinx.fem.Function(V, name="positions")
         self.step_index = 0
         self.last: StepResult | None = None
+        #: whether a step may start from the last one's unknowns (the scheme's choice; a benchmark
+        #: may set it to measure the warm start apart from the kept factorisation)
+        self.warm_start = p.newton_scheme == "reuse"
+        self._cold_next = True  # the next step starts from zero
 
     @property
     def mesh(self) -> dolfinx.mesh.Mesh:
@@ -104,8 +115,11 @@ class LoadStepDriver:
 
     # -- what a checkpoint holds
     def checkpoint_functions(self) -> list[dolfinx.fem.Function]:
-        """Everything a restart needs: the state, u and (Lagrangian frame) the node positions; each
-        step's Newton starts from zero, so nothing of the last increment is needed."""
+        """Everything a restart needs: the state, u and (Lagrangian frame) the node positions.
+
+        Not the last increment: asking for these makes the next step start from zero, as the first
+        step of a run restarted from them does, so that both compute the same (bit for bit)."""
+        self._cold_next = True
         functions = self.state.functions() if self.state is not None else []
         functions.append(self.u)
         if self.motion is not None:
@@ -124,7 +138,17 @@ class LoadStepDriver:
         """Solve, check, promote (collective).  Raises a :class:`HypoflowError` naming the step."""
         n = self.step_index + 1
         start = time.perf_counter()
-        self.problem.reset_unknowns()
+        try:
+            record = self._step(n)
+        except BaseException:
+            self._cold_next = True  # the unknowns are those of a failed or rejected solve
+            raise
+        self._cold_next = False
+        return StepRecord(**record, wall_s=self.comm.allreduce(time.perf_counter() - start, op=MPI.MAX))
+
+    def _step(self, n: int) -> dict:
+        if self._cold_next or not self.warm_start:
+            self.problem.reset_unknowns()
         result = self.problem.solve(f"step {n}")
         du = self.problem.increment(into=self.du)
         record = dict(steadiness_max=None, steadiness_median=None, void_ratio_min=None, void_ratio_max=None,
@@ -150,11 +174,10 @@ class LoadStepDriver:
             self.problem.refresh_geometry()
         self.step_index, self.last = n, result
         residuals = result.newton.residuals
-        return StepRecord(
+        return dict(
             step=n, omega=result.omega, reduction_coefficient=result.reduction_coefficient,
             lag_deg_per_cycle=result.lag_deg_per_cycle, newton_iterations=result.newton.iterations,
-            newton_residual=residuals[-1] if residuals else math.nan,
-            wall_s=self.comm.allreduce(time.perf_counter() - start, op=MPI.MAX), **record,
+            newton_residual=residuals[-1] if residuals else math.nan, **record,
         )
 
     @staticmethod

@@ -159,3 +159,76 @@ def test_run_controls_checked() -> None:
                          ({"checkpoint_every": 0}, "checkpoint_every"), ({"steady_tol": -1.0}, "steady_tol")):
         with pytest.raises(InputError, match=name):
             RunControls(**kwargs)
+
+
+def lu_factorisations() -> tuple[int, int]:
+    """PETSc's counts of numeric and symbolic LU factorisations so far (this rank)."""
+    from petsc4py import PETSc
+
+    PETSc.Log.begin()  # idempotent; counts from the first call on
+    return tuple(PETSc.Log.Event(name).getPerfInfo()["count"] for name in ("MatLUFactorNum", "MatLUFactorSym"))
+
+
+def test_reuse_scheme_is_the_fresh_one_at_fewer_factorisations() -> None:
+    """Case A, 4 steps on one mesh, both Newton schemes (docs/model.md §4 "Cost of a step"): the
+    same steps, and the kept factorisation is refreshed at most once a warm step.
+
+    Newton's rtol is 1e-13 here so that what separates the schemes is round-off, not where each
+    stopped inside the default tolerance (at 1e-10 the fresh scheme's own k is 2.6e-9 from the
+    converged one at step 3, the reuse scheme's 2.4e-11: it starts closer and ends lower)."""
+    lu_factorisations()
+    mesh, _, facets = build_mesh(CaseParameters(h=0.2).geometry(), MPI.COMM_WORLD)
+    runs = {}
+    for scheme in ("fresh", "reuse"):
+        p = CaseParameters(h=0.2, l_over_b=0.05, newton_rtol=1e-13, newton_scheme=scheme)
+        driver = LoadStepDriver(p, mesh, facets, "paper")
+        symbolic_before = lu_factorisations()[1]
+        steps = []
+        for _ in range(4):
+            numeric_before = lu_factorisations()[0]
+            record = driver.step()
+            steps.append((record.reduction_coefficient, record.newton_iterations, lu_factorisations()[0] - numeric_before,
+                          driver.last.newton.cold))
+        runs[scheme] = dict(steps=steps, symbolic=lu_factorisations()[1] - symbolic_before,
+                            sigma=driver.state.sigma.x.array.copy(), e=driver.state.void_ratio.x.array.copy(),
+                            u=driver.u.x.array.copy())
+        driver.destroy()
+    fresh, reuse = runs["fresh"], runs["reuse"]
+    # the same steps: k, and the state the steps leave
+    for (k_fresh, *_), (k_reuse, *_) in zip(fresh["steps"], reuse["steps"]):
+        assert abs(k_fresh - k_reuse) < 1e-12
+    assert np.abs(fresh["sigma"] - reuse["sigma"]).max() < 1e-10 * 0.020
+    assert np.abs(fresh["e"] - reuse["e"]).max() < 1e-12
+    assert np.abs(fresh["u"] - reuse["u"]).max() < 1e-12 * np.abs(fresh["u"]).max()
+    # MUMPS' analysis once per problem: the matrices' pattern never changes
+    assert fresh["symbolic"] == 1 and reuse["symbolic"] == 1
+    # fresh: a numeric factorisation at every Newton iteration, every step from zero
+    assert all(numeric == its and cold for _, its, numeric, cold in fresh["steps"])
+    # reuse: the first step is exact Newton from zero; the others start from the last increment,
+    # need no more iterations, and share at most one factorisation a step
+    _, its, numeric, cold = reuse["steps"][0]
+    assert cold and numeric == its == fresh["steps"][0][1]
+    warm = reuse["steps"][1:]
+    assert not any(cold for *_, cold in warm)
+    assert all(its <= fresh_its for (_, its, *_), (_, fresh_its, *_) in zip(warm, fresh["steps"][1:]))
+    assert sum(numeric for _, _, numeric, _ in warm) <= len(warm)
+    assert sum(numeric for _, _, numeric, _ in fresh["steps"][1:]) >= 3 * len(warm)
+
+
+def test_failed_warm_start_is_redone_from_zero() -> None:
+    """A warm start that fails (here: a guess of NaN) is solved again from zero, as exact Newton:
+    the cold solve's k, and the report says so."""
+    case = solve_case(CaseParameters(h=0.2, l_over_b=0.05))
+    k = case.summary["reduction_coefficient"]
+    for u in case.problem.problem.u:
+        u.x.array[:] = np.nan
+    result = case.problem.solve()
+    assert result.newton.cold and result.newton.failed_warm_iterations == 0
+    assert result.reduction_coefficient == k
+    case.problem.destroy()
+
+
+def test_newton_scheme_checked() -> None:
+    with pytest.raises(InputError, match=r"newton_scheme must be one of reuse, fresh \(got 'lagged'\)") as error:
+        CaseParameters(newton_scheme="lagged")
+    assert error.value.parameter == "newton_scheme"

@@ -35,7 +35,7 @@ from hypoflow.interface import NITSCHE_GAMMA0, CoreInterface, gamma0_ladder, che
 from hypoflow.kepler import kepler_velocity
 from hypoflow.media import Medium
 from hypoflow.realspace import real_functionspace
-from hypoflow.solver import BlockedNonlinearProblem, LinearSolve, NewtonReport
+from hypoflow.solver import DEFAULT_NEWTON_SCHEME, BlockedNonlinearProblem, LinearSolve, NewtonReport
 
 __all__ = ["CONTACT_QUADRATURE_DEGREE", "QUADRATURE_DEGREE", "CoreProblem", "FrictionalWall", "INTERFACE_KEYS", "Loading",
            "Lift", "StepResult", "cycle_steps"]
@@ -128,6 +128,7 @@ class CoreProblem:
         wall_stress: np.ndarray | None = None,
         nitsche_gamma0: float = NITSCHE_GAMMA0,
         wall_medium: Medium | None = None,
+        newton_scheme: str = DEFAULT_NEWTON_SCHEME,
     ) -> None:
         self.mesh, self.geometry, self.medium = mesh, geometry, medium
         self._facet_tags = facet_tags
@@ -194,7 +195,7 @@ class CoreProblem:
             # together with the null space attached to the matrix
             options = {"mat_mumps_icntl_24": 1, "mat_mumps_icntl_25": 0, **options}
         self.problem = BlockedNonlinearProblem(
-            F, unknowns, bcs=bcs, petsc_options=options, rtol=rtol, atol=atol
+            F, unknowns, bcs=bcs, petsc_options=options, rtol=rtol, atol=atol, newton_scheme=newton_scheme
         )
         if medium.name == "viscous":
             self.problem.A.setNullSpace(self._pressure_nullspace(unknowns))
@@ -401,11 +402,28 @@ class FrictionalWall:
         """Newton at each γ₀ of :func:`~hypoflow.interface.gamma0_ladder`, each stage from the
         last (docs/model.md §9); the report counts the iterations of all stages and lists their
         residuals in order."""
-        total = NewtonReport(0)
+        newton = self.problem.problem
+        if not newton.is_zero():
+            # a warm start (the last step's answer, :mod:`hypoflow.solver`) is near this step's:
+            # straight at the target γ₀; the ladder from zero if that fails
+            total = NewtonReport(0)
+            try:
+                return self._ladder(what, [self.gamma0_target], total)
+            except ConvergenceError:
+                for u in newton.u:
+                    u.x.array[:] = 0.0
+            iterations = total.iterations
+            report = self._ladder(what, gamma0_ladder(self.gamma0_target), NewtonReport(0))
+            report.failed_warm_iterations = iterations
+            return report
+        return self._ladder(what, gamma0_ladder(self.gamma0_target), NewtonReport(0))
+
+    def _ladder(self, what: str, ladder: list[float], total: NewtonReport) -> NewtonReport:
+        """The stages of ``ladder``, each from the last; ``total`` collects their iterations."""
         newton = self.problem.problem
         atol = newton.atol
         try:
-            for gamma0 in gamma0_ladder(self.gamma0_target):
+            for gamma0 in ladder:
                 self.gamma0.value = gamma0
                 stage = self._stage(f"{what} (Nitsche gamma0 = {gamma0:.3g})", total)
                 if not total.residuals:
@@ -430,7 +448,7 @@ class FrictionalWall:
                 _set_line_search(newton.snes, kind)
                 self._line_search = kind
             try:
-                return newton.solve(what)
+                return newton.solve(what, retry_cold=False)
             except ConvergenceError as exc:
                 failure = exc
                 total.iterations += newton.snes.getIterationNumber()

@@ -182,8 +182,9 @@ def test_run_with_the_frictional_core_and_its_restart(tmp_path) -> None:
     k = s["reduction_coefficient_history"]
     assert k[0] == pytest.approx(single["reduction_coefficient"], rel=1e-12)
     assert s["core"] == "frictional" and 0 < s["slip_fraction"] < 1 and s["sigma33_drift"] <= 1e-8
-    again = hypoflow("run", "--steps", "3", "--restart", "whole", "--restart-step", "1", "--out", "again", "--json",
-                     cwd=tmp_path, timeout=300)
+    # the same checkpoint steps: a step after a checkpoint starts Newton from zero, as a restart does
+    again = hypoflow("run", "--steps", "3", "--checkpoint-every", "1", "--restart", "whole", "--restart-step", "1",
+                     "--out", "again", "--json", cwd=tmp_path, timeout=300)
     assert again.returncode == 0, again.stderr
     assert json.loads(again.stdout)["reduction_coefficient_history"] == k
 

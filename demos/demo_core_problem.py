@@ -54,7 +54,9 @@ medium = Hypoplastic.from_state(mesh, state, delta=1e-6 * d, length=0.05 * geome
 # $\Delta u = w + \omega\psi$: $w$ (P2) is $d\tau$ on the ellipse and $0$ on the core, $\psi$
 # is the rigid rotation $(-x_2, x_1)$ on the core's degrees of freedom and $0$ elsewhere, and
 # $\omega$ lives in a real space (one number shared by all ranks).  The medium adds its own
-# fields: $\Delta\varepsilon_{33}$ (plane stress, §2) and $\lambda$.
+# field $\lambda$.  The out-of-plane strain $\Delta\varepsilon_{33}$ is no unknown: the
+# plane-stress condition $\Delta\sigma_{33} = \alpha + \beta\Delta\varepsilon_{33} + \gamma\lambda = 0$
+# gives it at every point, inside `medium.stress` (§2, Eqs. 2.1–2.2).
 
 # %%
 V = dolfinx.fem.functionspace(mesh, ("Lagrange", 2, (2,)))

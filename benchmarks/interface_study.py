@@ -14,7 +14,7 @@ import json
 from pathlib import Path
 
 from hypoflow.case import CaseParameters, solve_case
-from hypoflow.convergence import richardson
+from hypoflow.convergence import extrapolated_fields
 from hypoflow.errors import ConvergenceError
 
 KEYS = ("h", "dofs", "reduction_coefficient", "newton_iterations", "wall_s", "open_fraction", "slip_fraction",
@@ -52,14 +52,7 @@ def main() -> None:
         for h in args.h:
             runs.append(solve(h, delta))
             print(delta, runs[-1], flush=True)
-        record = {"wall_friction_deg": delta, "runs": runs}
-        good = [r for r in runs if "failed" not in r]
-        if len(good) >= 3:
-            try:
-                ex = richardson([r["h"] for r in good[-3:]], [r["reduction_coefficient"] for r in good[-3:]])
-                record.update(order=ex.order, k_extrapolated=ex.value, k_error=ex.error)
-            except ValueError as exc:
-                record["extrapolation"] = str(exc)
+        record = {"wall_friction_deg": delta, "runs": runs, **extrapolated_fields(runs)}
         study["meshes"].append(record)
         (args.out / "study.json").write_text(json.dumps(study, indent=1))
     for delta in [value for value in args.delta if value < 80]:  # δ = 80° is the bonded limit

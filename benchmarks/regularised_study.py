@@ -11,7 +11,7 @@ import json
 from pathlib import Path
 
 from hypoflow.case import STUDY_CASES, CaseParameters, solve_case
-from hypoflow.convergence import richardson
+from hypoflow.convergence import extrapolated_fields
 from hypoflow.errors import ConvergenceError
 
 
@@ -44,14 +44,7 @@ def main() -> None:
                 except ConvergenceError as exc:
                     runs.append({"h": h, "failed": str(exc)[:120]})
                 print(name, ell, runs[-1], flush=True)
-            good = [r for r in runs if "failed" not in r]
-            record = {"case": name, "l_over_b": ell, "runs": runs}
-            if len(good) >= 3:
-                try:
-                    ex = richardson([r["h"] for r in good[-3:]], [r["reduction_coefficient"] for r in good[-3:]])
-                    record.update(order=ex.order, k_extrapolated=ex.value, k_error=ex.error)
-                except ValueError as exc:
-                    record["extrapolation"] = str(exc)
+            record = {"case": name, "l_over_b": ell, "runs": runs, **extrapolated_fields(runs)}
             records.append(record)
             print(json.dumps({k: v for k, v in record.items() if k != "runs"}), flush=True)
             (args.out / "study.json").write_text(json.dumps(records, indent=1))

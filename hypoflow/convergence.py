@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-__all__ = ["Extrapolation", "newton_orders", "richardson"]
+__all__ = ["Extrapolation", "extrapolated_fields", "newton_orders", "richardson"]
 
 
 @dataclass(frozen=True)
@@ -36,6 +36,20 @@ def richardson(h: list[float], k: list[float]) -> Extrapolation:
     p = brentq(mismatch, 1e-3, 20.0)
     value = k3 - d23 / ((h2 / h3) ** p - 1)
     return Extrapolation(order=p, value=value, error=abs(value - k3))
+
+
+def extrapolated_fields(runs: list[dict], key: str = "reduction_coefficient") -> dict:
+    """The study record's fields for the last three runs that did not fail (``"failed"`` not in
+    them; rows with ``h`` and ``key``): ``order``, ``k_extrapolated``, ``k_error``, or
+    ``extrapolation`` saying why none can be claimed; empty with fewer than three runs."""
+    good = [r for r in runs if "failed" not in r][-3:]
+    if len(good) < 3:
+        return {}
+    try:
+        ex = richardson([r["h"] for r in good], [r[key] for r in good])
+    except ValueError as exc:
+        return {"extrapolation": str(exc)}
+    return {"order": ex.order, "k_extrapolated": ex.value, "k_error": ex.error}
 
 
 def newton_orders(residuals: list[float], floor: float = 1e-15) -> list[float]:

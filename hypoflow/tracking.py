@@ -11,7 +11,6 @@ Only in the paper frame: in the Lagrangian frame the mesh itself moves with the 
 
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 

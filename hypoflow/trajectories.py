@@ -27,7 +27,6 @@ import dolfinx
 import dolfinx.cpp.geometry
 import dolfinx.geometry
 import numpy as np
-from mpi4py import MPI
 
 from hypoflow.errors import InputError
 from hypoflow.geometry import EllipseWithCore

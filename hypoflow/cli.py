@@ -285,9 +285,11 @@ def _run(args: argparse.Namespace) -> int:
     if args.cycles is not None:
         from hypoflow.problem import cycle_steps
 
-        controls = RunControls.for_cycles(args.cycles, cycle_steps(params.geometry(), params.loading, params.d), **how)
+        controls = RunControls.for_cycles(args.cycles, cycle_steps(params.geometry(), params.loading, params.d),
+                                          series_every=args.series_every, **how)
     else:
-        controls = RunControls(steps=args.steps, **how)
+        controls = RunControls(steps=args.steps, **how,
+                               **({} if args.series_every is None else {"series_every": args.series_every}))
     result = run(params, controls, args.out, restart=args.restart, progress=not args.json,
                  overwrite=args.overwrite, restart_step=args.restart_step, track_points=args.track_points)
     result.driver.destroy()
@@ -440,7 +442,7 @@ def _parser() -> argparse.ArgumentParser:
     length.add_argument("--steps", type=int,
                         help="total number of steps, >= 1 (a restarted run continues up to it)")
     length.add_argument("--cycles", type=float,
-                        help="total number of loading cycles, > 0: P/d steps a cycle for Eq. (8), 2 pi b/d for "
+                        help="total number of loading cycles, in (0, 1000]: P/d steps a cycle for Eq. (8), 2 pi b/d for "
                         "the Kepler loading, rounded up (a restarted run continues up to it)")
     run.add_argument("--steady-tol", type=float, default=None,
                      help="stop once the steadiness max|dsigma~/d~| is below this (> 0)")
@@ -448,6 +450,9 @@ def _parser() -> argparse.ArgumentParser:
                      help="paper: Eq. (13) at fixed points; lagrangian: the mesh moves with the material "
                      "(default paper, or the checkpoint's)")
     run.add_argument("--checkpoint-every", type=int, default=10, help="checkpoint every K steps, >= 1 (default 10)")
+    run.add_argument("--series-every", type=int, default=None, metavar="K",
+                     help="a frame of the time series (state.bp, displacement.bp) every K steps, >= 1, and at "
+                     "the last step (default 1; with --cycles, 100 frames a cycle)")
     run.add_argument("--restart", type=Path, default=None,
                      help="continue from the newest checkpoint (or that of --restart-step) of this run "
                      "directory (OUT or OUT.partial)")
@@ -541,7 +546,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 #: the parameters whose Python names the messages use, and the options a user typed
 _OPTION_NAMES = re.compile(r"(?<![-\w])(a_over_b|r_over_b|l_over_b|h_core|sigma33_kpa|delta_over_d|"
-                           r"newton_rtol|newton_atol|max_cells|checkpoint_every|steady_tol|ranks_per_case|cycles|"
+                           r"newton_rtol|newton_atol|max_cells|checkpoint_every|series_every|steady_tol|ranks_per_case|"
                            r"integrate_from|restart_step|track_points|wall_friction_deg)(?![\w])")
 
 

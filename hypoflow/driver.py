@@ -36,25 +36,38 @@ from hypoflow.plane import stress_tensor
 from hypoflow.state import (MaterialState, PointHistory, StateIncrement, StateProjection, WorstPoint, owned_values,
                             state_extremes)
 
-__all__ = ["LoadStepDriver", "RunControls", "StepRecord"]
+__all__ = ["MAX_CYCLES", "SERIES_FRAMES_PER_CYCLE", "LoadStepDriver", "RunControls", "StepRecord"]
+
+#: the most loading cycles a run may be asked for (the paper's longest picture is 15)
+MAX_CYCLES = 1000.0
+#: frames of the time series a loading cycle when a run is given in cycles (a frame is some
+#: 180 kB at h = 0.1: a frame every step of 15 cycles would be 3.5 GB)
+SERIES_FRAMES_PER_CYCLE = 100
 
 
 @dataclass(frozen=True)
 class RunControls:
     """How many steps (``cycles``: the loading cycles they make, when the run was asked for
-    cycles), when to stop early, in which frame, how often to checkpoint."""
+    cycles), when to stop early, in which frame, how often to checkpoint and to write a frame of
+    the time series (``series_every``; the last step is always written)."""
 
     steps: int = 10
     steady_tol: float | None = None  # stop once steadiness max < steady_tol
     frame: Frame = "paper"
     checkpoint_every: int = 10
     cycles: float | None = None
+    series_every: int = 1
 
     @classmethod
-    def for_cycles(cls, cycles: float, steps_per_cycle: float, **kwargs) -> "RunControls":
-        """The steps of ``cycles`` loading cycles (rounded up: the boundary travels at least that far)."""
-        check_range("cycles", cycles, gt=0.0)
-        return cls(steps=max(1, math.ceil(cycles * steps_per_cycle - 1e-9)), cycles=float(cycles), **kwargs)
+    def for_cycles(cls, cycles: float, steps_per_cycle: float, series_every: int | None = None,
+                   **kwargs) -> "RunControls":
+        """The steps of ``cycles`` loading cycles (rounded up: the boundary travels at least that
+        far); by default :data:`SERIES_FRAMES_PER_CYCLE` frames of the time series a cycle."""
+        check_range("cycles", cycles, gt=0.0, le=MAX_CYCLES)
+        if series_every is None:
+            series_every = max(1, int(steps_per_cycle // SERIES_FRAMES_PER_CYCLE))
+        return cls(steps=max(1, math.ceil(cycles * steps_per_cycle - 1e-9)), cycles=float(cycles),
+                   series_every=series_every, **kwargs)
 
     def __post_init__(self) -> None:
         if not isinstance(self.steps, int) or self.steps < 1:
@@ -65,6 +78,8 @@ class RunControls:
             raise InputError(f"frame must be one of {', '.join(FRAMES)} (got {self.frame!r})", "frame")
         if not isinstance(self.checkpoint_every, int) or self.checkpoint_every < 1:
             raise InputError(f"checkpoint_every must be an integer >= 1 (got {self.checkpoint_every!r})", "checkpoint_every")
+        if not isinstance(self.series_every, int) or self.series_every < 1:
+            raise InputError(f"series_every must be an integer >= 1 (got {self.series_every!r})", "series_every")
 
 
 @dataclass(frozen=True)

@@ -153,6 +153,8 @@ def _resume_command(partial: Path, out: Path, controls: RunControls) -> str:
         words += ["--checkpoint-every", str(controls.checkpoint_every)]
     if controls.steady_tol is not None:
         words += ["--steady-tol", f"{controls.steady_tol:g}"]
+    if controls.series_every != RunControls.series_every:
+        words += ["--series-every", str(controls.series_every)]
     return shlex.join(words)
 
 
@@ -175,10 +177,11 @@ def _advance(driver: LoadStepDriver, controls: RunControls, store: CheckpointSto
                 if tracking is not None:
                     tracking.after_step(record)
                 n = record["step"]
-                series.write(n)
                 steady = (controls.steady_tol is not None and record["steadiness_max"] is not None
                           and record["steadiness_max"] < controls.steady_tol)
                 interrupted = stop.requested(driver.comm)
+                if n % controls.series_every == 0 or n == controls.steps or steady or interrupted:
+                    series.write(n)
                 if n % controls.checkpoint_every == 0 or n == controls.steps or steady or interrupted:
                     store.write(n, driver.checkpoint_functions(), records)
                 bar.set_postfix(omega=f"{record['omega']:.4e}", newton=record["newton_iterations"],

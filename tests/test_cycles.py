@@ -9,6 +9,7 @@ import math
 
 import pytest
 from cli_run import assert_one_line_error, hypoflow
+from test_checkpoint import series_steps
 
 COARSE = ["--h", "0.25"]  # case A, l/b = 0.05 (run's default), d = 0.01: 660.1 steps a cycle
 
@@ -36,6 +37,14 @@ def test_cycles_track_points_and_the_core_angle(tmp_path) -> None:
     assert max(moved) > 1e-6  # the state evolved: the fields differ
     for name in ("trajectories.png", "core_angle.png", "steadiness.png"):
         assert (tmp_path / "run" / name).stat().st_size > 1000
+    # with --cycles: 100 frames of the time series a cycle, i.e. every 6th step here, and the last
+    assert series_steps(tmp_path / "run" / "state.bp") == [0.0, 6.0, 7.0]
+
+
+def test_series_every(tmp_path) -> None:
+    run = hypoflow("run", *COARSE, "--steps", "5", "--series-every", "2", "--out", "run", "--json", cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    assert series_steps(tmp_path / "run" / "displacement.bp") == [0.0, 2.0, 4.0, 5.0]
 
 
 def test_a_stop_names_the_point_and_its_path(tmp_path) -> None:
@@ -63,6 +72,8 @@ def test_a_stop_names_the_point_and_its_path(tmp_path) -> None:
 
 @pytest.mark.parametrize("args, name", [
     (["--cycles", "0"], "--cycles"),
+    (["--cycles", "5000"], "--cycles"),
+    (["--steps", "2", "--series-every", "0"], "--series-every"),
     (["--cycles", "1", "--steps", "3"], "--cycles"),
     (["--steps", "2", "--track-points", "1"], "--track-points"),
     (["--steps", "2", "--track-points", "5", "--frame", "lagrangian"], "--track-points"),

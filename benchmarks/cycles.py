@@ -88,18 +88,20 @@ def main() -> None:
     rows = [run_one(name, CONFIGURATIONS[name], args.cycles, args.d, extra) for name in names]
     print(f"\nd = {args.d:g}, up to {args.cycles:g} cycles\n")
     print("| configuration | steps | n d / b | cycles | stopped: why | k last | core − boundary, evolving / frozen (°) "
-          "| steadiness median last | s/step |")
+          "| steadiness median last | s/step (with start-up) |")
     print("|---|---|---|---|---|---|---|---|---|")
     for s in rows:
         if "steps" not in s:
             print(f"| {s['name']} | | | | {s['error']} | | | | |")
             continue
         angles = s.get("core_angle_relative_deg") or {}
+        k = s.get("reduction_coefficient") if s.get("r_over_b") is not None else None
+        turned = f"{angles['evolving']:+.3f} / {angles['frozen_first_step']:+.3f}" if angles else "–"
         median = s.get("steadiness_median")
         per_step = s["wall_s_total"] / max(s["steps"], 1)
         print(f"| {s['name']} | {s['steps']} | {s['travel_over_b']:.3f} | {s['steps'] / s['steps_per_cycle']:.3f} "
-              f"| {cause(s)} | {s.get('reduction_coefficient', float('nan')):.6f} "
-              f"| {angles.get('evolving', float('nan')):+.3f} / {angles.get('frozen_first_step', float('nan')):+.3f} "
+              f"| {cause(s)} | {'–' if k is None else f'{k:.6f}'} "
+              f"| {turned} "
               f"| {median if median is None else f'{median:.3g}'} | {per_step:.3f} |")
     (OUT / "table.json").write_text(json.dumps(rows, indent=1, default=str) + "\n")
 

@@ -288,7 +288,7 @@ def _plot_run(records: list[dict], summary: dict, partial: Path) -> None:
         return
     medium = summary["medium"] + (f", l/b = {summary['l_over_b']:g}" if summary.get("l_over_b") else "")
     title = f"{medium}, a/b = {summary['a_over_b']:g}, r/b = {summary['r_over_b']}, {summary['frame']} frame"
-    plot_step_log(records, partial / "steadiness.png", title)
+    plot_step_log(records, partial / "steadiness.png", title, has_core=summary["r_over_b"] is not None)
     if summary["r_over_b"] is not None:
         plot_run_core_angle(records, summary["steps_per_cycle"], partial / "core_angle.png", title)
 

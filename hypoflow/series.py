@@ -369,8 +369,9 @@ def write_step_log(records: Sequence[dict], directory: Path, stop: dict | None =
     (directory / "steps.json").write_text(json.dumps(rows, indent=1) + "\n")
 
 
-def plot_step_log(records: Sequence[dict], path: Path, title: str) -> None:
-    """Steadiness (max and median, log scale) and k against the step number (rank 0 only)."""
+def plot_step_log(records: Sequence[dict], path: Path, title: str, has_core: bool = True) -> None:
+    """Steadiness (max and median, log scale) and k (with a core) against the step number (rank 0
+    only); markers only where there are few steps."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -379,17 +380,21 @@ def plot_step_log(records: Sequence[dict], path: Path, title: str) -> None:
     steps = np.array([r["step"] for r in records])
     k = np.array([r["reduction_coefficient"] for r in records])
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.4, 6.4), sharex=True)
+    few = len(records) <= 200
     if records and records[0]["steadiness_max"] is not None:
-        top.semilogy(steps, [r["steadiness_max"] for r in records], "o-", label="max")
-        top.semilogy(steps, [r["steadiness_median"] for r in records], "s-", label="median")
+        top.semilogy(steps, [r["steadiness_max"] for r in records], "o-" if few else "-", label="max")
+        top.semilogy(steps, [r["steadiness_median"] for r in records], "s-" if few else "-", label="median")
         top.axhline(PAPER_STEADINESS, color="0.5", lw=0.8, ls="--", label=f"the paper's {PAPER_STEADINESS:g}")
         top.legend()
     else:
         top.text(0.5, 0.5, "no state (viscous liquid)", ha="center", va="center", transform=top.transAxes)
     top.set_ylabel(r"steadiness $|\Delta\tilde\sigma_{ij} / \tilde d|$")
     top.set_title(title)
-    bottom.plot(steps, k, "o-", color="C2")
-    bottom.axhline(1.0, color="0.6", lw=0.8)
+    if has_core:
+        bottom.plot(steps, k, "o-" if few else "-", color="C2")
+        bottom.axhline(1.0, color="0.6", lw=0.8)
+    else:
+        bottom.text(0.5, 0.5, "no core: no k", ha="center", va="center", transform=bottom.transAxes)
     bottom.set_ylabel("reduction coefficient k")
     bottom.set_xlabel("step")
     fig.tight_layout()

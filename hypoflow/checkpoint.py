@@ -9,7 +9,9 @@ A checkpoint directory holds::
                          size and CRC-32 of every file of mesh.bp and of each step directory
 
 A step directory is written as ``step_…partial`` and renamed when complete, and the manifest is
-rewritten (atomically) only after that, so the newest checkpoint it lists is always whole.
+rewritten (atomically) only after that, so the newest checkpoint it lists is always whole.  The
+run keeps its :data:`KEEP_CHECKPOINTS` newest checkpoints; older ones are removed after the
+manifest that no longer lists them is written.
 
 Every run computes on the mesh *read back* from ``mesh.bp`` (with its stored partition when the
 number of ranks is the same), so a restarted run continues on the identical distributed mesh,
@@ -48,7 +50,11 @@ from mpi4py import MPI
 from hypoflow.collective import on_rank0
 from hypoflow.errors import InputError
 
-__all__ = ["CheckpointStore", "file_damage", "file_records", "find_checkpoints"]
+__all__ = ["KEEP_CHECKPOINTS", "CheckpointStore", "file_damage", "file_records", "find_checkpoints"]
+
+#: a run keeps its newest checkpoints only: each holds the step log up to its step, so keeping
+#: all of a long run's would grow as the square of its steps (some 2 GB for 15 cycles at d = 0.005)
+KEEP_CHECKPOINTS = 10
 
 MANIFEST = "manifest.json"
 MESH = "mesh.bp"
@@ -287,7 +293,19 @@ class CheckpointStore:
         on_rank0(self.comm, complete)
         self.manifest["checkpoints"] = sorted({*self.manifest["checkpoints"], step})
         self.manifest.setdefault("files", {})[final.name] = records
-        self._save_manifest()
+        pruned = self.manifest["checkpoints"][:-KEEP_CHECKPOINTS]
+        if pruned:
+            self.manifest["checkpoints"] = self.manifest["checkpoints"][-KEEP_CHECKPOINTS:]
+            for old in pruned:
+                self.manifest["files"].pop(self._step_dir(old).name, None)
+        self._save_manifest()  # before the old directories go: a crash in between leaves only debris
+
+        def prune() -> None:
+            for old in pruned:
+                shutil.rmtree(self._step_dir(old), ignore_errors=True)
+
+        if pruned:
+            on_rank0(self.comm, prune)
         return final
 
     def read(self, step: int, functions: list[dolfinx.fem.Function]) -> list[dict]:

@@ -263,7 +263,8 @@ def _case_arguments(parser: argparse.ArgumentParser, defaults: dict, suppress: b
     add("--newton-rtol", "stop when max|F| <= rtol max|F0|, in [0, 1)", type=float)
     add("--newton-atol", "or when max|F| <= atol, in [0, 1e-6] (the paper: 1e-9 with --newton-rtol 0)", type=float)
     add("--max-cells", "refuse a mesh estimated above this many cells (about 7 unknowns a cell), >= 1", type=int)
-    add("--core", "the interface at the core: bonded (Eq. 9) or frictional contact (docs/model.md §9)",
+    add("--core", "the interface at the core: bonded (Eq. 9) or frictional contact (docs/model.md §9; the "
+        "hypoplastic medium with a core; in 'run' the paper frame)",
         choices=("bonded", "frictional"))
     add("--wall-friction-deg", "wall friction angle delta of the frictional core, degrees, in (0, 90)", type=float)
 
@@ -294,7 +295,8 @@ def _run(args: argparse.Namespace) -> int:
                  overwrite=args.overwrite, restart_step=args.restart_step, track_points=args.track_points)
     result.driver.destroy()
     s = result.summary
-    if not _headline(s, args.json, f"{s['frame']} frame, {s['steps']} steps (stopped: {s['stopped']})"):
+    steps = f"{s['steps']} step" + ("" if s["steps"] == 1 else "s")
+    if not _headline(s, args.json, f"{s['frame']} frame, {steps} (stopped: {s['stopped']})"):
         return 0
     print("  step        k   Newton  steadiness max   median     e min     e max  min|tr s| kPa")
     for r in result.records:
@@ -431,19 +433,22 @@ def _parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser(
         "run",
-        help="load steps of Eq. (13) until steady or N steps: state, checkpoints, time series (docs/model.md §4)",
+        help="load steps of Eq. (13) for N steps or C loading cycles, or until steady: state, checkpoints, "
+        "time series (docs/model.md §4)",
         description="Iterates the load step, promoting the state after each converged step, with "
-        "checkpoints every K steps and a restart. Defaults as 'solve' (the local law's second step "
-        "does not converge; --l-over-b 0 runs it until it fails). A run that fails or is interrupted "
-        "keeps OUT.partial with its checkpoints. Extra arguments -hypoflow_* go to PETSc.",
+        "checkpoints every K steps (the 10 newest kept) and a restart. Defaults as 'solve' (--l-over-b 0, "
+        "the local law, stops within a few steps). A run that stops (its state leaves the admissible "
+        "range, Newton fails) or is interrupted keeps OUT.partial with its checkpoints, step log and "
+        "summary. Extra arguments -hypoflow_* go to PETSc.",
     )
     _case_arguments(run, CASE_DEFAULTS, suppress=True)
     length = run.add_mutually_exclusive_group(required=True)
     length.add_argument("--steps", type=int,
-                        help="total number of steps, >= 1 (a restarted run continues up to it)")
+                        help="total number of steps, in [1, 10000000] (a restarted run continues up to it)")
     length.add_argument("--cycles", type=float,
-                        help="total number of loading cycles, in (0, 1000]: P/d steps a cycle for Eq. (8), 2 pi b/d for "
-                        "the Kepler loading, rounded up (a restarted run continues up to it)")
+                        help="total number of loading cycles, in (0, 1000]; a cycle is one revolution of a boundary "
+                        "point, P/d steps for Eq. (8) (P the ellipse's perimeter), 2 pi b/d for the Kepler "
+                        "loading; the total number of steps is rounded up (a restarted run continues up to it)")
     run.add_argument("--steady-tol", type=float, default=None,
                      help="stop once the steadiness max|dsigma~/d~| is below this (> 0)")
     run.add_argument("--frame", default=None,
@@ -457,9 +462,9 @@ def _parser() -> argparse.ArgumentParser:
                      help="continue from the newest checkpoint (or that of --restart-step) of this run "
                      "directory (OUT or OUT.partial)")
     run.add_argument("--track-points", type=int, default=None, metavar="N",
-                     help="follow N points of the major semi-axis, in [2, 10000], through each step's field and "
-                     "through the first step's frozen (trajectories.png, trajectories.json; paper frame, not "
-                     "with --restart)")
+                     help="follow N points of the major semi-axis, in [2, 10000], through each step's own field "
+                     "and through the first step's field frozen (trajectories.png, trajectories.json; paper "
+                     "frame, not with --restart)")
     run.add_argument("--restart-step", type=int, default=None, metavar="N",
                      help="with --restart: continue from the checkpoint of step N instead of the newest "
                      "(e.g. when the newest is damaged)")

@@ -36,10 +36,11 @@ from hypoflow.plane import stress_tensor
 from hypoflow.state import (MaterialState, PointHistory, StateIncrement, StateProjection, WorstPoint, owned_values,
                             state_extremes)
 
-__all__ = ["MAX_CYCLES", "SERIES_FRAMES_PER_CYCLE", "LoadStepDriver", "RunControls", "StepRecord"]
+__all__ = ["MAX_CYCLES", "MAX_STEPS", "SERIES_FRAMES_PER_CYCLE", "LoadStepDriver", "RunControls", "StepRecord"]
 
-#: the most loading cycles a run may be asked for (the paper's longest picture is 15)
+#: the most loading cycles a run may be asked for (the paper's longest picture is 15), and steps
 MAX_CYCLES = 1000.0
+MAX_STEPS = 10_000_000
 #: frames of the time series a loading cycle when a run is given in cycles (a frame is some
 #: 180 kB at h = 0.1: a frame every step of 15 cycles would be 3.5 GB)
 SERIES_FRAMES_PER_CYCLE = 100
@@ -70,8 +71,8 @@ class RunControls:
                    series_every=series_every, **kwargs)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.steps, int) or self.steps < 1:
-            raise InputError(f"steps must be an integer >= 1 (got {self.steps!r})", "steps")
+        if not isinstance(self.steps, int) or not 1 <= self.steps <= MAX_STEPS:
+            raise InputError(f"steps must be an integer in [1, {MAX_STEPS:,}] (got {self.steps!r})", "steps")
         if self.steady_tol is not None:
             check_range("steady_tol", self.steady_tol, gt=0.0)
         if self.frame not in FRAMES:
@@ -211,8 +212,8 @@ class LoadStepDriver:
             margin = self.increment.least(self.margin)
             if margin.value <= 0:
                 self._stop(n, margin, "plane_stress_margin",
-                           f"the plane-stress condition has no unique root: 1 - |gamma|/|beta| = {margin.value:.3g} "
-                           "(must be > 0; docs/model.md §2)")
+                           f"cannot start: in the state after step {n - 1} the plane-stress condition has no unique "
+                           f"root, 1 - |gamma|/|beta| = {margin.value:.3g} (must be > 0; docs/model.md §2)")
         if self._cold_next or not self.warm_start:
             self.problem.reset_unknowns()
         result = self.problem.solve(f"step {n}")
@@ -267,6 +268,7 @@ class LoadStepDriver:
         path = self.history.path_of(where, self.comm)
         shown = path[-3:]
         trail = "; ".join(f"step {r['step']}: tr sigma {r['trace_kpa']:.4g} kPa, e {r['void_ratio']:.4g}, "
-                          f"tr D/(d/b) {r['trace_d_over_d']:+.3g}" for r in shown)
+                          f"tr D/(d/b) {r['trace_d_over_d']:+.3g}, margin {r['plane_stress_margin']:.3g}"
+                          for r in shown)
         raise InadmissibleStateError(f"step {n}: {what} at (x1, x2) = ({x1:.4f}, {x2:.4f}) (there, {trail})",
                                      point=(x1, x2), path=path, quantity=quantity)

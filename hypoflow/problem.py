@@ -328,7 +328,7 @@ class CoreProblem:
         core's perimeter that are open (T_n = 0) and slipping (|T_τ| at the bound), and more (see
         :meth:`FrictionalWall.report`); for the bonded core the fractions are None."""
         numbers = dict.fromkeys(INTERFACE_KEYS) if self.wall is None else self.wall.report()
-        return {"core": self.core, "wall_friction_deg": self.wall_friction_deg, **numbers}
+        return {"core": self.core if self.has_core else None, "wall_friction_deg": self.wall_friction_deg, **numbers}
 
     def promote_interface(self) -> None:
         """After a promoted step (collective): the wall's traction and opening become those at the

@@ -105,6 +105,10 @@ def run(p: CaseParameters, controls: RunControls, out: Path, restart: Path | Non
     target.check()
     if source is not None:
         source_store = CheckpointStore.open(source, comm, step=restart_step)  # checked before any read
+        if controls.steps <= source_store.last_step and controls.cycles is not None:
+            raise InputError(f"cycles = {controls.cycles:g} makes {controls.steps} steps, not more than the "
+                             f"{source_store.last_step} of the checkpoint in {source}: cycles count from the start "
+                             "of the run", "cycles")
         if controls.steps <= source_store.last_step:
             raise InputError(f"steps must be > {source_store.last_step}, the step of the checkpoint in {source} "
                              f"(got {controls.steps})", "steps")
@@ -148,7 +152,7 @@ def run(p: CaseParameters, controls: RunControls, out: Path, restart: Path | Non
 def _resume_command(partial: Path, out: Path, controls: RunControls) -> str:
     """The command that continues this run, quoted for a shell, from any directory."""
     words = ["hypoflow", "run", "--restart", str(Path(partial).resolve()), "--out", str(Path(out).resolve()),
-             "--steps", str(controls.steps)]
+             *(["--steps", str(controls.steps)] if controls.cycles is None else ["--cycles", repr(controls.cycles)])]
     if controls.checkpoint_every != RunControls.checkpoint_every:
         words += ["--checkpoint-every", str(controls.checkpoint_every)]
     if controls.steady_tol is not None:
@@ -230,11 +234,15 @@ def _summary(driver: LoadStepDriver, controls: RunControls, records: list[dict],
     good step in the step log, not recomputed."""
     p = driver.parameters
     if stopped in ("error", "interrupted") or not records:
+        geometry = driver.problem.geometry
         summary = {"a_over_b": p.a_over_b, "r_over_b": p.r_over_b, "medium": p.medium,
-                   "l_over_b": p.l_over_b if p.medium == "hypoplastic" else None, "loading": p.loading,
-                   "h": p.h, "d": p.d, "dofs": driver.problem.dofs, "ranks": driver.comm.size,
-                   "core": p.core, "wall_friction_deg": p.wall_friction_deg}
-        if records:
+                   "l_over_b": p.l_over_b if p.medium == "hypoplastic" else None,
+                   "initial": p.initial if p.medium == "hypoplastic" else None,
+                   "sigma33_kpa": p.sigma33_kpa if p.medium == "hypoplastic" else None, "loading": p.loading,
+                   "h": p.h, "h_core": geometry.core_size, "d": p.d, "perimeter": geometry.perimeter,
+                   "dofs": driver.problem.dofs, "cells": driver.mesh.topology.index_map(2).size_global,
+                   "ranks": driver.comm.size, "core": p.core, "wall_friction_deg": p.wall_friction_deg}
+        if records and driver.problem.has_core:
             summary.update({key: records[-1][key] for key in ("reduction_coefficient", "lag_deg_per_cycle", "omega",
                                                               "slip_fraction", "open_fraction")})
     else:
@@ -255,7 +263,8 @@ def _summary(driver: LoadStepDriver, controls: RunControls, records: list[dict],
         core_angle_relative_deg=_relative_core_angles(records, steps_per_cycle) if driver.problem.has_core else None,
         track_points=len(tracking.start) if tracking is not None else None,
         steadiness_history=[r["steadiness_max"] for r in records],
-        reduction_coefficient_history=[r["reduction_coefficient"] for r in records],
+        reduction_coefficient_history=([r["reduction_coefficient"] for r in records]
+                                       if driver.problem.has_core else None),
         void_ratio_min=last.get("void_ratio_min"), void_ratio_max=last.get("void_ratio_max"),
         trace_abs_min_kpa=last.get("trace_abs_min_kpa"), restarted_from=str(restart) if restart else None,
     )

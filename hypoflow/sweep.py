@@ -61,9 +61,10 @@ def sweep_rows(a_over_b: Sequence[float], r_over_b: Sequence[float], base: dict,
             else:
                 s = case.summary
                 case.problem.destroy()
-                row.update({k: s[k] for k in ("medium", "l_over_b", "loading", "reduction_coefficient",
-                                              "lag_deg_per_cycle", "newton_iterations", "steadiness_max",
-                                              "steadiness_median", "dofs", "ranks", "wall_s")}, error=None)
+                row.update({k: s[k] for k in ("medium", "l_over_b", "loading", "core", "wall_friction_deg",
+                                              "reduction_coefficient", "lag_deg_per_cycle", "newton_iterations",
+                                              "steadiness_max", "steadiness_median", "slip_fraction",
+                                              "open_fraction", "dofs", "ranks", "wall_s")}, error=None)
             if sub.rank == 0:
                 mine.append(row)
     finally:
@@ -88,4 +89,6 @@ def run_sweep(out: Path, a_over_b: Sequence[float], r_over_b: Sequence[float], b
 def _write_sweep(rows: list[dict], base: dict, partial: Path) -> None:
     write_table(rows, partial, "sweep")
     medium = base.get("medium", "hypoplastic") + (f", l/b = {base['l_over_b']:g}" if base.get("l_over_b") else "")
+    if base.get("core") == "frictional":
+        medium += f", frictional core δ = {base['wall_friction_deg']:g}°"
     plot_sweep(rows, partial / "sweep.png", f"k(a/b, r/b): {medium}, h = {base.get('h', 0.1):g}")

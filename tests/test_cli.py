@@ -134,6 +134,9 @@ def test_run_stops_when_steady(tmp_path) -> None:
     assert run.returncode == 0, run.stderr
     result = json.loads(run.stdout)
     assert result["stopped"] == "steady" and result["steps"] == 1
+    # no core: no ω, k, lag or core angle (not the 0 and 360° they would compute to)
+    assert all(result[key] is None for key in ("omega", "reduction_coefficient", "lag_deg_per_cycle", "core",
+                                               "core_angle_relative_deg", "reduction_coefficient_history"))
 
 
 def test_run_restart_must_match_checkpoint(tmp_path) -> None:

@@ -81,3 +81,34 @@ def test_a_stop_names_the_point_and_its_path(tmp_path) -> None:
 def test_bad_cycles_and_tracking(tmp_path, args, name) -> None:
     line = assert_one_line_error(hypoflow("run", *COARSE, *args, "--out", "x", cwd=tmp_path), name)
     assert not (tmp_path / "x").exists() and not (tmp_path / "x.partial").exists(), line
+
+
+def test_a_long_run_keeps_its_newest_checkpoints(tmp_path) -> None:
+    """Each checkpoint holds the step log up to its step: a run keeps the newest KEEP_CHECKPOINTS
+    (listed in the manifest, the others removed), and restarts from the newest."""
+    from hypoflow.checkpoint import KEEP_CHECKPOINTS
+
+    steps = KEEP_CHECKPOINTS + 2
+    run = hypoflow("run", *COARSE, "--medium", "viscous", "--steps", str(steps), "--checkpoint-every", "1",
+                   "--out", "run", "--json", cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    checkpoints = tmp_path / "run" / "checkpoints"
+    kept = json.loads((checkpoints / "manifest.json").read_text())["checkpoints"]
+    assert kept == list(range(steps - KEEP_CHECKPOINTS + 1, steps + 1))
+    assert sorted(p.name for p in checkpoints.glob("step_*")) == [f"step_{s:06d}" for s in kept]
+    more = hypoflow("run", "--steps", str(steps + 1), "--restart", "run", "--out", "more", "--json", cwd=tmp_path)
+    assert more.returncode == 0, more.stderr
+    assert json.loads(more.stdout)["steps"] == steps + 1
+
+
+def test_restart_in_cycles(tmp_path) -> None:
+    """--cycles counts from the start of the run: too few is refused naming --cycles; the message
+    of a stopped cycles run continues it with --cycles."""
+    assert hypoflow("run", *COARSE, "--steps", "3", "--out", "run", "--json", cwd=tmp_path).returncode == 0
+    line = assert_one_line_error(hypoflow("run", "--cycles", "0.001", "--restart", "run", "--out", "more",
+                                          cwd=tmp_path), "--cycles")
+    assert "count from the start" in line and not (tmp_path / "more").exists()
+    done = hypoflow("run", "--cycles", "0.008", "--restart", "run", "--out", "more", "--json", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    s = json.loads(done.stdout)
+    assert s["steps"] == math.ceil(0.008 * s["steps_per_cycle"]) and s["stopped"] == "cycles" and s["cycles"] == 0.008

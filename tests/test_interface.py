@@ -204,3 +204,13 @@ def test_serial_equals_two_ranks_frictional(tmp_path) -> None:
     assert parallel["reduction_coefficient"] == pytest.approx(serial["reduction_coefficient"], rel=1e-10)
     for key in ("slip_fraction", "open_fraction", "wall_inadmissible_start_fraction"):
         assert parallel[key] == pytest.approx(serial[key], abs=1e-12), key
+
+
+def test_sweep_rows_carry_the_interface(tmp_path) -> None:
+    """A frictional sweep says so in every row, with the wall's fractions (a bonded one: None)."""
+    run = hypoflow("sweep", "--h", "0.3", "--a-over-b", "1.1", "--r-over-b", "0.21", "--core", "frictional",
+                   "--wall-friction-deg", "30", "--out", "sweep", "--json", cwd=tmp_path, timeout=300)
+    assert run.returncode == 0, run.stderr
+    (row,) = json.loads((tmp_path / "sweep" / "sweep.json").read_text())
+    assert row["core"] == "frictional" and row["wall_friction_deg"] == 30
+    assert 0 < row["slip_fraction"] < 1 and row["open_fraction"] == 0

@@ -145,6 +145,7 @@ class LoadStepDriver:
         self._positions = dolfinx.fem.Function(V, name="positions")
         self.step_index = 0
         self.last: StepResult | None = None
+        self.last_interface: dict | None = None  # the frictional wall's report of the last step
         #: whether a step may start from the last one's unknowns (the scheme's choice; a benchmark
         #: may set it to measure the warm start apart from the kept factorisation)
         self.warm_start = p.newton_scheme == "reuse"
@@ -210,7 +211,7 @@ class LoadStepDriver:
     def _step(self, n: int) -> dict:
         if self.state is not None:
             margin = self.increment.least(self.margin)
-            if margin.value <= 0:
+            if not margin.value > 0:  # NaN too
                 self._stop(n, margin, "plane_stress_margin",
                            f"cannot start: in the state after step {n - 1} the plane-stress condition has no unique "
                            f"root, 1 - |gamma|/|beta| = {margin.value:.3g} (must be > 0; docs/model.md §2)")
@@ -231,8 +232,10 @@ class LoadStepDriver:
                                        p.d / self.problem.geometry.b, self.comm)
             trace_d = self.increment.trace_d()
             if self.problem.wall is not None:
+                # before the promotion: afterwards the wall's t⁰ holds this step's traction already
                 wall = self.problem.interface_report()
                 record.update(slip_fraction=wall["slip_fraction"], open_fraction=wall["open_fraction"])
+                self.last_interface = wall
             self.increment.promote()
             self.problem.promote_interface()  # the wall's traction and opening (docs/model.md §9)
             if self.wall_state is not None:

@@ -406,7 +406,7 @@ class FrictionalWall:
         if not newton.is_zero():
             # a warm start (the last step's answer, :mod:`hypoflow.solver`) is near this step's:
             # straight at the target γ₀; the ladder from zero if that fails
-            total = NewtonReport(0)
+            total = NewtonReport(0, cold=False)
             try:
                 return self._ladder(what, [self.gamma0_target], total)
             except ConvergenceError:
@@ -431,6 +431,7 @@ class FrictionalWall:
                     # stage's (relative to the step's load), not relative to their own start
                     newton.atol = max(atol, newton.rtol * stage.residuals[0])
                 total.iterations += stage.iterations
+                total.linear_iterations += stage.linear_iterations
                 total.residuals += stage.residuals
                 total.reason = stage.reason
         finally:

@@ -157,7 +157,7 @@ def _resume_command(partial: Path, out: Path, controls: RunControls) -> str:
         words += ["--checkpoint-every", str(controls.checkpoint_every)]
     if controls.steady_tol is not None:
         words += ["--steady-tol", f"{controls.steady_tol:g}"]
-    if controls.series_every != RunControls.series_every:
+    if controls.series_every != RunControls.series_every or controls.cycles is not None:
         words += ["--series-every", str(controls.series_every)]
     return shlex.join(words)
 
@@ -170,7 +170,10 @@ def _advance(driver: LoadStepDriver, controls: RunControls, store: CheckpointSto
     continues the run, and the error carries ``summary_of("error" | "interrupted")``, which is also
     written.  After a restart the series continue those in ``earlier`` (:class:`TimeSeries`)."""
     series = TimeSeries(driver, partial, earlier)
-    series.write(driver.step_index)
+    if earlier is None or driver.step_index % controls.series_every == 0:
+        # after a restart the earlier series has the checkpoint's step only if it was a frame
+        # there: a frame the uninterrupted run has not would be a step with Δu = 0
+        series.write(driver.step_index)
     bar = _progress(controls.steps, driver.step_index, progress)
     stopped = "steps" if controls.cycles is None else "cycles"
     try:
@@ -248,6 +251,8 @@ def _summary(driver: LoadStepDriver, controls: RunControls, records: list[dict],
     else:
         points = driver.state.points if driver.state is not None else None
         summary, _ = summarise(p, driver.problem, driver.last, ellipticity_points=points)
+        if driver.last_interface is not None:  # the wall as the last step left it, not recomputed
+            summary.update(driver.last_interface)
     last = records[-1] if records else {}
     # the steadiness of the last step is that of its increment about the state *before* it was
     # promoted (the step log's value); recomputed now it would mix the new state and the old Δu

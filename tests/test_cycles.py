@@ -42,9 +42,19 @@ def test_cycles_track_points_and_the_core_angle(tmp_path) -> None:
 
 
 def test_series_every(tmp_path) -> None:
+    """Frames every K steps and at the last; a restart from a checkpoint between frames adds none
+    (the series is the uninterrupted run's)."""
     run = hypoflow("run", *COARSE, "--steps", "5", "--series-every", "2", "--out", "run", "--json", cwd=tmp_path)
     assert run.returncode == 0, run.stderr
     assert series_steps(tmp_path / "run" / "displacement.bp") == [0.0, 2.0, 4.0, 5.0]
+    whole = hypoflow("run", *COARSE, "--steps", "4", "--series-every", "3", "--checkpoint-every", "2", "--out",
+                     "whole", "--json", cwd=tmp_path)
+    assert whole.returncode == 0, whole.stderr
+    again = hypoflow("run", "--steps", "4", "--series-every", "3", "--restart", "whole", "--restart-step", "2",
+                     "--out", "again", "--json", cwd=tmp_path)
+    assert again.returncode == 0, again.stderr
+    for name in ("whole", "again"):
+        assert series_steps(tmp_path / name / "displacement.bp") == [0.0, 3.0, 4.0], name
 
 
 def test_a_stop_names_the_point_and_its_path(tmp_path) -> None:

@@ -182,6 +182,9 @@ def test_run_with_the_frictional_core_and_its_restart(tmp_path) -> None:
     k = s["reduction_coefficient_history"]
     assert k[0] == pytest.approx(single["reduction_coefficient"], rel=1e-12)
     assert s["core"] == "frictional" and 0 < s["slip_fraction"] < 1 and s["sigma33_drift"] <= 1e-8
+    # the summary's wall is the last step's, as the step log has it (not recomputed after promotion)
+    log = json.loads((tmp_path / "whole" / "steps.json").read_text())
+    assert s["slip_fraction"] == log[-1]["slip_fraction"] and s["open_fraction"] == log[-1]["open_fraction"]
     # the same checkpoint steps: a step after a checkpoint starts Newton from zero, as a restart does
     again = hypoflow("run", "--steps", "3", "--checkpoint-every", "1", "--restart", "whole", "--restart-step", "1",
                      "--out", "again", "--json", cwd=tmp_path, timeout=300)

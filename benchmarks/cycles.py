@@ -32,19 +32,9 @@ CONFIGURATIONS: dict[str, list[str]] = {
     "bonded-l0.05-d0.0025": ["--l-over-b", "0.05", "--d", "0.0025"],
     "bonded-l0.05-d0.01": ["--l-over-b", "0.05", "--d", "0.01"],
     "no-core-l0.05": ["--l-over-b", "0.05", "--r-over-b", "none"],
+    **{f"frictional{delta}-l{l_over_b}": ["--l-over-b", l_over_b, "--core", "frictional", "--wall-friction-deg", delta]
+       for l_over_b in ("0.05", "0.02") for delta in ("20", "30", "40")},
 }
-
-
-def frictional(names: list[str]) -> None:
-    """The frictional core's rows, when this hypoflow has one (`run --core frictional`)."""
-    help_text = subprocess.run([sys.executable, "-m", "hypoflow", "run", "--help"], capture_output=True,
-                               text=True).stdout
-    if "--wall-friction-deg" not in help_text:
-        return
-    for l_over_b in ("0.05", "0.02"):
-        for delta in ("20", "30", "40"):
-            CONFIGURATIONS[f"frictional{delta}-l{l_over_b}"] = ["--l-over-b", l_over_b, "--core", "frictional",
-                                                               "--wall-friction-deg", delta]
 
 
 def run_one(name: str, options: list[str], cycles: float, d: float, extra: list[str]) -> dict:
@@ -83,7 +73,6 @@ def main() -> None:
     parser.add_argument("--d", type=float, default=0.005)
     parser.add_argument("--only", nargs="*", default=None, help="configuration names")
     args, extra = parser.parse_known_args()
-    frictional(list(CONFIGURATIONS))
     names = args.only or list(CONFIGURATIONS)
     rows = [run_one(name, CONFIGURATIONS[name], args.cycles, args.d, extra) for name in names]
     print(f"\nd = {args.d:g}, up to {args.cycles:g} cycles\n")

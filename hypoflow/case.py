@@ -21,7 +21,8 @@ from hypoflow.problem import CoreProblem, Loading, StepResult
 from hypoflow.solver import DEFAULT_NEWTON_SCHEME, check_newton_scheme
 from hypoflow.steady import check_sigma33_kpa, check_steady_a_over_b, paper_initial_state, solve_steady_state
 
-__all__ = ["STUDY_CASES", "CaseParameters", "SolvedCase", "initial_state", "make_problem", "solve_case", "summarise"]
+__all__ = ["STUDY_CASES", "CaseParameters", "SolvedCase", "case_keys", "initial_state", "make_problem", "solve_case",
+           "summarise"]
 
 #: The cases of the study (docs/model.md §6): name → (a/b, r/b), b = 1.
 STUDY_CASES: dict[str, tuple[float, float]] = {"A": (1.1, 0.21), "B": (1.3, 0.21), "C": (1.1, 0.4)}
@@ -140,6 +141,19 @@ def make_problem(
                        newton_scheme=p.newton_scheme, core=p.core, wall_friction_deg=p.wall_friction_deg, **wall)
 
 
+def case_keys(p: CaseParameters, problem: CoreProblem) -> dict:
+    """The keys of a summary that say which case was computed on what (collective: the cells)."""
+    hypoplastic = p.medium == "hypoplastic"
+    return {
+        "a_over_b": p.a_over_b, "r_over_b": p.r_over_b, "medium": p.medium,
+        "l_over_b": p.l_over_b if hypoplastic else None, "initial": p.initial if hypoplastic else None,
+        "sigma33_kpa": p.sigma33_kpa if hypoplastic else None, "loading": p.loading, "h": p.h,
+        "h_core": problem.geometry.core_size, "d": p.d, "perimeter": problem.geometry.perimeter,
+        "dofs": problem.dofs, "cells": problem.mesh.topology.index_map(2).size_global,
+        "ranks": problem.mesh.comm.size,
+    }
+
+
 def summarise(
     p: CaseParameters, problem: CoreProblem, result: StepResult, ellipticity_points: np.ndarray | None = None
 ) -> tuple[dict, EllipticityMap | None]:
@@ -147,23 +161,12 @@ def summarise(
     ``core_moment`` needs the stress on the core's facets: it is None when the state is a
     quadrature field (``ellipticity_points`` given), which lives at cell points only."""
     mesh, comm = problem.mesh, problem.mesh.comm
-    geometry = problem.geometry
     summary = {
-        "a_over_b": p.a_over_b,
-        "r_over_b": p.r_over_b,
-        "medium": p.medium,
-        "l_over_b": p.l_over_b if p.medium == "hypoplastic" else None,
-        "initial": p.initial if p.medium == "hypoplastic" else None,
-        "loading": p.loading,
-        "h": p.h,
-        "h_core": geometry.core_size,
+        **case_keys(p, problem),
         # without a core there is no ω, k or lag (None, not the 0 and 360° they would compute to)
         "reduction_coefficient": result.reduction_coefficient if problem.has_core else None,
         "lag_deg_per_cycle": result.lag_deg_per_cycle if problem.has_core else None,
         "omega": result.omega if problem.has_core else None,
-        "sigma33_kpa": p.sigma33_kpa if p.medium == "hypoplastic" else None,
-        "d": p.d,
-        "perimeter": geometry.perimeter,
         "newton_iterations": result.newton.iterations,
         "newton_residuals": result.newton.residuals,
         "converged": result.newton.converged,
@@ -172,9 +175,6 @@ def summarise(
         "ellipticity_lost_fraction": None,
         "core_moment": problem.core_moment() if ellipticity_points is None or p.medium != "hypoplastic" else None,
         **problem.interface_report(),
-        "dofs": problem.dofs,
-        "cells": mesh.topology.index_map(2).size_global,
-        "ranks": comm.size,
     }
     ellipticity = None
     if p.medium == "hypoplastic":

@@ -18,9 +18,8 @@ import dolfinx
 import ufl
 
 from hypoflow.algebra import UFL
-from hypoflow.model import HypoplasticParameters, strain_rate_norm, strain_rate_norm_squared
-from hypoflow.plane import (HomogeneousState, condensed_d33, kinematics, plane_stress_coefficients,
-                            plane_stress_margin, stress_increment)
+from hypoflow.model import HypoplasticParameters, strain_rate_norm
+from hypoflow.plane import HomogeneousState, kinematics, plane_stress_margin, plane_stress_root, stress_increment
 
 __all__ = ["Hypoplastic", "Medium", "Viscous"]
 
@@ -93,12 +92,7 @@ class Hypoplastic:
     def d33(self, grad_du: Any, extras: Sequence[Any]) -> Any:
         """Δε33 from ``Δσ33 = 0`` at the point (docs/model.md §2, Eqs. 2.1–2.2): with λ given the
         condition is linear, ``Δε33 = −(α + γλ)/β``; with the local ‖D‖ it is the closed-form root."""
-        alpha, beta, gamma = plane_stress_coefficients(self.sigma, self.e, grad_du, self.params, UFL)
-        lam = self.norm_field(extras)
-        if lam is not None:
-            return -(alpha + gamma * lam) / beta
-        q = strain_rate_norm_squared(kinematics(grad_du, 0.0, UFL)[0], UFL, self.delta)
-        return condensed_d33(alpha, beta, gamma, q, UFL)
+        return plane_stress_root(self.sigma, self.e, grad_du, self.params, UFL, self.delta, self.norm_field(extras))
 
     def plane_stress_margin(self) -> Any:
         """``1 − |γ|/|β|`` of the state (UFL): > 0 where Δσ33 = 0 has one root (docs/model.md §2)."""

@@ -32,6 +32,7 @@ __all__ = [
     "plane_stress_coefficients",
     "plane_stress_d33",
     "plane_stress_margin",
+    "plane_stress_root",
     "sampled_min_det",
     "stress_increment",
     "stress_tensor",
@@ -137,6 +138,18 @@ def plane_stress_margin(sigma: Any, e: Any, params: HypoplasticParameters, alg: 
     return 1 - abs(gamma) / abs(beta)
 
 
+def plane_stress_root(sigma: Any, e: Any, L: Any, params: HypoplasticParameters, alg: Algebra,
+                      delta: float = 0.0, norm: Any = None) -> Any:
+    """``Δε33`` with ``Δσ33 = 0`` for the in-plane gradient ``L`` (docs/model.md §2, Eqs. 2.1–2.2),
+    for either algebra: the closed-form root with the local ‖D‖, or, with ``norm`` (the nonlocal
+    λ) in place of ‖D‖, the root of the then linear condition, ``−(α + γλ)/β``."""
+    alpha, beta, gamma = plane_stress_coefficients(sigma, e, L, params, alg)
+    if norm is not None:
+        return -(alpha + gamma * norm) / beta
+    q = strain_rate_norm_squared(kinematics(L, 0.0, alg)[0], alg, delta)
+    return condensed_d33(alpha, beta, gamma, q, alg)
+
+
 def plane_stress_d33(
     state: HomogeneousState,
     L: np.ndarray,
@@ -144,13 +157,11 @@ def plane_stress_d33(
     delta: float = 0.0,
 ) -> float:
     """The ``Δε33`` that makes ``Δσ33 = 0`` for the in-plane gradient ``L`` (docs/model.md §2),
-    by :func:`condensed_d33`, the same condensation the variational forms use."""
+    by :func:`plane_stress_root`, the condensation the variational forms use."""
     sigma = state.tensor()
     if plane_stress_margin(sigma, state.void_ratio, params, NUMPY) <= 0:
         raise ConvergenceError("plane-stress condition Δσ33 = 0: no unique root in this state (|β| ≤ |γ|)")
-    alpha, beta, gamma = plane_stress_coefficients(sigma, state.void_ratio, L, params, NUMPY)
-    q = strain_rate_norm_squared(kinematics(L, 0.0, NUMPY)[0], NUMPY, delta)
-    return float(condensed_d33(alpha, beta, gamma, q, NUMPY))
+    return float(plane_stress_root(sigma, state.void_ratio, L, params, NUMPY, delta))
 
 
 def condensed_tangent(

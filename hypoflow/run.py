@@ -19,11 +19,11 @@ from pathlib import Path
 
 from mpi4py import MPI
 
-from hypoflow.case import CaseParameters, summarise
+from hypoflow.case import CaseParameters, case_keys, summarise
 from hypoflow.checkpoint import CheckpointStore, find_checkpoints
 from hypoflow.driver import LoadStepDriver, RunControls
 from hypoflow.collective import on_rank0
-from hypoflow.figures import plot_run_core_angle
+from hypoflow.figures import plot_run_core_angle, run_core_angles_deg
 from hypoflow.errors import HypoflowError, InadmissibleStateError, InputError, Interrupted
 from hypoflow.geometry import build_mesh
 from hypoflow.interrupt import StopBetweenSteps
@@ -237,14 +237,8 @@ def _summary(driver: LoadStepDriver, controls: RunControls, records: list[dict],
     good step in the step log, not recomputed."""
     p = driver.parameters
     if stopped in ("error", "interrupted") or not records:
-        geometry = driver.problem.geometry
-        summary = {"a_over_b": p.a_over_b, "r_over_b": p.r_over_b, "medium": p.medium,
-                   "l_over_b": p.l_over_b if p.medium == "hypoplastic" else None,
-                   "initial": p.initial if p.medium == "hypoplastic" else None,
-                   "sigma33_kpa": p.sigma33_kpa if p.medium == "hypoplastic" else None, "loading": p.loading,
-                   "h": p.h, "h_core": geometry.core_size, "d": p.d, "perimeter": geometry.perimeter,
-                   "dofs": driver.problem.dofs, "cells": driver.mesh.topology.index_map(2).size_global,
-                   "ranks": driver.comm.size, "core": p.core, "wall_friction_deg": p.wall_friction_deg}
+        summary = {**case_keys(p, driver.problem), "core": p.core if driver.problem.has_core else None,
+                   "wall_friction_deg": p.wall_friction_deg}
         if records and driver.problem.has_core:
             summary.update({key: records[-1][key] for key in ("reduction_coefficient", "lag_deg_per_cycle", "omega",
                                                               "slip_fraction", "open_fraction")})
@@ -281,11 +275,10 @@ def _relative_core_angles(records: list[dict], steps_per_cycle: float) -> dict |
     turned by each step's own ω (evolving) and by the first step's ω frozen (the paper's picture)."""
     if not records:
         return None
-    steps = records[-1]["step"]
-    boundary = 2 * math.pi * steps / steps_per_cycle
-    first = records[0]["omega"] if records[0]["step"] == 1 else None
-    return {"evolving": math.degrees(sum(r["omega"] for r in records) - boundary) if first is not None else None,
-            "frozen_first_step": math.degrees(steps * first - boundary) if first is not None else None}
+    if records[0]["step"] != 1:  # a step log that does not start at step 1
+        return {"evolving": None, "frozen_first_step": None}
+    _, evolving, frozen = run_core_angles_deg(records, steps_per_cycle)
+    return {"evolving": float(evolving[-1]), "frozen_first_step": float(frozen[-1])}
 
 
 def _write_partial_results(records: list[dict], summary: dict, partial: Path) -> None:

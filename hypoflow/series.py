@@ -70,10 +70,12 @@ class TimeSeries:
         self.earlier = None if earlier is None else Path(earlier)
         self.restart_step = driver.step_index
         outputs = [("displacement.bp", [driver.u, driver.du])]
-        self._projection = None
-        if driver.state is not None:
-            self._projection = StateProjection(driver.state)
-            outputs.append(("state.bp", [self._projection.sigma_kpa, self._projection.void_ratio]))
+        self._projection = None  # this series' own DG1 image of the state, to update at each frame
+        image = driver.wall_state  # the frictional wall's: the driver keeps it current after each step
+        if driver.state is not None and image is None:
+            image = self._projection = StateProjection(driver.state)
+        if image is not None:
+            outputs.append(("state.bp", [image.sigma_kpa, image.void_ratio]))
         self._names = [name for name, _ in outputs]
         self._earlier: dict[str, Path] = {}
         warnings = None

@@ -3,7 +3,7 @@
 Lavrikov (2002) with the hypoplastic law of Kolymbas, Herle and von Wolffersdorff (1995); the
 physics and its conventions are in ``docs/model.md``.
 
-The law and its homogeneous states: :mod:`~hypoflow.algebra`, :mod:`~hypoflow.model` (Eqs. 3–5),
+The law and its homogeneous states: :mod:`~hypoflow.algebra`, :mod:`~hypoflow.laws` (Eqs. 3–5 and docs/model.md §10),
 :mod:`~hypoflow.plane` (plane reduction, tangent), :mod:`~hypoflow.kepler`, :mod:`~hypoflow.steady`
 (Eq. 14).  The load step: :mod:`~hypoflow.geometry`, :mod:`~hypoflow.media`,
 :mod:`~hypoflow.problem`, :mod:`~hypoflow.solver`, :mod:`~hypoflow.case`.  Load steps in time:

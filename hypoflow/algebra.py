@@ -1,6 +1,6 @@
 """The few tensor operations that the constitutive law is written against.
 
-The hypoplastic law (:mod:`hypoflow.model`) is defined once, as a function of an
+Each constitutive law (:mod:`hypoflow.laws`) is defined once, as a function of an
 :class:`Algebra`.  With :data:`UFL` it builds a UFL expression for variational forms; with
 :data:`NUMPY` it evaluates homogeneous states on 3×3 arrays.  The NumPy algebra accepts complex
 arrays, so derivatives of the law are taken by the complex step (exact to round-off) from the
@@ -28,6 +28,7 @@ class Algebra:
     dot: Callable[[Any, Any], Any]
     sqrt: Callable[[Any], Any]
     ln: Callable[[Any], Any]
+    exp: Callable[[Any], Any]
     sign: Callable[[Any], Any]
     identity: Callable[[], Any]
     as_matrix: Callable[[Any], Any]
@@ -39,6 +40,7 @@ UFL = Algebra(
     dot=ufl.dot,
     sqrt=ufl.sqrt,
     ln=ufl.ln,
+    exp=ufl.exp,
     sign=ufl.sign,
     identity=lambda: ufl.Identity(3),
     as_matrix=ufl.as_matrix,
@@ -50,6 +52,7 @@ NUMPY = Algebra(
     dot=np.matmul,
     sqrt=np.sqrt,
     ln=np.log,
+    exp=np.exp,
     sign=np.sign,
     identity=lambda: np.eye(3),
     as_matrix=np.array,

@@ -4,8 +4,7 @@ Two interfaces: ``bonded`` (the paper's Eq. 9: the wall moves with the core) and
 unilateral contact with Coulomb friction, angle δ, between the medium and the core turning by ω,
 imposed by Nitsche's method (θ = 0 variant) and solved by the same (semismooth) Newton as the
 medium.  This module holds the law once, as UFL: the contact traction of a trial traction and a
-relative increment (:func:`wall_traction`), the penalty scale (:func:`stiffness_scale_mpa`), and
-the checks of the input (:func:`check_interface`).  :mod:`hypoflow.problem` builds the forms
+relative increment (:func:`wall_traction`), and the checks of the input (:func:`check_interface`).  :mod:`hypoflow.problem` builds the forms
 with it.
 
 Everything is measured against the *total* traction of the wall, that of the current state plus
@@ -21,10 +20,9 @@ from typing import Any, Literal
 import ufl
 
 from hypoflow.errors import InputError, check_range
-from hypoflow.model import HypoplasticParameters
 
 __all__ = ["CORE_INTERFACES", "NITSCHE_GAMMA0", "NITSCHE_GAMMA0_START", "gamma0_ladder", "CoreInterface", "WallTraction", "check_interface",
-           "check_wall_friction_deg", "stiffness_scale_mpa", "wall_traction"]
+           "check_wall_friction_deg", "wall_traction"]
 
 CoreInterface = Literal["bonded", "frictional"]
 CORE_INTERFACES: tuple[str, ...] = ("bonded", "frictional")
@@ -71,13 +69,6 @@ def check_interface(core: str, wall_friction_deg: float | None, medium: str, has
         raise InputError("wall_friction_deg is required with core 'frictional', in (0, 90) degrees",
                          "wall_friction_deg")
     return check_wall_friction_deg(wall_friction_deg)
-
-
-def stiffness_scale_mpa(trace_sigma_mpa: float, params: HypoplasticParameters) -> float:
-    """``E = |C1 tr σ|`` (MPa, Eq. 9.7): the modulus of the term of Eq. (3) linear in D (twice a
-    shear modulus), the law's stiffness at the pressure of the state; the back stress is left
-    out (|3s| is about 1e-3 of |tr σ| at the steady state of the study)."""
-    return abs(params.C1 * trace_sigma_mpa)
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ viscous liquid its pressure with incompressibility.  The hypoplastic medium's ou
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from collections.abc import Sequence
 from typing import Any, Protocol
 
@@ -18,7 +18,7 @@ import dolfinx
 import ufl
 
 from hypoflow.algebra import UFL
-from hypoflow.model import HypoplasticParameters, strain_rate_norm
+from hypoflow.laws import Law, default_law, strain_rate_norm
 from hypoflow.plane import HomogeneousState, kinematics, plane_stress_margin, plane_stress_root, stress_increment
 
 __all__ = ["Hypoplastic", "Medium", "Viscous"]
@@ -43,7 +43,7 @@ def _in_plane(A: Any) -> Any:
 
 @dataclass
 class Hypoplastic:
-    """The hypoplastic law of :mod:`hypoflow.model` about the state (σ, e), unchanged.
+    """A hypoplastic law of :mod:`hypoflow.laws` (KHW-1995 by default) about the state (σ, e), unchanged.
 
     ``sigma`` is the 3×3 initial stress and ``e`` the void ratio (UFL: Constants or Functions,
     MPa); ``delta`` regularises ‖D‖ (docs/model.md §1).  Δε33 is the closed-form root of
@@ -61,7 +61,7 @@ class Hypoplastic:
     e: Any
     delta: float
     length: float = 0.0
-    params: HypoplasticParameters = HypoplasticParameters()
+    law: Law = field(default_factory=default_law)
     name: str = "hypoplastic"
 
     @classmethod
@@ -92,15 +92,15 @@ class Hypoplastic:
     def d33(self, grad_du: Any, extras: Sequence[Any]) -> Any:
         """Δε33 from ``Δσ33 = 0`` at the point (docs/model.md §2, Eqs. 2.1–2.2): with λ given the
         condition is linear, ``Δε33 = −(α + γλ)/β``; with the local ‖D‖ it is the closed-form root."""
-        return plane_stress_root(self.sigma, self.e, grad_du, self.params, UFL, self.delta, self.norm_field(extras))
+        return plane_stress_root(self.sigma, self.e, grad_du, self.law, UFL, self.delta, self.norm_field(extras))
 
     def plane_stress_margin(self) -> Any:
         """``1 − |γ|/|β|`` of the state (UFL): > 0 where Δσ33 = 0 has one root (docs/model.md §2)."""
-        return plane_stress_margin(self.sigma, self.e, self.params, UFL)
+        return plane_stress_margin(self.sigma, self.e, self.law, UFL)
 
     def increment(self, grad_du: Any, d33: Any, norm: Any = None) -> Any:
         """Full 3×3 ``Δσ`` of Eq. (7) for a given Δε33; ``norm`` replaces the local ‖D‖ when given."""
-        return stress_increment(self.sigma, self.e, grad_du, d33, self.params, UFL, self.delta, norm)
+        return stress_increment(self.sigma, self.e, grad_du, d33, self.law, UFL, self.delta, norm)
 
     def full_increment(self, grad_du: Any, extras: Sequence[Any]) -> Any:
         """Full 3×3 ``Δσ`` for ``∇Δu`` and the extra unknowns ([] or [λ]), Δε33 condensed."""

@@ -18,7 +18,7 @@ from scipy.optimize import brentq, minimize_scalar
 
 from hypoflow.algebra import NUMPY, Algebra
 from hypoflow.errors import ConvergenceError, InputError, check_finite
-from hypoflow.model import HypoplasticParameters, incremental_stress, strain_rate_norm, strain_rate_norm_squared
+from hypoflow.laws import Law, incremental_stress, strain_rate_norm, strain_rate_norm_squared
 from hypoflow.numerics import complex_step_jacobian
 
 __all__ = [
@@ -89,19 +89,19 @@ def stress_increment(
     e: Any,
     L: Any,
     d33: Any,
-    params: HypoplasticParameters,
+    law: Law,
     alg: Algebra,
     delta: float = 0.0,
     norm: Any = None,
 ) -> Any:
     """``Δσ`` (3×3) of Eq. (7) for the in-plane gradient ``L`` and ``Δε33 = d33``
-    (``norm``: see :func:`hypoflow.model.objective_stress_rate`)."""
+    (``norm``: see :meth:`hypoflow.laws.Law.objective_stress_rate`)."""
     D, W = kinematics(L, d33, alg)
-    return incremental_stress(sigma, e, D, W, params, alg, delta, norm)
+    return incremental_stress(sigma, e, D, W, law, alg, delta, norm)
 
 
 def plane_stress_coefficients(
-    sigma: Any, e: Any, L: Any, params: HypoplasticParameters, alg: Algebra
+    sigma: Any, e: Any, L: Any, law: Law, alg: Algebra
 ) -> tuple[Any, Any, Any]:
     """``(α, β, γ)`` with ``Δσ33 = α + β Δε33 + γ N`` exactly (docs/model.md §2, Eq. 2.1).
 
@@ -111,7 +111,7 @@ def plane_stress_coefficients(
     no second statement of Eq. (3) that could drift.  ``β`` and ``γ`` depend on the state only.
     """
     def s33(d33: float, norm: float) -> Any:
-        return stress_increment(sigma, e, L, d33, params, alg, 0.0, norm)[2, 2]
+        return stress_increment(sigma, e, L, d33, law, alg, 0.0, norm)[2, 2]
 
     alpha = s33(0.0, 0.0)
     return alpha, s33(1.0, 0.0) - alpha, s33(0.0, 1.0) - alpha
@@ -130,20 +130,20 @@ def condensed_d33(alpha: Any, beta: Any, gamma: Any, q: Any, alg: Algebra) -> An
     return -(alpha * beta + alg.sign(beta) * gamma * s) / (beta**2 - gamma**2)
 
 
-def plane_stress_margin(sigma: Any, e: Any, params: HypoplasticParameters, alg: Algebra) -> Any:
+def plane_stress_margin(sigma: Any, e: Any, law: Law, alg: Algebra) -> Any:
     """``1 − |γ|/|β|`` of :func:`plane_stress_coefficients`: > 0 where the plane-stress condition
     has exactly one root for every in-plane increment (docs/model.md §2).  A state only."""
     zero = alg.as_matrix([[0.0, 0.0], [0.0, 0.0]])
-    _, beta, gamma = plane_stress_coefficients(sigma, e, zero, params, alg)
+    _, beta, gamma = plane_stress_coefficients(sigma, e, zero, law, alg)
     return 1 - abs(gamma) / abs(beta)
 
 
-def plane_stress_root(sigma: Any, e: Any, L: Any, params: HypoplasticParameters, alg: Algebra,
+def plane_stress_root(sigma: Any, e: Any, L: Any, law: Law, alg: Algebra,
                       delta: float = 0.0, norm: Any = None) -> Any:
     """``Δε33`` with ``Δσ33 = 0`` for the in-plane gradient ``L`` (docs/model.md §2, Eqs. 2.1–2.2),
     for either algebra: the closed-form root with the local ‖D‖, or, with ``norm`` (the nonlocal
     λ) in place of ‖D‖, the root of the then linear condition, ``−(α + γλ)/β``."""
-    alpha, beta, gamma = plane_stress_coefficients(sigma, e, L, params, alg)
+    alpha, beta, gamma = plane_stress_coefficients(sigma, e, L, law, alg)
     if norm is not None:
         return -(alpha + gamma * norm) / beta
     q = strain_rate_norm_squared(kinematics(L, 0.0, alg)[0], alg, delta)
@@ -153,21 +153,21 @@ def plane_stress_root(sigma: Any, e: Any, L: Any, params: HypoplasticParameters,
 def plane_stress_d33(
     state: HomogeneousState,
     L: np.ndarray,
-    params: HypoplasticParameters,
+    law: Law,
     delta: float = 0.0,
 ) -> float:
     """The ``Δε33`` that makes ``Δσ33 = 0`` for the in-plane gradient ``L`` (docs/model.md §2),
     by :func:`plane_stress_root`, the condensation the variational forms use."""
     sigma = state.tensor()
-    if plane_stress_margin(sigma, state.void_ratio, params, NUMPY) <= 0:
+    if plane_stress_margin(sigma, state.void_ratio, law, NUMPY) <= 0:
         raise ConvergenceError("plane-stress condition Δσ33 = 0: no unique root in this state (|β| ≤ |γ|)")
-    return float(plane_stress_root(sigma, state.void_ratio, L, params, NUMPY, delta))
+    return float(plane_stress_root(sigma, state.void_ratio, L, law, NUMPY, delta))
 
 
 def condensed_tangent(
     state: HomogeneousState,
     L: np.ndarray,
-    params: HypoplasticParameters,
+    law: Law,
     delta: float = 0.0,
     norm_weight: float = 1.0,
 ) -> np.ndarray:
@@ -183,13 +183,13 @@ def condensed_tangent(
     spin terms only.
     """
     sigma = state.tensor()
-    d33 = plane_stress_d33(state, L, params, delta)
+    d33 = plane_stress_d33(state, L, law, delta)
     base_norm = strain_rate_norm(kinematics(L, d33, NUMPY)[0], NUMPY, delta)
 
     def increment(x: np.ndarray) -> np.ndarray:
         D, _ = kinematics(x[:4].reshape(2, 2), x[4], NUMPY)
         norm = base_norm + norm_weight * (strain_rate_norm(D, NUMPY, delta) - base_norm)
-        return stress_increment(sigma, state.void_ratio, x[:4].reshape(2, 2), x[4], params, NUMPY, delta, norm)
+        return stress_increment(sigma, state.void_ratio, x[:4].reshape(2, 2), x[4], law, NUMPY, delta, norm)
 
     _, jac = complex_step_jacobian(increment, np.append(np.ravel(L), d33))
     dsigma_dL = jac[:2, :2, :4].reshape(2, 2, 2, 2)
@@ -199,7 +199,7 @@ def condensed_tangent(
 
 
 def nonlocal_unstable_wavelength(
-    state: HomogeneousState, L: np.ndarray, params: HypoplasticParameters, delta: float = 0.0
+    state: HomogeneousState, L: np.ndarray, law: Law, delta: float = 0.0
 ) -> float:
     """The wavelength, in units of ℓ, above which the implicit-gradient tangent loses strong
     ellipticity (0 if it never does, ``inf`` if it does at every wavelength).
@@ -209,7 +209,7 @@ def nonlocal_unstable_wavelength(
     ``κℓ = √(1/w* − 1)`` and the wavelength ``2π/κ = 2πℓ / √(1/w* − 1)``.
     """
     def min_det(weight: float) -> float:
-        return ellipticity_min_det(condensed_tangent(state, L, params, delta, norm_weight=weight))[0]
+        return ellipticity_min_det(condensed_tangent(state, L, law, delta, norm_weight=weight))[0]
 
     if min_det(1.0) > 0:
         return 0.0

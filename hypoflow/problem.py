@@ -31,7 +31,7 @@ from petsc4py import PETSc
 
 from hypoflow.errors import ConvergenceError, InputError, check_range
 from hypoflow.geometry import CORE, OUTER, EllipseWithCore, outer_tangent
-from hypoflow.interface import NITSCHE_GAMMA0, CoreInterface, gamma0_ladder, check_interface, stiffness_scale_mpa, wall_traction
+from hypoflow.interface import NITSCHE_GAMMA0, CoreInterface, gamma0_ladder, check_interface, wall_traction
 from hypoflow.kepler import kepler_velocity
 from hypoflow.media import Medium
 from hypoflow.realspace import real_functionspace
@@ -376,8 +376,12 @@ class FrictionalWall:
         self.t0 = ufl.dot(self.wall_stress, n) + self.traction_change
         # Eq. (9.7), h the size of the facet's cell (its longest edge: FFCx has no CellDiameter of
         # curved cells); at the core the cells are the finest, h_core
-        self.stiffness_mpa = dolfinx.fem.Constant(mesh, stiffness_scale_mpa(float(np.trace(wall_stress)),
-                                                                            problem.medium.params))
+        # the law's modulus of the term linear in D (Eq. 9.7; KHW: |C1 tr σ|), at the wall's
+        # starting pressure and void ratio (a field's: the law's reference void ratio, a scale only)
+        trace, medium = float(np.trace(wall_stress)), problem.medium
+        e_wall = (float(medium.e.value) if isinstance(medium.e, dolfinx.fem.Constant)
+                  else medium.law.reference_void_ratio(trace))
+        self.stiffness_mpa = dolfinx.fem.Constant(mesh, medium.law.stiffness_mpa(trace, e_wall))
         self.cell_size = _cell_size(mesh)
         # Constants, not numbers in the forms: another δ or γ₀ compiles nothing new
         self.gamma0_target = float(gamma0)

@@ -7,7 +7,7 @@ with no projection between steps; a discontinuous polynomial space would smear t
 step (Δσ is a nonlinear function of the DG1 strains of P2 displacements, not a DG1 field).
 For ParaView the state is L²-projected onto DG1 (:class:`StateProjection`), output only.
 
-Units: MPa (tension positive), as in :mod:`hypoflow.model`.  By plane symmetry σ13 = σ23 = 0.
+Units: MPa (tension positive), as in :mod:`hypoflow.laws`.  By plane symmetry σ13 = σ23 = 0.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import ufl
 from mpi4py import MPI
 
 from hypoflow.media import Hypoplastic
-from hypoflow.model import void_ratio_rate
+from hypoflow.laws import void_ratio_rate
 from hypoflow.plane import HomogeneousState, kinematics, stress_tensor
 from hypoflow.algebra import UFL
 from hypoflow.problem import QUADRATURE_DEGREE, CoreProblem

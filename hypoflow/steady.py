@@ -19,7 +19,7 @@ from scipy.integrate import solve_ivp
 from hypoflow.algebra import NUMPY
 from hypoflow.errors import ConvergenceError, InputError, check_finite, check_range
 from hypoflow.kepler import kepler_velocity_gradient
-from hypoflow.model import HypoplasticParameters, back_stress
+from hypoflow.laws import Law, default_law
 from hypoflow.numerics import complex_step_jacobian
 from hypoflow.plane import (
     HomogeneousState,
@@ -76,21 +76,21 @@ def _state(x: np.ndarray, sigma33_mpa: float) -> HomogeneousState:
 
 
 def _steady_equations(
-    x: np.ndarray, sigma33_mpa: float, L: np.ndarray, params: HypoplasticParameters
+    x: np.ndarray, sigma33_mpa: float, L: np.ndarray, law: Law
 ) -> np.ndarray:
     """``(Ṫ11, Ṫ22, Ṫ12, Ṫ33) / |σ33|`` at ``D33 = 0`` for the unknowns ``x = (σ11, σ22, σ12, e)``."""
     sigma = stress_tensor(x[0], x[1], x[2], sigma33_mpa, NUMPY)
-    rate = stress_increment(sigma, x[3], L, 0.0, params, NUMPY)
+    rate = stress_increment(sigma, x[3], L, 0.0, law, NUMPY)
     return np.array([rate[0, 0], rate[1, 1], rate[0, 1], rate[2, 2]]) / abs(sigma33_mpa)
 
 
 def steady_residual(
-    state: HomogeneousState, a_over_b: float, params: HypoplasticParameters | None = None
+    state: HomogeneousState, a_over_b: float, law: Law | None = None
 ) -> float:
     """``max |Ṫ_ij| / |σ33|`` at ``D33 = 0`` per unit ``‖D‖``: zero at the steady state."""
-    params = params or HypoplasticParameters()
+    law = law or default_law()
     x = _unknowns(state)
-    return float(np.max(np.abs(_steady_equations(x, state.sigma33_mpa, kepler_direction(a_over_b), params))))
+    return float(np.max(np.abs(_steady_equations(x, state.sigma33_mpa, kepler_direction(a_over_b), law))))
 
 
 @dataclass(frozen=True)
@@ -106,16 +106,16 @@ def homogeneous_flow(
     initial: HomogeneousState,
     a_over_b: float,
     strain: float,
-    params: HypoplasticParameters | None = None,
+    law: Law | None = None,
     samples: int = 201,
 ) -> FlowHistory:
     """Integrate the homogeneous Kepler flow with ``σ33`` fixed (plane stress) from ``initial``.
 
     Time is measured by the accumulated in-plane strain (``‖D_in-plane‖ = 1``).  LSODA, because
     the relaxation towards the steady state is stiff.  Raises :class:`InputError` if the path
-    leaves the range where the law is defined (``tr σ < 0``, ``tr(σ + S) < 0``, ``e > 0``).
+    leaves the range where the law is defined (:meth:`~hypoflow.laws.Law.check_state`).
     """
-    params = params or HypoplasticParameters()
+    law = law or default_law()
     check_range("strain", strain, gt=0.0)
     L = kepler_direction(a_over_b)
     s33 = initial.sigma33_mpa
@@ -129,14 +129,14 @@ def homogeneous_flow(
             return np.zeros(4)
         try:
             state = _state(y, s33)
-            d33 = plane_stress_d33(state, L, params)
-            rate = stress_increment(state.tensor(), state.void_ratio, L, d33, params, NUMPY)
+            d33 = plane_stress_d33(state, L, law)
+            rate = stress_increment(state.tensor(), state.void_ratio, L, d33, law, NUMPY)
         except Exception as exc:  # noqa: BLE001 - re-raised below, outside the Fortran frame
             failures.append(exc)
             return np.zeros(4)
         return np.array([rate[0, 0], rate[1, 1], rate[0, 1], (1 + y[3]) * d33])
 
-    _check_law_defined(initial, params)
+    _check_law_defined(initial, law)
     sol = solve_ivp(rhs, (0.0, strain), _unknowns(initial), method="LSODA", rtol=1e-10,
                     atol=1e-12 * abs(s33), dense_output=True)
     if failures:
@@ -146,20 +146,14 @@ def homogeneous_flow(
     t = np.linspace(0.0, strain, samples)
     states = [_state(sol.sol(ti), s33) for ti in t]
     for st in states:
-        _check_law_defined(st, params)
-    d33 = np.array([plane_stress_d33(st, L, params) for st in states])
+        _check_law_defined(st, law)
+    d33 = np.array([plane_stress_d33(st, L, law) for st in states])
     return FlowHistory(strain=t, states=states, d33=d33)
 
 
-def _check_law_defined(state: HomogeneousState, params: HypoplasticParameters) -> None:
-    """The law divides by ``tr(T + S)``: it is defined only where that is negative."""
-    p = state.sigma11_mpa + state.sigma22_mpa + state.sigma33_mpa
-    tr_ts = p + 3 * back_stress(p, state.void_ratio, params, NUMPY)
-    if not tr_ts < 0:
-        raise InputError(
-            f"void ratio {state.void_ratio:g} is too loose for a stress of trace {p * 1e3:g} kPa: the law "
-            f"needs tr(σ + S) < 0, with its back stress S (got {tr_ts * 1e3:+g} kPa)", "void_ratio"
-        )
+def _check_law_defined(state: HomogeneousState, law: Law) -> None:
+    """:class:`InputError` where the law is not defined (e.g. KHW: ``tr(σ + S) ≥ 0``; vW96: e outside (e_d, e_i))."""
+    law.check_state(state.sigma11_mpa + state.sigma22_mpa + state.sigma33_mpa, state.void_ratio)
 
 
 @dataclass(frozen=True)
@@ -219,7 +213,7 @@ def check_sigma33_kpa(sigma33_kpa: float) -> float:
 def solve_steady_state(
     a_over_b: float,
     sigma33_mpa: float,
-    params: HypoplasticParameters | None = None,
+    law: Law | None = None,
     initial: HomogeneousState | None = None,
     tol: float = 1e-12,
     max_iter: int = 30,
@@ -227,22 +221,22 @@ def solve_steady_state(
     """Newton on the four steady equations (docs/model.md §5), Jacobian by complex step of the law.
 
     Without ``initial`` the start is the end of the homogeneous flow from an isotropic state
-    (``σ = σ33 I``, ``e = 0.7``) over a strain of 1, which the flow drives close to the fixed point.
+    (``σ = σ33 I``, the law's reference void ratio: 0.7 for KHW, e_c(p) for vW96) over a strain of 1, which the flow drives close to the fixed point.
     Converged when ``max |Ṫ_ij| / |σ33| < tol`` per unit ``‖D‖``, or when the Newton update is
     at round-off (the terms of Eq. 3 are some hundred times ``|σ33|`` and cancel, so the
     residual floor is about 1e-13).
     """
-    params = params or HypoplasticParameters()
+    law = law or default_law()
     check_steady_a_over_b(a_over_b)
     s33 = check_range("sigma33_mpa", sigma33_mpa, lt=0.0)
     if initial is None:
-        isotropic = HomogeneousState(s33, s33, 0.0, s33, 0.7)
-        initial = homogeneous_flow(isotropic, a_over_b, 1.0, params, samples=2).states[-1]
+        isotropic = HomogeneousState(s33, s33, 0.0, s33, law.reference_void_ratio(3 * s33))
+        initial = homogeneous_flow(isotropic, a_over_b, 1.0, law, samples=2).states[-1]
     L = kepler_direction(a_over_b)
     x = _unknowns(initial)
 
     def equations(y: np.ndarray) -> np.ndarray:
-        return _steady_equations(y, s33, L, params)
+        return _steady_equations(y, s33, L, law)
 
     # Steps are measured relative to |σ33| for the stresses and to 1 for e.
     step_scale = np.array([abs(s33), abs(s33), abs(s33), 1.0])
@@ -263,8 +257,8 @@ def solve_steady_state(
             history.append(float(np.max(np.abs(equations(x)))))
             break
     state = _state(x, s33)
-    _check_law_defined(state, params)
-    C = condensed_tangent(state, L, params)
+    _check_law_defined(state, law)
+    C = condensed_tangent(state, L, law)
     det, normal = ellipticity_min_det(C)
     return SteadyState(
         state=state,

@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hypoflow.model import HypoplasticParameters
+from hypoflow.laws import KHW95, default_law
 from hypoflow.plane import HomogeneousState
 
 
 @pytest.fixture(scope="session")
-def params() -> HypoplasticParameters:
-    return HypoplasticParameters()
+def params() -> KHW95:
+    return default_law()
 
 
 @pytest.fixture

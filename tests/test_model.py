@@ -10,8 +10,7 @@ from scipy.spatial.transform import Rotation
 from ufl_eval import evaluate
 
 from hypoflow.algebra import NUMPY, UFL
-from hypoflow.model import back_stress, incremental_stress, void_ratio_rate
-from hypoflow.model import strain_rate_norm_squared
+from hypoflow.laws import incremental_stress, strain_rate_norm_squared, void_ratio_rate
 from hypoflow.plane import (condensed_d33, kinematics, plane_stress_coefficients, plane_stress_d33,
                             plane_stress_margin, stress_increment)
 from scipy.optimize import brentq
@@ -25,13 +24,13 @@ def _random_rates(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
 def test_back_stress_hand_values(params) -> None:
     # k by hand: (0.5/0.729)^0.1 = 0.962995, ln(1.73/1.54) = 0.116339, 0.149 / 0.112034 = 1.32995
     assert params.k_mpa == pytest.approx(1.32995, abs=1e-5)
-    assert back_stress(params.p0_mpa, params.e0, params, NUMPY) == pytest.approx(params.s0_mpa, rel=1e-14)
+    assert params.back_stress(params.p0_mpa, params.e0, NUMPY) == pytest.approx(params.s0_mpa, rel=1e-14)
     # (5) is built so that the back stress vanishes at the reference state (pr, er)
-    assert abs(back_stress(params.pr_mpa, params.er, params, NUMPY)) < 1e-15
+    assert abs(params.back_stress(params.pr_mpa, params.er, NUMPY)) < 1e-15
     # p = p0, e = 0.7: s = s0 + k ln(1.7/1.54) = -0.149 + 1.32995 * 0.098846 = -0.017539
-    assert back_stress(params.p0_mpa, 0.7, params, NUMPY) == pytest.approx(-0.017539, abs=2e-6)
+    assert params.back_stress(params.p0_mpa, 0.7, NUMPY) == pytest.approx(-0.017539, abs=2e-6)
     # p = p0/4, e = e0: s = s0 (1/4)^0.6 = -0.149 * 0.435275 = -0.064856
-    assert back_stress(params.p0_mpa / 4, params.e0, params, NUMPY) == pytest.approx(-0.064856, abs=1e-6)
+    assert params.back_stress(params.p0_mpa / 4, params.e0, NUMPY) == pytest.approx(-0.064856, abs=1e-6)
 
 
 @pytest.mark.parametrize("delta", [0.0, 1e-3])

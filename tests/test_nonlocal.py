@@ -12,7 +12,7 @@ from hypoflow.convergence import newton_orders, richardson
 from hypoflow.geometry import EllipseWithCore, build_mesh
 from hypoflow.media import Hypoplastic
 from hypoflow.algebra import UFL
-from hypoflow.model import strain_rate_norm
+from hypoflow.laws import strain_rate_norm
 from hypoflow.plane import condensed_tangent, ellipticity_min_det, kinematics, nonlocal_unstable_wavelength
 from hypoflow.problem import CoreProblem
 from hypoflow.steady import kepler_direction, solve_steady_state

@@ -1,0 +1,125 @@
+"""Parameter sets as data: ``hypoflow/laws/materials/NAME.toml``, or a file of the same form.
+
+A material file names its law and its source and lists the law's constants::
+
+    law = "vw96"
+    name = "karlsruhe"
+    description = "Karlsruhe medium sand"
+    source = "Herle & Gudehus (1999)"
+    [constants]
+    phi_c_deg = 30.0
+    ...
+
+Every constant of the law must be given, no other key is accepted, and each is checked against
+its range (docs/model.md §10) before the law is built.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from hypoflow.errors import InputError
+from hypoflow.laws.base import Law
+from hypoflow.laws.khw95 import KHW95
+from hypoflow.laws.vw96 import VW96
+
+__all__ = ["DEFAULT_MATERIAL", "LAWS", "MATERIALS_DIR", "default_law", "load_law", "material_names"]
+
+LAWS: dict[str, type] = {"khw95": KHW95, "vw96": VW96}
+
+#: the material each law uses when none is named
+DEFAULT_MATERIAL = {"khw95": "lavrikov2002", "vw96": "karlsruhe"}
+
+MATERIALS_DIR = Path(__file__).with_name("materials")
+
+
+def material_names() -> dict[str, str]:
+    """The packaged materials: name → law."""
+    return {path.stem: _read(path)["law"] for path in sorted(MATERIALS_DIR.glob("*.toml"))}
+
+
+def _read(path: Path) -> dict[str, Any]:
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"material file {str(path)!r} cannot be read ({exc.__class__.__name__})", "material") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"material file {str(path)!r} is not valid TOML ({exc})", "material") from exc
+    if data.get("law") not in LAWS:
+        raise InputError(f"material file {str(path)!r}: law must be one of {', '.join(LAWS)} "
+                         f"(got {data.get('law')!r})", "material")
+    if not isinstance(data.get("constants"), dict):
+        raise InputError(f"material file {str(path)!r} has no [constants] table", "material")
+    return data
+
+
+def _positive(*names: str):
+    return {name: (0.0, math.inf, False) for name in names}
+
+
+#: (low, high, closed at low) of each constant; the orderings are checked separately
+_RANGES: dict[str, dict[str, tuple[float, float, bool]]] = {
+    "vw96": {"phi_c_deg": (0.0, 90.0, False), "n": (0.0, 1.0, False),
+             **_positive("h_s_mpa", "e_d0", "e_c0", "e_i0", "alpha", "beta")},
+    "khw95": {"pr_mpa": (-math.inf, 0.0, False), "p0_mpa": (-math.inf, 0.0, False),
+              **_positive("er", "e0")},
+}
+
+
+def _check_constants(law: str, constants: dict[str, Any], where: str) -> dict[str, float]:
+    cls = LAWS[law]
+    required = [f.name for f in dataclasses.fields(cls) if f.name not in ("material", "source")]
+    unknown = sorted(set(constants) - set(required))
+    if unknown:
+        raise InputError(f"{where}: unknown constant {unknown[0]!r} for law {law} (accepted: {', '.join(required)})",
+                         "material")
+    missing = [name for name in required if name not in constants]
+    if missing:
+        raise InputError(f"{where}: constant {missing[0]!r} of law {law} is missing", "material")
+    values = {}
+    for name in required:
+        value = constants[name]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise InputError(f"{where}: constant {name} must be a finite number (got {value!r})", "material")
+        low, high, _ = _RANGES[law].get(name, (-math.inf, math.inf, False))
+        if not low < value < high:
+            raise InputError(f"{where}: constant {name} must be in ({low:g}, {high:g}) (got {value!r})", "material")
+        values[name] = float(value)
+    if law == "vw96" and not values["e_d0"] < values["e_c0"] < values["e_i0"]:
+        raise InputError(f"{where}: the limit void ratios must be ordered e_d0 < e_c0 < e_i0 (got "
+                         f"{values['e_d0']:g}, {values['e_c0']:g}, {values['e_i0']:g})", "material")
+    return values
+
+
+def load_law(law: str | None = None, material: str | None = None) -> Law:
+    """The law ``law`` with the constants of ``material``: a packaged name (:func:`material_names`)
+    or the path of a ``.toml`` file.  Either may be omitted: the law is then the material's, the
+    material the law's default (:data:`DEFAULT_MATERIAL`); with neither, the paper's KHW law."""
+    if law is not None and law not in LAWS:
+        raise InputError(f"law must be one of {', '.join(LAWS)} (got {law!r})", "law")
+    if material is None:
+        material = DEFAULT_MATERIAL[law or "khw95"]
+    names = material_names()
+    if material in names:
+        path = MATERIALS_DIR / f"{material}.toml"
+    elif material.endswith(".toml"):
+        path = Path(material)
+        if not path.is_file():
+            raise InputError(f"material file {material!r} does not exist", "material")
+    else:
+        raise InputError(f"material must be one of {', '.join(names)} or a .toml file (got {material!r})",
+                         "material")
+    data = _read(path)
+    if law is not None and data["law"] != law:
+        raise InputError(f"material {material!r} is for law {data['law']}, not {law}", "material")
+    values = _check_constants(data["law"], data["constants"], f"material {material!r}")
+    return LAWS[data["law"]](**values, material=str(data.get("name", path.stem)), source=str(data.get("source", "")))
+
+
+def default_law() -> Law:
+    """The law of the paper: KHW-1995 with Lavrikov's constants."""
+    return load_law()

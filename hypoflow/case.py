@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, Literal
 
 import dolfinx
@@ -15,6 +16,7 @@ from hypoflow.diagnostics import EllipticityMap, ellipticity_map, steadiness
 from hypoflow.errors import InputError, check_range
 from hypoflow.geometry import EllipseWithCore, build_mesh
 from hypoflow.interface import CoreInterface, check_interface
+from hypoflow.laws import DEFAULT_MATERIAL, LAWS, Law, load_law
 from hypoflow.media import Hypoplastic, Viscous
 from hypoflow.plane import HomogeneousState
 from hypoflow.problem import CoreProblem, Loading, StepResult
@@ -30,7 +32,7 @@ STUDY_CASES: dict[str, tuple[float, float]] = {"A": (1.1, 0.21), "B": (1.3, 0.21
 #: the largest mesh a case builds unless told otherwise (cells; about 7 unknowns a cell)
 DEFAULT_MAX_CELLS = 1_000_000
 
-Initial = Literal["steady", "paper"]
+Initial = Literal["steady", "paper", "isotropic"]
 MediumName = Literal["hypoplastic", "viscous"]
 
 
@@ -54,6 +56,9 @@ class CaseParameters:
     max_cells: int = DEFAULT_MAX_CELLS  # a guard against meshes the machine cannot hold
     core: CoreInterface = "bonded"  # the interface at the core (docs/model.md §9)
     wall_friction_deg: float | None = None  # δ of the frictional core, in (0, 90) degrees
+    law: str = "khw95"  # hypoflow.laws: "khw95" (the paper's) or "vw96"
+    material: str | None = None  # a packaged parameter set or a .toml file; None: the law's default
+    void_ratio0: float | None = None  # e of the isotropic start (initial "isotropic")
 
     def __post_init__(self) -> None:
         check_range("a_over_b", self.a_over_b, ge=1.0)
@@ -75,8 +80,9 @@ class CaseParameters:
         check_newton_scheme(self.newton_scheme)
         if self.medium not in ("hypoplastic", "viscous"):
             raise InputError(f"medium must be 'hypoplastic' or 'viscous' (got {self.medium!r})", "medium")
-        if self.initial not in ("steady", "paper"):
-            raise InputError(f"initial must be 'steady' or 'paper' (got {self.initial!r})", "initial")
+        if self.initial not in ("steady", "paper", "isotropic"):
+            raise InputError(f"initial must be 'steady', 'paper' or 'isotropic' (got {self.initial!r})", "initial")
+        self._check_law()
         geometry = self.geometry()  # checks r/b, h, h_core now, before any mesh is built
         check_interface(self.core, self.wall_friction_deg, self.medium, self.r_over_b is not None)
         check_range("max_cells", self.max_cells, ge=1)
@@ -85,6 +91,36 @@ class CaseParameters:
             raise InputError(f"max_cells: h = {self.h:g} and h_core = {geometry.core_size:g} would make about "
                              f"{cells:,} cells, above the cap of {self.max_cells:,} (about 7 unknowns a cell); raise "
                              "max_cells if the machine holds that many", "max_cells")
+
+    def _check_law(self) -> None:
+        if self.law not in LAWS:
+            raise InputError(f"law must be one of {', '.join(LAWS)} (got {self.law!r})", "law")
+        if self.medium != "hypoplastic":
+            if self.law != "khw95" or self.material is not None or self.void_ratio0 is not None:
+                raise InputError(f"law, material and void_ratio0 apply to the hypoplastic medium only (got medium "
+                                 f"{self.medium!r})", "law")
+            return
+        law = self.constitutive_law  # reads and checks the material
+        if self.initial == "paper" and law.law != "khw95":
+            raise InputError(f"initial 'paper' is Eq. (14), a state of the KHW law (got law {law.law!r}; use "
+                             "'steady' or 'isotropic')", "initial")
+        if self.initial == "isotropic":
+            if self.void_ratio0 is None:
+                raise InputError("void_ratio0 is required with initial 'isotropic' (the void ratio of the start)",
+                                 "void_ratio0")
+            law.check_state(3 * self.sigma33_kpa * 1e-3, self.void_ratio0, "void_ratio0")
+        elif self.void_ratio0 is not None:
+            raise InputError(f"void_ratio0 applies to initial 'isotropic' only (got initial {self.initial!r})",
+                             "void_ratio0")
+
+    @cached_property
+    def constitutive_law(self) -> Law:
+        """The law of the hypoplastic medium with its constants (:func:`hypoflow.laws.load_law`)."""
+        return load_law(self.law, self.material)
+
+    @property
+    def material_name(self) -> str:
+        return self.material or DEFAULT_MATERIAL[self.law]
 
     def geometry(self) -> EllipseWithCore:
         return EllipseWithCore(self.a_over_b, self.r_over_b, h=self.h, h_core=self.h_core)
@@ -100,11 +136,16 @@ class SolvedCase:
 
 
 def initial_state(p: CaseParameters) -> HomogeneousState | None:
-    """The homogeneous state the medium starts from (docs/model.md §5); the liquid has none."""
+    """The homogeneous state the medium starts from (docs/model.md §5): the law's steady state,
+    the paper's Eq. (14), or an isotropic state σ = σ33 I with e = ``void_ratio0``; the liquid has none."""
     if p.medium != "hypoplastic":
         return None
     sigma33 = p.sigma33_kpa * 1e-3
-    return solve_steady_state(p.a_over_b, sigma33).state if p.initial == "steady" else paper_initial_state(sigma33)
+    if p.initial == "steady":
+        return solve_steady_state(p.a_over_b, sigma33, law=p.constitutive_law).state
+    if p.initial == "isotropic":
+        return HomogeneousState(sigma33, sigma33, 0.0, sigma33, p.void_ratio0)
+    return paper_initial_state(sigma33)
 
 
 def make_problem(
@@ -121,7 +162,7 @@ def make_problem(
     about the homogeneous ``state`` as mesh constants."""
     geometry = p.geometry()
     if p.medium == "hypoplastic":
-        kwargs = dict(delta=p.delta_over_d * p.d / geometry.b, length=p.l_over_b * geometry.b)
+        kwargs = dict(delta=p.delta_over_d * p.d / geometry.b, length=p.l_over_b * geometry.b, law=p.constitutive_law)
         if sigma is None:
             medium = Hypoplastic.from_state(mesh, state, **kwargs)
         else:
@@ -147,6 +188,8 @@ def case_keys(p: CaseParameters, problem: CoreProblem) -> dict:
     return {
         "a_over_b": p.a_over_b, "r_over_b": p.r_over_b, "medium": p.medium,
         "l_over_b": p.l_over_b if hypoplastic else None, "initial": p.initial if hypoplastic else None,
+        "law": p.law if hypoplastic else None, "material": p.material_name if hypoplastic else None,
+        "void_ratio0": p.void_ratio0 if hypoplastic else None,
         "sigma33_kpa": p.sigma33_kpa if hypoplastic else None, "loading": p.loading, "h": p.h,
         "h_core": problem.geometry.core_size, "d": p.d, "perimeter": problem.geometry.perimeter,
         "dofs": problem.dofs, "cells": problem.mesh.topology.index_map(2).size_global,

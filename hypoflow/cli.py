@@ -40,17 +40,25 @@ def _steady(args: argparse.Namespace) -> int:
     from hypoflow.steady import (check_sigma33_kpa, homogeneous_flow, paper_initial_state, solve_steady_state,
                                  steady_residual)
 
+    from hypoflow.algebra import NUMPY
+    from hypoflow.laws import load_law
+
+    law = load_law(args.law, args.material)
     s33_mpa = check_sigma33_kpa(args.sigma33_kpa) * 1e-3
-    steady = solve_steady_state(args.a_over_b, s33_mpa)
-    result = steady.as_dict()
-    paper = paper_initial_state(s33_mpa)
-    result["paper_state_residual"] = steady_residual(paper, args.a_over_b)
+    steady = solve_steady_state(args.a_over_b, s33_mpa, law=law)
+    result = {**steady.as_dict(), "law": law.law, "material": law.material}
+    s = steady.state
+    trace = s.sigma11_mpa + s.sigma22_mpa + s.sigma33_mpa
+    result["critical_void_ratio"] = float(law.limit_void_ratios(trace, NUMPY)[1]) if law.law == "vw96" else None
+    # Eq. (14) is a state of the KHW law
+    result["paper_state_residual"] = (steady_residual(paper_initial_state(s33_mpa), args.a_over_b, law)
+                                      if law.law == "khw95" else None)
     if args.integrate_from is not None:
         s11, s22, s12, e = args.integrate_from
         check_range("strain", args.strain, gt=0.0)
         try:
             start = HomogeneousState(s11 * 1e-3, s22 * 1e-3, s12 * 1e-3, s33_mpa, e)
-            end = homogeneous_flow(start, args.a_over_b, args.strain, samples=2).states[-1]
+            end = homogeneous_flow(start, args.a_over_b, args.strain, law, samples=2).states[-1]
         except InputError as exc:
             raise InputError(f"integrate_from: {exc}", "integrate_from") from None
         result["integrated_from"] = [s11, s22, s12, e]
@@ -64,18 +72,20 @@ def _steady(args: argparse.Namespace) -> int:
     if args.json:
         _print_json(result)
         return 0
-    s = steady.state
-    print(f"Homogeneous steady state under the Kepler flow, a/b = {args.a_over_b:g} (docs/model.md §5)")
+    print(f"Homogeneous steady state under the Kepler flow, a/b = {args.a_over_b:g}, law {law.law}, material "
+          f"{law.material} (docs/model.md §5)")
     print(f"  sigma11 = {s.sigma11_mpa * 1e3:10.4f} kPa  ({s.sigma11_mpa / s33_mpa:.4f} sigma33)")
     print(f"  sigma22 = {s.sigma22_mpa * 1e3:10.4f} kPa  ({s.sigma22_mpa / s33_mpa:.4f} sigma33)")
     print(f"  sigma12 = {s.sigma12_mpa * 1e3:10.4f} kPa  ({s.sigma12_mpa / s33_mpa:.4f} sigma33)")
     print(f"  sigma33 = {s.sigma33_mpa * 1e3:10.4f} kPa")
-    print(f"  void ratio e = {s.void_ratio:.6f}")
+    print(f"  void ratio e = {s.void_ratio:.6f}" + ("" if result["critical_void_ratio"] is None else
+          f" (e/e_c(p) = {s.void_ratio / result['critical_void_ratio']:.4f})"))
     print(f"  residual max|dT/dt|/|sigma33| = {steady.residual:.2e} after {steady.newton_iterations} Newton iterations")
     well_posed = "elliptic" if steady.ellipticity_min_det > 0 else "NOT strongly elliptic"
     print(f"  tangent: min_n det A(n)/sigma33^2 = {steady.ellipticity_min_det:.4g} at n = "
           f"{steady.ellipticity_normal_deg:.2f} deg from x1 ({well_posed})")
-    print(f"  paper's Eq. (14) (1.25, 1.19, 0.7; e = 0.83711): steady residual {result['paper_state_residual']:.3g}")
+    if result["paper_state_residual"] is not None:
+        print(f"  paper's Eq. (14) (1.25, 1.19, 0.7; e = 0.83711): steady residual {result['paper_state_residual']:.3g}")
     if args.integrate_from is not None:
         print(f"  flow from {args.integrate_from} over strain {args.strain:g}: "
               f"distance to the steady state {result['integrated_distance']:.2e}")
@@ -221,7 +231,8 @@ DEFAULT_L_OVER_B = 0.05
 CASE_DEFAULTS = {"a_over_b": 1.1, "r_over_b": 0.21, "medium": "hypoplastic", "l_over_b": None, "h": 0.1,
                  "h_core": None, "d": 0.01, "initial": "steady", "sigma33_kpa": -20.0, "delta_over_d": 1e-6,
                  "loading": "constant-speed", "newton_rtol": 1e-10, "newton_atol": 0.0,
-                 "max_cells": 1_000_000, "core": "bonded", "wall_friction_deg": None}
+                 "max_cells": 1_000_000, "core": "bonded", "wall_friction_deg": None, "law": "khw95",
+                 "material": None, "void_ratio0": None}
 
 
 def _radius(text: str) -> float | None:
@@ -255,8 +266,11 @@ def _case_arguments(parser: argparse.ArgumentParser, defaults: dict, suppress: b
     add("--h", "bulk element size / b, in (0, (1 - r/b)/2]", type=float)
     add("--h-core", "element size on the core / b, in (0, 2 pi (r/b) / 12]; None: h/4", type=float)
     add("--d", "loading parameter: boundary increment / b, > 0", type=float)
-    add("--initial", "initial state: computed steady state, or the paper's Eq. (14) literally",
-        choices=("steady", "paper"))
+    add("--initial", "initial state: the law's computed steady state, the paper's Eq. (14) literally (KHW law), "
+        "or isotropic, sigma = sigma33 I with e = --void-ratio0", choices=("steady", "paper", "isotropic"))
+    add("--void-ratio0", "void ratio of the isotropic start (--initial isotropic), inside the law's domain (vw96: "
+        "between e_d and e_i at the pressure)", type=float)
+    _law_arguments(parser, defaults, add)
     add("--sigma33-kpa", "out-of-plane stress, kPa, in [-100000, -0.01]", type=float)
     add("--delta-over-d", "regularisation of ||D||, relative to d/b, in (0, 0.1]", type=float)
     add("--loading", "Eq. (8), or the ideal Kepler condition, Eq. (1)", choices=("constant-speed", "kepler"))
@@ -267,6 +281,23 @@ def _case_arguments(parser: argparse.ArgumentParser, defaults: dict, suppress: b
         "hypoplastic medium with a core; in 'run' the paper frame)",
         choices=("bonded", "frictional"))
     add("--wall-friction-deg", "wall friction angle delta of the frictional core, degrees, in (0, 90)", type=float)
+
+
+def _law_arguments(parser: argparse.ArgumentParser, defaults: dict, add: Callable | None = None) -> None:
+    """--law and --material (docs/model.md §1, §10)."""
+    from hypoflow.laws import DEFAULT_MATERIAL, material_names
+
+    packaged = ", ".join(f"{name} ({law})" for name, law in material_names().items())
+    law_help = "the constitutive law of the hypoplastic medium: khw95 (the paper's) or vw96 (von Wolffersdorff 1996)"
+    material_help = (f"its parameter set: {packaged}, or a .toml file of the same form; None: "
+                     + ", ".join(f"{m} for {law}" for law, m in DEFAULT_MATERIAL.items()))
+    if add is None:
+        parser.add_argument("--law", default=defaults["law"], choices=("khw95", "vw96"),
+                            help=f"{law_help} (default {defaults['law']})")
+        parser.add_argument("--material", default=None, help=material_help)
+        return
+    add("--law", law_help, choices=("khw95", "vw96"))
+    add("--material", material_help)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -332,7 +363,7 @@ def _paper(args: argparse.Namespace) -> int:
 
     media = args.media
     rows = run_paper(args.out, media=media, l_over_b=args.l_over_b, h=args.h, points=args.points,
-                     progress=not args.json, overwrite=args.overwrite)
+                     progress=not args.json, overwrite=args.overwrite, law=args.law, material=args.material)
     if MPI.COMM_WORLD.rank != 0:
         return 0
     if args.json:
@@ -417,6 +448,7 @@ def _parser() -> argparse.ArgumentParser:
                         "ratio) and report its distance to the steady state")
     steady.add_argument("--strain", type=float, default=10.0,
                         help="accumulated strain of that integration (default 10)")
+    _law_arguments(steady, CASE_DEFAULTS)
     steady.add_argument("--json", action="store_true", help="print one JSON object")
     steady.set_defaults(run=_steady)
 
@@ -485,6 +517,7 @@ def _parser() -> argparse.ArgumentParser:
     paper.add_argument("--h", type=float, default=0.1,
                        help="bulk element size / b, in (0, 0.3] (case C leaves a gap of 0.6 b) (default 0.1)")
     paper.add_argument("--points", type=int, default=41, help="points on the major semi-axis, in [2, 10000] (default 41)")
+    _law_arguments(paper, CASE_DEFAULTS)
     _outputs(paper, _paper, "result directory", "print the table as JSON (no progress bar)")
 
     sweep = sub.add_parser(
@@ -552,7 +585,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 #: the parameters whose Python names the messages use, and the options a user typed
 _OPTION_NAMES = re.compile(r"(?<![-\w])(a_over_b|r_over_b|l_over_b|h_core|sigma33_kpa|delta_over_d|"
                            r"newton_rtol|newton_atol|max_cells|checkpoint_every|series_every|steady_tol|ranks_per_case|"
-                           r"integrate_from|restart_step|track_points|wall_friction_deg)(?![\w])")
+                           r"integrate_from|restart_step|track_points|wall_friction_deg|void_ratio0)(?![\w])")
 
 
 def _in_user_terms(exc: HypoflowError) -> str:

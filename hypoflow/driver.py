@@ -262,8 +262,14 @@ class LoadStepDriver:
         if check.max_trace.value >= 0:
             self._stop(n, check.max_trace, "trace",
                        f"the state left the admissible range: tr sigma = {check.max_trace.value * 1e3:+.4g} kPa (must be < 0)")
-        self._stop(n, check.min_void_ratio, "void_ratio",
-                   f"the state left the admissible range: void ratio e = {check.min_void_ratio.value:.4g} (must be > 0)")
+        if check.min_void_ratio.value <= 0:
+            self._stop(n, check.min_void_ratio, "void_ratio",
+                       f"the state left the admissible range: void ratio e = {check.min_void_ratio.value:.4g} "
+                       "(must be > 0)")
+        law = self.problem.medium.law
+        self._stop(n, check.min_domain_margin, "law_domain",
+                   f"the state left the domain of the law ({law.law}: {law.domain}): margin "
+                   f"{check.min_domain_margin.value:.4g} (must be > 0)")
 
     def _stop(self, n: int, where: WorstPoint, quantity: str, what: str) -> None:
         """Raise the stop of step ``n`` at ``where``, with the path of that point (collective)."""

@@ -46,9 +46,9 @@ def write_table(rows: Sequence[dict], directory: Path, name: str) -> None:
 
 def run_paper(out: Path, media: Sequence[str] = MEDIA, l_over_b: Sequence[float] = (0.05, 0.0), h: float = 0.1,
               points: int = 41, comm: MPI.Comm = MPI.COMM_WORLD, progress: bool = True,
-              overwrite: bool = False) -> list[dict]:
+              overwrite: bool = False, law: str = "khw95", material: str | None = None) -> list[dict]:
     """The study (collective); returns the table's rows.  The hypoplastic medium is solved for
-    each internal length in ``l_over_b`` (0: the paper's local law).  The points are followed
+    each internal length in ``l_over_b`` (0: the paper's local law), with the law ``law`` and its ``material``.  The points are followed
     twice: with the paper's explicit Euler and with RK4 (columns ``…_euler``, ``…_rk4``; both
     figures).  Every case and ``out`` are checked before any work."""
     check_range("points", points, ge=2, le=10_000)
@@ -58,7 +58,8 @@ def run_paper(out: Path, media: Sequence[str] = MEDIA, l_over_b: Sequence[float]
     parameters = {}
     for item in plan:
         try:
-            parameters[item] = case_parameters(STUDY_CASES[item[0]], item[1], h=h, loading=item[2])
+            parameters[item] = case_parameters(STUDY_CASES[item[0]], item[1], law=law, material=material, h=h,
+                                               loading=item[2])
         except InputError as exc:
             raise InputError(f"case {item[0]}, {medium_label(item[1])}: {exc}", exc.parameter) from None
     target = ResultDirectory(out, comm, command="paper", overwrite=overwrite)

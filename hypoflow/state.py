@@ -80,14 +80,16 @@ class WorstPoint:
 
 @dataclass(frozen=True)
 class Admissibility:
-    """Of a candidate state: the largest tr σ (must be < 0) and the smallest e (must be > 0)."""
+    """Of a candidate state: the largest tr σ (must be < 0), the smallest e (must be > 0) and the
+    least margin of the law's own domain (:meth:`~hypoflow.laws.Law.domain_margin`, must be > 0)."""
 
     max_trace: WorstPoint  # MPa
     min_void_ratio: WorstPoint
+    min_domain_margin: WorstPoint
 
     @property
     def admissible(self) -> bool:
-        return self.max_trace.value < 0 and self.min_void_ratio.value > 0
+        return self.max_trace.value < 0 and self.min_void_ratio.value > 0 and self.min_domain_margin.value > 0
 
 
 def _worst(comm: MPI.Comm, values: np.ndarray, coords: np.ndarray, largest: bool) -> WorstPoint:
@@ -169,7 +171,10 @@ class StateIncrement:
         x = self.coordinates()
         comm = self.problem.mesh.comm
         trace = s[:, 0] + s[:, 1] + s[:, 3]
-        return Admissibility(_worst(comm, trace, x, largest=True), _worst(comm, e, x, largest=False))
+        with np.errstate(invalid="ignore", divide="ignore"):  # outside the domain: NaN, reported below
+            margin = self.problem.medium.law.domain_margin(np.minimum(trace, 0.0), np.maximum(e, 0.0))
+        return Admissibility(_worst(comm, trace, x, largest=True), _worst(comm, e, x, largest=False),
+                             _worst(comm, np.nan_to_num(margin, nan=-np.inf), x, largest=False))
 
     def promote(self) -> None:
         """σ ← σ + Δσ, e ← e + Δe (Eq. 13)."""

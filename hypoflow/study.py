@@ -68,12 +68,16 @@ def medium_tag(choice: MediumChoice) -> str:
     return f"hypoplastic-l{l_over_b:g}" if l_over_b > 0 else "hypoplastic-local"
 
 
-def case_parameters(case: tuple[float, float], choice: MediumChoice, **kwargs) -> CaseParameters:
-    """The parameters of one case of the study for one medium (:func:`media_variants`)."""
+def case_parameters(case: tuple[float, float], choice: MediumChoice, law: str = "khw95", material: str | None = None,
+                    **kwargs) -> CaseParameters:
+    """The parameters of one case of the study for one medium (:func:`media_variants`); ``law``
+    and ``material`` are those of the hypoplastic medium."""
     medium, l_over_b = choice
     a_over_b, r_over_b = case
+    hypoplastic = medium == "hypoplastic"
+    constitutive = dict(law=law, material=material) if hypoplastic else {}
     return CaseParameters(a_over_b=a_over_b, r_over_b=r_over_b, medium=medium,
-                          l_over_b=l_over_b if medium == "hypoplastic" else 0.0, **kwargs)
+                          l_over_b=l_over_b if hypoplastic else 0.0, **constitutive, **kwargs)
 
 
 @dataclass
@@ -114,7 +118,7 @@ class TrajectoryResult:
 
 def solve_columns(summary: dict) -> dict:
     """The solve columns of the study's table."""
-    keys = ("a_over_b", "r_over_b", "medium", "l_over_b", "loading", "reduction_coefficient", "lag_deg_per_cycle",
+    keys = ("a_over_b", "r_over_b", "medium", "law", "material", "l_over_b", "loading", "reduction_coefficient", "lag_deg_per_cycle",
             "steadiness_max", "steadiness_median", "newton_iterations", "h", "h_core", "cells", "dofs")
     return {**{k: summary[k] for k in keys}, "solve_wall_s": summary["wall_s"]}
 

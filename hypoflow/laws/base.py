@@ -38,8 +38,13 @@ class Law(Protocol):
                               norm: Any = None) -> Any:
         """Jaumann stress rate ``T° = H(T, e; D)`` (3×3, MPa); ``norm`` replaces ``‖D‖`` when given."""
 
-    def check_state(self, trace_mpa: float, void_ratio: float) -> None:
-        """Raise :class:`~hypoflow.errors.InputError` (naming ``void_ratio``) outside the law's domain."""
+    def check_state(self, trace_mpa: float, void_ratio: float, name: str = "void_ratio") -> None:
+        """Raise :class:`~hypoflow.errors.InputError` (naming the parameter ``name``) outside the law's domain."""
+
+    domain: ClassVar[str]  # the law's domain in words, for messages
+
+    def domain_margin(self, trace_mpa: Any, void_ratio: Any) -> Any:
+        """A dimensionless number > 0 inside the law's domain, ≤ 0 (or NaN) outside (NumPy arrays)."""
 
     def stiffness_mpa(self, trace_mpa: float, void_ratio: float) -> float:
         """The modulus of the term linear in D at an isotropic state of trace ``trace_mpa`` (MPa)."""

@@ -85,15 +85,21 @@ class KHW95:
             + nonlinear * (strain_rate_norm(D, alg, delta) if norm is None else norm)
         )
 
-    def check_state(self, trace_mpa: float, void_ratio: float) -> None:
+    def check_state(self, trace_mpa: float, void_ratio: float, name: str = "void_ratio") -> None:
         """The law divides by ``tr(T + S)``: it is defined only where that is negative."""
         if not void_ratio > 0:
-            raise InputError(f"void ratio must be > 0 (got {void_ratio!r})", "void_ratio")
+            raise InputError(f"{name} must be > 0 (got {void_ratio!r})", name)
         tr_ts = trace_mpa + 3 * self.back_stress(trace_mpa, void_ratio, NUMPY)
         if not tr_ts < 0:
             raise InputError(
-                f"void ratio {void_ratio:g} is too loose for a stress of trace {trace_mpa * 1e3:g} kPa: the law "
-                f"needs tr(σ + S) < 0, with its back stress S (got {tr_ts * 1e3:+g} kPa)", "void_ratio")
+                f"{name} {void_ratio:g} is too loose for a stress of trace {trace_mpa * 1e3:g} kPa: the law "
+                f"needs tr(σ + S) < 0, with its back stress S (got {tr_ts * 1e3:+g} kPa)", name)
+
+    domain: ClassVar[str] = "tr(sigma + S) < 0"
+
+    def domain_margin(self, trace_mpa: Any, void_ratio: Any) -> Any:
+        """``−tr(T + S)/|tr T|``: the law divides by ``tr(T + S)`` (Eq. 3)."""
+        return -(trace_mpa + 3 * self.back_stress(trace_mpa, void_ratio, NUMPY)) / abs(trace_mpa)
 
     def stiffness_mpa(self, trace_mpa: float, void_ratio: float) -> float:
         """``|C1 tr σ|``: the modulus of the term linear in D (twice a shear modulus); the back

@@ -15,6 +15,8 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Any, ClassVar
 
+import numpy as np
+
 from hypoflow.algebra import NUMPY, Algebra
 from hypoflow.errors import InputError
 from hypoflow.laws.base import strain_rate_norm
@@ -107,16 +109,24 @@ class VW96:
         return (alg.sqrt(tan2_psi / 8 + (2 - tan2_psi) / (2 + math.sqrt(2) * tan_cos))
                 - alg.sqrt(tan2_psi) / (2 * math.sqrt(2)))
 
-    def check_state(self, trace_mpa: float, void_ratio: float) -> None:
+    def check_state(self, trace_mpa: float, void_ratio: float, name: str = "void_ratio") -> None:
         """The law is defined for ``e_d(p) < e < e_i(p)`` (``f_d`` is a power of ``e − e_d``)."""
         if not trace_mpa < 0:
             raise InputError(f"stress trace must be < 0 (compressive; got {trace_mpa * 1e3:g} kPa)", "sigma")
         e_d, _, e_i = self.limit_void_ratios(trace_mpa, NUMPY)
         if not e_d < void_ratio < e_i:
             raise InputError(
-                f"void_ratio must be in (e_d, e_i) = ({e_d:.4g}, {e_i:.4g}) at a mean stress of "
+                f"{name} must be in (e_d, e_i) = ({e_d:.4g}, {e_i:.4g}) at a mean stress of "
                 f"{-trace_mpa / 3 * 1e3:g} kPa for {self.material or 'this sand'} (vw96; got {void_ratio!r})",
-                "void_ratio")
+                name)
+
+    domain: ClassVar[str] = "e_d(p) < e < e_i(p)"
+
+    def domain_margin(self, trace_mpa: Any, void_ratio: Any) -> Any:
+        """``min(e − e_d, e_i − e)/(e_i − e_d)``: f_d is a power of ``e − e_d`` (Eq. 10.2), and
+        ``e_i`` bounds every state that compression can reach (Eq. 10.5)."""
+        e_d, _, e_i = self.limit_void_ratios(trace_mpa, NUMPY)
+        return np.minimum(void_ratio - e_d, e_i - void_ratio) / (e_i - e_d)
 
     def stiffness_mpa(self, trace_mpa: float, void_ratio: float) -> float:
         """``3 f_b f_e``: at an isotropic stress ``tr T̂² = 1/3`` and ``F = 1``, so Eq. (10.1)'s

@@ -2,6 +2,8 @@
 internal lengths ℓ/b on a sequence of meshes, with the observed order and a Richardson estimate.
 
     ./in-env python3 benchmarks/regularised_study.py --out results/regularised_study
+    ./in-env python3 benchmarks/regularised_study.py --law vw96 --material karlsruhe --l-over-b 0.05 \
+        --h 0.1 0.07 0.05 0.035 --out results/regularised_study_vw96
 """
 
 from __future__ import annotations
@@ -21,6 +23,8 @@ def main() -> None:
     parser.add_argument("--l-over-b", type=float, nargs="+", default=[0.1, 0.05, 0.02])
     parser.add_argument("--cases", nargs="+", default=list(STUDY_CASES))
     parser.add_argument("--initial", default="steady")
+    parser.add_argument("--law", default="khw95")
+    parser.add_argument("--material", default=None)
     parser.add_argument("--out", type=Path, default=Path("results/regularised_study"))
     parser.add_argument("--table", nargs="+", type=Path, help="only print the Markdown table of these study.json")
     args = parser.parse_args()
@@ -35,7 +39,7 @@ def main() -> None:
             runs = []
             for h in args.h:
                 params = CaseParameters(a_over_b=a_over_b, r_over_b=r_over_b, h=h, h_core=h / 4,
-                                        l_over_b=ell, initial=args.initial)
+                                        l_over_b=ell, initial=args.initial, law=args.law, material=args.material)
                 try:
                     s = solve_case(params).summary
                     runs.append({k: s[k] for k in ("h", "dofs", "reduction_coefficient", "newton_iterations",
@@ -44,7 +48,8 @@ def main() -> None:
                 except ConvergenceError as exc:
                     runs.append({"h": h, "failed": str(exc)[:120]})
                 print(name, ell, runs[-1], flush=True)
-            record = {"case": name, "l_over_b": ell, "runs": runs, **extrapolated_fields(runs)}
+            record = {"case": name, "law": params.law, "material": params.material_name, "l_over_b": ell,
+                      "runs": runs, **extrapolated_fields(runs)}
             records.append(record)
             print(json.dumps({k: v for k, v in record.items() if k != "runs"}), flush=True)
             (args.out / "study.json").write_text(json.dumps(records, indent=1))
@@ -53,8 +58,8 @@ def main() -> None:
 
 def table(records: list[dict]) -> str:
     """One row per case and ℓ: k on each mesh, the observed order and the extrapolated k."""
-    lines = ["| case | ℓ/b | k on h = … (DOFs, Newton it., s) | order | k extrapolated ± error | lag °/cycle |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| case | law | ℓ/b | k on h = … (DOFs, Newton it., s) | order | k extrapolated ± error | lag °/cycle |",
+             "|---|---|---|---|---|---|---|"]
     for r in records:
         runs = "<br>".join(
             f"{run['h']:g}: " + (f"{run['reduction_coefficient']:.7f} ({run['dofs']}, {run['newton_iterations']}, "
@@ -65,7 +70,8 @@ def table(records: list[dict]) -> str:
             tail = f"{r['order']:.2f} | {k:.6f} ± {err:.1e} | {360 * (1 - k):+.3f}"
         else:
             tail = f"– | {r.get('extrapolation', 'too few meshes')} | –"
-        lines.append(f"| {r['case']} | {r['l_over_b']:g} | {runs} | {tail} |")
+        law = f"{r.get('law', 'khw95')} ({r.get('material', 'lavrikov2002')})"
+        lines.append(f"| {r['case']} | {law} | {r['l_over_b']:g} | {runs} | {tail} |")
     return "\n".join(lines)
 
 

@@ -99,6 +99,9 @@ class StepRecord:
     void_ratio_max: float | None
     trace_abs_min_kpa: float | None  # min |tr σ| over the domain
     sigma33_drift: float | None  # max |σ33 − σ33⁰| / |σ33⁰| over the state's points
+    critical_ratio_min: float | None  # e/e_c(p) over the state's points (a law with a critical state)
+    critical_ratio_mean: float | None
+    critical_ratio_max: float | None
     slip_fraction: float | None  # frictional core: fractions of its perimeter slipping and open
     open_fraction: float | None
     wall_s: float
@@ -220,7 +223,8 @@ class LoadStepDriver:
         result = self.problem.solve(f"step {n}")
         du = self.problem.increment(into=self.du)
         record = dict(steadiness_max=None, steadiness_median=None, void_ratio_min=None, void_ratio_max=None,
-                      trace_abs_min_kpa=None, sigma33_drift=None, slip_fraction=None, open_fraction=None)
+                      trace_abs_min_kpa=None, sigma33_drift=None, slip_fraction=None, open_fraction=None,
+                      critical_ratio_min=None, critical_ratio_mean=None, critical_ratio_max=None)
         if self.state is not None:
             self.increment.evaluate()
             check = self.increment.check()
@@ -242,7 +246,7 @@ class LoadStepDriver:
                 self.wall_state.update()
             self._record_path(n, trace_d)
             record.update(steadiness_max=steadiness.max, steadiness_median=steadiness.median,
-                          **state_extremes(self.state, self.initial.sigma33_mpa))
+                          **state_extremes(self.state, self.initial.sigma33_mpa, self.problem.medium.law))
         self.u.x.array[:] += du.x.array
         if self.motion is not None:
             try:

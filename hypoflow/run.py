@@ -265,6 +265,7 @@ def _summary(driver: LoadStepDriver, controls: RunControls, records: list[dict],
         reduction_coefficient_history=([r["reduction_coefficient"] for r in records]
                                        if driver.problem.has_core else None),
         void_ratio_min=last.get("void_ratio_min"), void_ratio_max=last.get("void_ratio_max"),
+        **{key: last.get(key) for key in ("critical_ratio_min", "critical_ratio_mean", "critical_ratio_max")},
         trace_abs_min_kpa=last.get("trace_abs_min_kpa"), restarted_from=str(restart) if restart else None,
     )
     return summary

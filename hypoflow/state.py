@@ -21,7 +21,7 @@ import ufl
 from mpi4py import MPI
 
 from hypoflow.media import Hypoplastic
-from hypoflow.laws import void_ratio_rate
+from hypoflow.laws import Law, void_ratio_rate
 from hypoflow.plane import HomogeneousState, kinematics, stress_tensor
 from hypoflow.algebra import UFL
 from hypoflow.problem import QUADRATURE_DEGREE, CoreProblem
@@ -210,8 +210,9 @@ class PointHistory:
                           root=worst.rank)
 
 
-def state_extremes(state: MaterialState, sigma33_initial_mpa: float) -> dict[str, float]:
-    """min/max e, min |tr σ| (kPa) and the drift of σ33, max |σ33 − σ33⁰|/|σ33⁰|, over all
+def state_extremes(state: MaterialState, sigma33_initial_mpa: float, law: Law) -> dict[str, float | None]:
+    """min/max e, min |tr σ| (kPa), the drift of σ33, max |σ33 − σ33⁰|/|σ33⁰|, and for a law with
+    a critical state the least, mean and largest e/e_c(p) (docs/model.md §10), over all
     quadrature points (collective)."""
     comm = state.mesh.comm
     e = owned_values(state.void_ratio)[:, 0]
@@ -225,7 +226,19 @@ def state_extremes(state: MaterialState, sigma33_initial_mpa: float) -> dict[str
         "trace_abs_min_kpa": 1e3 * comm.allreduce(float(trace.min()) if n else big, op=MPI.MIN),
         "sigma33_drift": comm.allreduce(float(np.abs(s[:, 3] - sigma33_initial_mpa).max()) if n else 0.0,
                                         op=MPI.MAX) / abs(sigma33_initial_mpa),
+        **_critical_ratio(comm, e, -trace, law),
     }
+
+
+def _critical_ratio(comm: MPI.Comm, e: np.ndarray, trace: np.ndarray, law: Law) -> dict[str, float | None]:
+    e_c = law.critical_void_ratio(trace)
+    if e_c is None:
+        return {"critical_ratio_min": None, "critical_ratio_mean": None, "critical_ratio_max": None}
+    ratio = e / e_c
+    total, count = comm.allreduce((float(ratio.sum()), len(ratio)))
+    return {"critical_ratio_min": comm.allreduce(float(ratio.min()) if len(ratio) else np.inf, op=MPI.MIN),
+            "critical_ratio_mean": total / count,
+            "critical_ratio_max": comm.allreduce(float(ratio.max()) if len(ratio) else -np.inf, op=MPI.MAX)}
 
 
 class StateProjection:

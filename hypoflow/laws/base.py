@@ -46,6 +46,9 @@ class Law(Protocol):
     def domain_margin(self, trace_mpa: Any, void_ratio: Any) -> Any:
         """A dimensionless number > 0 inside the law's domain, ≤ 0 (or NaN) outside (NumPy arrays)."""
 
+    def critical_void_ratio(self, trace_mpa: Any) -> Any:
+        """``e_c(tr T)`` for a law with a critical state (NumPy), else None."""
+
     def stiffness_mpa(self, trace_mpa: float, void_ratio: float) -> float:
         """The modulus of the term linear in D at an isotropic state of trace ``trace_mpa`` (MPa)."""
 

@@ -101,6 +101,10 @@ class KHW95:
         """``−tr(T + S)/|tr T|``: the law divides by ``tr(T + S)`` (Eq. 3)."""
         return -(trace_mpa + 3 * self.back_stress(trace_mpa, void_ratio, NUMPY)) / abs(trace_mpa)
 
+    def critical_void_ratio(self, trace_mpa: Any) -> None:
+        """None: the KHW law has no critical state (its void ratio is not bounded)."""
+        return None
+
     def stiffness_mpa(self, trace_mpa: float, void_ratio: float) -> float:
         """``|C1 tr σ|``: the modulus of the term linear in D (twice a shear modulus); the back
         stress is left out (|3s| is about 1e-3 of |tr σ| at the steady state of the study)."""

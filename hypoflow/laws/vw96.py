@@ -128,6 +128,9 @@ class VW96:
         e_d, _, e_i = self.limit_void_ratios(trace_mpa, NUMPY)
         return np.minimum(void_ratio - e_d, e_i - void_ratio) / (e_i - e_d)
 
+    def critical_void_ratio(self, trace_mpa: Any) -> Any:
+        return self.limit_void_ratios(trace_mpa, NUMPY)[1]
+
     def stiffness_mpa(self, trace_mpa: float, void_ratio: float) -> float:
         """``3 f_b f_e``: at an isotropic stress ``tr T̂² = 1/3`` and ``F = 1``, so Eq. (10.1)'s
         term linear in D is ``3 f_b f_e D`` (twice a shear modulus)."""

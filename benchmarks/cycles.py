@@ -34,6 +34,13 @@ CONFIGURATIONS: dict[str, list[str]] = {
     "no-core-l0.05": ["--l-over-b", "0.05", "--r-over-b", "none"],
     **{f"frictional{delta}-l{l_over_b}": ["--l-over-b", l_over_b, "--core", "frictional", "--wall-friction-deg", delta]
        for l_over_b in ("0.05", "0.02") for delta in ("20", "30", "40")},
+    # the second law (docs/model.md §10), Karlsruhe sand: from its steady state, and from a dense
+    # and a loose isotropic start (σ = σ33 I; e_d, e_c, e_i = 0.509, 0.807, 0.961 there)
+    **{f"vw96-{name}": ["--law", "vw96", "--material", "karlsruhe", "--l-over-b", "0.05", *options] for name, options in {
+        "bonded": [], "frictional30": ["--core", "frictional", "--wall-friction-deg", "30"],
+        "no-core": ["--r-over-b", "none"],
+        "dense": ["--initial", "isotropic", "--void-ratio0", "0.60"],
+        "loose": ["--initial", "isotropic", "--void-ratio0", "0.90"]}.items()},
 }
 
 

@@ -87,12 +87,13 @@ class KHW95:
 
     def check_state(self, trace_mpa: float, void_ratio: float, name: str = "void_ratio") -> None:
         """The law divides by ``tr(T + S)``: it is defined only where that is negative."""
+        label = "void ratio" if name == "void_ratio" else name
         if not void_ratio > 0:
-            raise InputError(f"{name} must be > 0 (got {void_ratio!r})", name)
+            raise InputError(f"{label} must be > 0 (got {void_ratio!r})", name)
         tr_ts = trace_mpa + 3 * self.back_stress(trace_mpa, void_ratio, NUMPY)
         if not tr_ts < 0:
             raise InputError(
-                f"{name} {void_ratio:g} is too loose for a stress of trace {trace_mpa * 1e3:g} kPa: the law "
+                f"{label} {void_ratio:g} is too loose for a stress of trace {trace_mpa * 1e3:g} kPa: the law "
                 f"needs tr(σ + S) < 0, with its back stress S (got {tr_ts * 1e3:+g} kPa)", name)
 
     domain: ClassVar[str] = "tr(sigma + S) < 0"

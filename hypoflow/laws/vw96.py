@@ -115,8 +115,9 @@ class VW96:
             raise InputError(f"stress trace must be < 0 (compressive; got {trace_mpa * 1e3:g} kPa)", "sigma")
         e_d, _, e_i = self.limit_void_ratios(trace_mpa, NUMPY)
         if not e_d < void_ratio < e_i:
+            label = "void ratio" if name == "void_ratio" else name
             raise InputError(
-                f"{name} must be in (e_d, e_i) = ({e_d:.4g}, {e_i:.4g}) at a mean stress of "
+                f"{label} must be in (e_d, e_i) = ({e_d:.4g}, {e_i:.4g}) at a mean stress of "
                 f"{-trace_mpa / 3 * 1e3:g} kPa for {self.material or 'this sand'} (vw96; got {void_ratio!r})",
                 name)
 

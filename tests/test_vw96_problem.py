@@ -27,7 +27,7 @@ def test_run_stops_at_the_law_domain(tmp_path) -> None:
     summary = json.loads(done.stdout)
     assert summary["stopped"] == "error" and summary["stop"]["quantity"] == "law_domain"
     assert 1 <= summary["steps"] < 40
-    # the point that stopped was inside the domain at its last good step, and near the top
+    # the point that stopped was inside the domain at its last good step
     last = summary["stop"]["path"][-1]
     e_d, _, e_i_there = law.limit_void_ratios(last["trace_kpa"] * 1e-3, NUMPY)
     assert e_d < last["void_ratio"] < e_i_there

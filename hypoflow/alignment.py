@@ -8,16 +8,23 @@ the in-plane stretching D of the step (docs/model.md §2, D = sym ∇Δu, an inc
 
 Three stresses are compared with D:
 
-- ``stress``: the stress after the step, σ⁰ + Δσ.  This is the physically meaningful one: it is
-  the stress the medium carries while it deforms with D (the step is a backward-Euler step of the
-  rate law, Eq. 13, and the frictional wall measures its cone against the same total stress,
-  docs/model.md §9).  It differs from σ⁰ by O(d).
-- ``state``: the state σ⁰ alone (the start of the step; docs/model.md §4–5).  The liquid has no
-  state (None).
+- ``state``: the state σ⁰, the stress at the start of the step (docs/model.md §4–5).  This is the
+  physically meaningful one: the rate law (Eq. 3) relates the current stress T to the current D,
+  and σ⁰ vs D is that pair; it does not depend on the load step d (the law is rate independent,
+  docs/model.md §1 decision 5, and an angle is unchanged by a positive factor of D).  The liquid
+  has no state (None), and an isotropic state (``initial="isotropic"``) has no axes: every
+  direction is principal, and the angle is undefined (None), not 0.
+- ``stress``: the stress after the step, σ⁰ + Δσ (the step is a backward-Euler step of the rate
+  law, Eq. 13; the frictional wall measures its cone against the same total stress,
+  docs/model.md §9).  It tends to σ⁰ vs D as d → 0 and differs from it by O(d ‖Δσ/d‖/‖σ⁰*‖):
+  little near a steady state, but a state far from steady can turn by tens of degrees in one
+  step of d = 0.01.  It is defined for an isotropic start (the axes are then those of Δσ).
 - ``increment``: the stress increment Δσ of the step (the fixed-frame increment of Eq. 7, the spin
-  terms Wσ − σW included), i.e. whether the medium's *response* is coaxial with D.  For the
-  liquid, whose stress is a function of the rate alone, the medium's "increment" is its stress
-  (:meth:`hypoflow.media.Viscous.stress`) and the stress after the step is the same tensor.
+  terms Wσ − σW included): whether the medium's *response* is coaxial with D; independent of d.
+  About an isotropic state every term of a hypoplastic law is a combination of I and D (and the
+  spin terms vanish), so it is exactly 0° there.  For the liquid, whose stress is a function of
+  the rate alone, the "increment" is its stress (:meth:`hypoflow.media.Viscous.stress`) and the
+  stress after the step is the same tensor.
 
 Angles: for a symmetric 2×2 tensor A the major principal direction (largest eigenvalue, i.e. the
 most tensile axis with tension positive, docs/model.md conventions) is at
@@ -70,7 +77,7 @@ __all__ = ["ALIGNMENT_THRESHOLD", "ANGLES", "AlignmentMap", "alignment_map", "al
 ALIGNMENT_THRESHOLD = 1e-2
 
 #: the stresses whose axes are compared with those of D (see the module's docstring)
-ANGLES = ("stress", "state", "increment")
+ANGLES = ("state", "stress", "increment")
 
 
 def principal_angle_deg(a11: np.ndarray, a22: np.ndarray, a12: np.ndarray) -> np.ndarray:

@@ -5,7 +5,8 @@ misalignment of the stress and the stretching, for the study's cases and every m
                                             [--only viscous KHW ...] [--table results/alignment/alignment.json]
 
 One load step per case and configuration (hypoflow.case.solve_case, the first step from the
-configuration's initial state), measured by hypoflow.alignment (angles in degrees, [0, 90]).
+configuration's initial state; for the ``run_steps`` rows the last step of a run of that many),
+measured by hypoflow.alignment (angles in degrees, [0, 90]).
 Writes into OUT: ``alignment.json`` (every number), ``alignment.md`` (the table that is
 printed), ``alignment.png`` (k − 1 against the area-mean misalignment of the state, of the stress
 after the step and of the increment, one marker per configuration).
@@ -17,6 +18,7 @@ import argparse
 import dataclasses
 import json
 import math
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -24,9 +26,11 @@ from mpi4py import MPI
 
 from hypoflow.alignment import alignment_map
 from hypoflow.case import STUDY_CASES, CaseParameters, initial_state, make_problem, solve_case, summarise
+from hypoflow.driver import RunControls
 from hypoflow.errors import HypoflowError
 from hypoflow.geometry import build_mesh
 from hypoflow.plane import HomogeneousState
+from hypoflow.run import run
 
 #: label → the fields of CaseParameters that make the configuration (besides the case and h):
 #: one line a medium.  ``state_turned_deg`` (this benchmark's, not a case parameter) turns the
@@ -49,6 +53,14 @@ CONFIGURATIONS: dict[str, dict] = {
                             "l_over_b": 0.05},
     "vW96 dense ℓ/b=0.05": {"law": "vw96", "material": "karlsruhe", "initial": "isotropic", "void_ratio0": 0.56,
                             "l_over_b": 0.05},
+    "vW96 steady ℓ/b=0.05": {"law": "vw96", "material": "karlsruhe", "l_over_b": 0.05},
+    "vW96 steady local": {"law": "vw96", "material": "karlsruhe", "l_over_b": 0.0},
+    # an isotropic start is coaxial by construction (a law about σ = pI combines I and D only):
+    # the density's part is measured after 30 steps of a run, once the state has axes of its own
+    **{f"{name} ℓ/b=0.05, after 30 steps": {**fields, "l_over_b": 0.05, "run_steps": 30} for name, fields in {
+        "KHW isotropic": {"initial": "isotropic", "void_ratio0": 0.767},
+        "vW96 loose": {"law": "vw96", "material": "karlsruhe", "initial": "isotropic", "void_ratio0": 0.80},
+        "vW96 dense": {"law": "vw96", "material": "karlsruhe", "initial": "isotropic", "void_ratio0": 0.56}}.items()},
 }
 
 ANGLE_KEYS = ("state", "stress", "increment")
@@ -60,9 +72,12 @@ def measure(case: str, label: str, fields: dict, h: float) -> dict:
     row = {"case": case, "configuration": label, "h": h, **fields}
     fields = dict(fields)
     turned = fields.pop("state_turned_deg", None)
+    steps = fields.pop("run_steps", None)
     try:
         params = CaseParameters(a_over_b=a_over_b, r_over_b=r_over_b, h=h, h_core=h / 4, **fields)
-        if turned is None:
+        if steps is not None:
+            problem, s = run_steps(params, steps)
+        elif turned is None:
             solved = solve_case(params)
             problem, s = solved.problem, solved.summary
         else:
@@ -80,6 +95,15 @@ def measure(case: str, label: str, fields: dict, h: float) -> dict:
         row[f"{name}_defined_fraction"] = m.defined_fraction.get(name)
     problem.destroy()
     return row
+
+
+def run_steps(params: CaseParameters, steps: int) -> tuple:
+    """The problem of the last of ``steps`` load steps of a run (the state evolving, Eq. 13) and
+    the run's summary, whose k is that step's (collective)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(MPI.COMM_WORLD.bcast(tmp if MPI.COMM_WORLD.rank == 0 else None)) / "run"
+        result = run(params, RunControls(steps=steps, checkpoint_every=steps, series_every=steps), out, progress=False)
+    return result.driver.problem, result.summary
 
 
 def turn(state: HomogeneousState, deg: float) -> HomogeneousState:
@@ -175,7 +199,7 @@ def main() -> None:
     rows = []
     for case in args.cases:
         for label, fields in chosen.items():
-            missing = sorted(set(fields) - known - {"state_turned_deg"})
+            missing = sorted(set(fields) - known - {"state_turned_deg", "run_steps"})
             if missing:
                 if root:
                     print(f"{case} {label}: skipped, CaseParameters has no {', '.join(missing)}", flush=True)

@@ -12,6 +12,7 @@ import dolfinx
 import numpy as np
 from mpi4py import MPI
 
+from hypoflow.alignment import alignment_summary
 from hypoflow.diagnostics import EllipticityMap, ellipticity_map, steadiness
 from hypoflow.errors import InputError, check_range
 from hypoflow.geometry import EllipseWithCore, build_mesh
@@ -218,6 +219,7 @@ def summarise(
         "ellipticity_lost_fraction": None,
         "core_moment": problem.core_moment() if ellipticity_points is None or p.medium != "hypoplastic" else None,
         **problem.interface_report(),
+        **alignment_summary(problem),  # the angles of the alignment hypothesis (docs/model.md §11)
     }
     ellipticity = None
     if p.medium == "hypoplastic":

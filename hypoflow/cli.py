@@ -219,6 +219,10 @@ def _solve(args: argparse.Namespace) -> int:
     if s["steadiness_max"] is not None:
         print(f"  steadiness max|dsigma~/d~| = {s['steadiness_max']:.4g} (median {s['steadiness_median']:.4g}); "
               f"ellipticity lost in {100 * s['ellipticity_lost_fraction']:.1f} % of the area")
+    angles = s["alignment_deg"]
+    shown = ", ".join(f"{label} {'undefined' if angles.get(key) is None else f'{angles[key]:.2f}°'}"
+                      for key, label in (("state", "state"), ("stress", "after the step"), ("increment", "increment")))
+    print(f"  misalignment of the stress with D (area means, docs/model.md §11): {shown}")
     print(f"  wall time {s['wall_s']:.2f} s" + (f"; results in {args.out}" if args.out else ""))
     return 0
 

@@ -500,6 +500,9 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--ranks-per-case", type=int, default=1,
                        help="ranks of each group, a divisor of the number of ranks (default 1)")
     _outputs(sweep, _sweep, "result directory", "print the rows as JSON")
+
+    from hypoflow.element_command import add_element_command
+    add_element_command(sub, _outputs)
     return parser
 
 

@@ -1,0 +1,241 @@
+"""Element tests (hypoflow/element.py, `hypoflow element`): properties of the laws and of the driver,
+not curves.  The numbers quoted are those measured when the tests were written (docs/element_tests.md)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+from cli_run import assert_one_line_error, hypoflow, listing
+
+from hypoflow.algebra import NUMPY
+from hypoflow.element import NEWTON_TOL, element_test
+from hypoflow.element_figures import FIGURES
+from hypoflow.errors import InputError
+from hypoflow.laws import load_law, material_names
+
+SIGMA0 = -0.1  # MPa
+STRESSES = ("sig11_kpa", "sig22_kpa", "sig33_kpa", "sig12_kpa")
+
+
+@pytest.fixture(scope="module")
+def karlsruhe():
+    return load_law("vw96", "karlsruhe")
+
+
+def _stresses(result) -> np.ndarray:
+    return np.array([[row[k] for k in STRESSES] for row in result.rows])
+
+
+def _matsuoka_nakai(row: dict) -> float:
+    """``I1 I2 / I3`` of the principal stresses (compressive positive)."""
+    sigma = np.array([[row["sig11_kpa"], row["sig12_kpa"], 0], [row["sig12_kpa"], row["sig22_kpa"], 0],
+                      [0, 0, row["sig33_kpa"]]])
+    s = -np.linalg.eigvalsh(sigma)
+    return s.sum() * (s[0] * s[1] + s[1] * s[2] + s[0] * s[2]) / s.prod()
+
+
+@pytest.mark.parametrize("e0", [0.85, 0.60], ids=["loose", "dense"])
+def test_triaxial_reaches_the_critical_state(karlsruhe, e0: float) -> None:
+    """Drained triaxial compression to ε11 = −3: q/p → M = 6 sin φ_c/(3 − sin φ_c) and e → e_c(p).
+    vW96 approaches the critical state with a characteristic strain of ~0.5, so at ε11 = −0.5 the
+    dense sample is still 7 % below e_c; at −3 measured |q/(pM) − 1| = 8e-5 (loose), 3.3e-4 (dense)
+    and |e/e_c − 1| = 2e-4, 5e-4."""
+    r = element_test(karlsruhe, "triaxial", e0, SIGMA0, 3.0, samples=13)
+    M = karlsruhe.critical_stress_ratio
+    ratio = r.column("q_kpa")[1:] / r.column("p_kpa")[1:] / M - 1
+    density = r.column("e") / r.column("e_c") - 1
+    assert abs(ratio[-1]) < 1e-3 and abs(density[-1]) < 1e-3, (ratio[-1], density[-1])
+    # approached, not crossed by chance: from the side of its start, and closer than halfway
+    assert np.sign(density[-1]) == np.sign(density[0]) == (1 if e0 > karlsruhe.reference_void_ratio(3 * SIGMA0)
+                                                             else -1)
+    assert abs(density[-1]) < abs(density[6]) / 5 and abs(ratio[-1]) < abs(ratio[6])
+
+
+def test_isotropic_compression_from_e_i_stays_on_e_i(karlsruhe) -> None:
+    """Bauer's f_b makes e_i(p) the isotropic compression curve from e_i.  The domain is open
+    (e < e_i), so the start is δ = 1e-6 below it: from 100 kPa to 8 MPa the relative distance to
+    e_i(p) stays within δ (measured: it shrinks to 0.36 δ) to the tolerance 1e-8, and the stress
+    stays isotropic."""
+    delta, tol = 1e-6, 1e-8
+    e_i0 = karlsruhe.limit_void_ratios(3 * SIGMA0, NUMPY)[2]
+    r = element_test(karlsruhe, "isotropic", e_i0 * (1 - delta), SIGMA0, 0.07, tol=tol, samples=29)
+    p = r.column("p_kpa")
+    e_i = karlsruhe.limit_void_ratios(-3 * p * 1e-3, NUMPY)[2]
+    distance = r.column("e") / e_i - 1
+    assert p[-1] > 5e3
+    assert np.all(distance <= 10 * tol) and np.all(distance >= -delta - 10 * tol), distance
+    assert np.max(r.column("q_kpa") / p) < 1e-9
+
+
+def test_isotropic_compression_from_denser_states_approaches_e_i(karlsruhe) -> None:
+    """A state below e_i is not held there: the relative distance shrinks (0.38 of its start at
+    8 MPa for a start 5 % below): the isotropic test is sensitive to where it starts, so the test
+    above could fail."""
+    e_i0 = karlsruhe.limit_void_ratios(3 * SIGMA0, NUMPY)[2]
+    r = element_test(karlsruhe, "isotropic", 0.95 * e_i0, SIGMA0, 0.07, samples=3)
+    e_i = karlsruhe.limit_void_ratios(-3 * r.column("p_kpa") * 1e-3, NUMPY)[2]
+    distance = r.column("e") / e_i - 1
+    assert distance[0] == pytest.approx(-0.05, rel=1e-9)
+    assert -0.045 < distance[-1] < -0.01
+
+
+def test_isochoric_shear_keeps_volume_and_tends_to_the_critical_state(karlsruhe) -> None:
+    """Constant-volume simple shear to γ = 8 from e0 = 0.75 (dense of e_c at 100 kPa): e is e0
+    exactly, the stress ends stationary on the Matsuoka–Nakai surface of φ_c (measured 1 − 3e-6),
+    at the pressure where e_c(p) = e0 within 1e-3 in e (measured e/e_c = 0.99946, p/p_c = 0.983).
+    Not exactly there: the stationary state of simple shear has Ṫ = 0, so the Jaumann rate is
+    T° = T W − W T ≠ 0 rather than the law's critical state T° = 0 (without the spin the driver
+    reaches p_c to 1e-6)."""
+    e0 = 0.75
+    r = element_test(karlsruhe, "isochoric-shear", e0, SIGMA0, 8.0, samples=17)
+    assert np.all(r.column("e") == e0)
+    assert np.all(r.column("eps_v") == 0.0)
+    s = math.sin(math.radians(karlsruhe.phi_c_deg))
+    target = (9 - s * s) / (1 - s * s)
+    last, before = r.rows[-1], r.rows[-2]
+    assert _matsuoka_nakai(last) / target == pytest.approx(1.0, abs=1e-4)
+    assert last["e"] / last["e_c"] == pytest.approx(1.0, abs=1e-3)
+    assert np.max(np.abs(_stresses(r)[-1] - _stresses(r)[-2])) < 1e-3 * last["p_kpa"], (last, before)
+    assert last["p_kpa"] > 5 * abs(SIGMA0) * 1e3  # dense: the pressure had to rise, it did not start there
+
+
+def test_oedometer_lateral_strains_are_zero(karlsruhe) -> None:
+    r = element_test(karlsruhe, "oedometer", 0.7, SIGMA0, 0.05, samples=11)
+    assert np.all(r.column("eps22") == 0.0) and np.all(r.column("eps33") == 0.0)
+    assert r.column("eps11") == pytest.approx(-np.linspace(0, 0.05, 11), abs=1e-15)
+    # a compression test: the lateral stress rises too (K0 < 1), no shear appears
+    assert np.all(np.diff(r.column("sig22_kpa")) < 0) and np.all(r.column("sig12_kpa") == 0.0)
+    assert np.all(r.column("sig22_kpa")[1:] > r.column("sig11_kpa")[1:])
+
+
+def test_triaxial_mixed_control_holds_the_cell_pressure(karlsruhe) -> None:
+    """σ22 = σ33 = σ0 to the Newton tolerance: the held stress rates are solved to 1e-12 of the
+    stiffness at every evaluation (measured drift 5e-12 |σ0| over ε11 = −0.3)."""
+    r = element_test(karlsruhe, "triaxial", 0.6, SIGMA0, 0.3)
+    assert r.newton_iterations > 0 and r.newton_max_residual <= NEWTON_TOL
+    for name in ("sig22_kpa", "sig33_kpa"):
+        assert np.max(np.abs(r.column(name) / (SIGMA0 * 1e3) - 1)) < 1e-9
+    # while the free stretchings did work: the sample bulges and, dense, dilates
+    assert r.column("eps22")[-1] > 0 and r.column("eps_v")[-1] > 0
+    assert r.column("eps22") == pytest.approx(r.column("eps33"), rel=1e-12)
+
+
+def test_rate_independence(karlsruhe) -> None:
+    """The same table when the loading runs 7.3 times faster (the laws are positively homogeneous
+    of degree one in D); measured difference 1e-14."""
+    slow = element_test(karlsruhe, "triaxial", 0.6, SIGMA0, 0.3, tol=1e-6)
+    fast = element_test(karlsruhe, "triaxial", 0.6, SIGMA0, 0.3, tol=1e-6, rate=7.3)
+    scale = np.max(np.abs(_stresses(slow)))
+    assert np.max(np.abs(_stresses(fast) - _stresses(slow))) / scale < 1e-6
+    assert np.max(np.abs(fast.column("e") - slow.column("e"))) < 1e-6
+    assert np.max(np.abs(fast.column("eps22") - slow.column("eps22"))) < 1e-6
+
+
+def test_tolerance_controls_the_steps_and_the_error(karlsruhe) -> None:
+    """Halving tol changes the table by less than a few tol (measured at tol 1e-6, ε11 = −0.3: 1.7e-6
+    of the largest stress, 7e-7 in e: the global error of some 90 steps each within rtol), and
+    takes more steps; a loose tol changes it by much more."""
+    runs = {tol: element_test(karlsruhe, "triaxial", 0.6, SIGMA0, 0.3, tol=tol) for tol in (1e-6, 5e-7, 1e-3)}
+    base, half, loose = runs[1e-6], runs[5e-7], runs[1e-3]
+    scale = np.max(np.abs(_stresses(base)))
+    assert np.max(np.abs(_stresses(half) - _stresses(base))) / scale < 3e-6
+    assert np.max(np.abs(half.column("e") - base.column("e"))) < 3e-6
+    assert np.max(np.abs(_stresses(loose) - _stresses(base))) / scale > 1e-5
+    assert loose.steps < base.steps < half.steps and base.evaluations < half.evaluations
+
+
+@pytest.mark.parametrize("test", ["oedometer", "triaxial", "isotropic", "isochoric-shear"])
+def test_khw_law_runs_through_the_same_driver(test: str) -> None:
+    """The KHW law of the paper (lavrikov2002): the driver serves both laws."""
+    law = load_law("khw95", None)
+    strain = {"oedometer": 0.03, "triaxial": 0.2, "isotropic": 0.05, "isochoric-shear": 0.5}[test]
+    r = element_test(law, test, 0.7, SIGMA0, strain, samples=11)
+    table = np.array([list(row.values()) for row in r.rows])
+    assert np.all(np.isfinite(table)) and "e_c" not in r.rows[0]
+    assert r.column("p_kpa")[-1] > abs(SIGMA0) * 1e3  # every one of these tests compresses or dilates it
+    if test != "isotropic":
+        assert r.column("q_kpa")[-1] > 0.1 * r.column("p_kpa")[-1]
+    if test == "triaxial":
+        # measured 1.3e-9: LSODA's implicit corrector mixes the components through its difference-
+        # quotient Jacobian, so the held one moves at the corrector's tolerance (RK45: 7e-13)
+        assert np.max(np.abs(r.column("sig22_kpa") / (SIGMA0 * 1e3) - 1)) < 1e-8
+
+
+def test_leaving_the_domain_names_the_strain_reached(karlsruhe) -> None:
+    """Loose of e_c0 at constant volume the pressure falls to nothing (static liquefaction)."""
+    with pytest.raises(InputError, match=r"leaves the domain of vw96 \(karlsruhe\) at gamma = 0\.\d+ of the 10") as info:
+        element_test(karlsruhe, "isochoric-shear", 0.9, SIGMA0, 10.0)
+    assert info.value.parameter == "strain"
+    with pytest.raises(InputError, match=r"mean stress passes 100000 kPa at -eps11 = 0\.\d+ of the 0.5"):
+        element_test(karlsruhe, "oedometer", 0.7, SIGMA0, 0.5)
+
+
+# --- the command
+
+
+def test_cli_end_to_end(tmp_path) -> None:
+    out = tmp_path / "tx"
+    run = hypoflow("element", "--test", "triaxial", "--e0", "0.6", "--strain", "0.2", "--samples", "21", "--json",
+                   "--out", str(out), cwd=tmp_path, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert run.stderr == ""
+    document = json.loads(run.stdout)
+    columns = ["eps11", "eps22", "eps33", "eps12", "sig11_kpa", "sig22_kpa", "sig33_kpa", "sig12_kpa", "e",
+               "p_kpa", "q_kpa", "phi_mob_deg", "e_c"]
+    assert set(columns) <= set(document["columns"]) and len(document["rows"]) == 21
+    assert document["law"] == "vw96" and document["material"] == "karlsruhe"  # the defaults
+    assert document["steps"] > 0 and document["evaluations"] >= document["steps"]
+    assert document["rows"][-1]["eps11"] == pytest.approx(-0.2, abs=1e-15)
+    names = {p.name for p in out.iterdir()}
+    assert {"element.csv", "element.json", *FIGURES} <= names
+    with open(out / "element.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert set(columns) <= set(rows[0]) and len(rows) == 21
+    assert float(rows[-1]["q_kpa"]) == document["rows"][-1]["q_kpa"]
+    assert json.loads((out / "element.json").read_text())["rows"] == document["rows"]
+    assert not (tmp_path / "tx.partial").exists()
+
+
+BAD_ELEMENT_INPUT = [
+    (["--e0", "0.45"], "--e0 must be in (e_d, e_i) = (0.4976, 0.9389)"),
+    (["--e0", "0.95"], "--e0 must be in (e_d, e_i) = (0.4976, 0.9389)"),
+    (["--test", "shear"], "argument --test: invalid choice"),
+    (["--strain", "0"], "--strain must be in (0, 3] for the triaxial test"),
+    (["--strain", "-0.1"], "--strain must be in (0, 3]"),
+    (["--strain", "nan"], "--strain must be"),
+    (["--sigma0-kpa", "100"], "--sigma0-kpa must be in [-100000, -0.1]"),
+    (["--tol", "0"], "--tol must be in (0, 0.01]"),
+    (["--law", "mohr"], "--law must be one of khw95, vw96"),
+    (["--material", "sand"], "--material must be one of"),
+    (["--material", "lavrikov2002"], "--material 'lavrikov2002' is for"),
+    (["--law", "khw95", "--e0", "1.2"], "--e0 1.2 is too loose"),
+    # inside KHW's domain, but so loose that no lateral stretching holds the cell pressure
+    (["--law", "khw95", "--e0", "0.95"], "no stretching D22, D33 makes the held stress rates zero"),
+    (["--samples", "1"], "--samples must be in [2, 100000]"),
+    # the path, not the start, leaves the domain: refused after the work, still nothing written
+    (["--test", "isochoric-shear", "--e0", "0.9", "--strain", "10"], "at gamma = 0."),
+]
+
+
+@pytest.mark.parametrize(("extra", "message"), BAD_ELEMENT_INPUT, ids=[" ".join(a) for a, _ in BAD_ELEMENT_INPUT])
+def test_cli_bad_input(tmp_path, extra: list[str], message: str) -> None:
+    args = {"--test": "triaxial", "--e0": "0.6", "--strain": "0.2"}
+    for flag, value in zip(extra[::2], extra[1::2]):
+        args[flag] = value
+    before = listing(tmp_path)
+    run = hypoflow("element", *[x for kv in args.items() for x in kv], "--out", "new", cwd=tmp_path, timeout=120)
+    assert message in assert_one_line_error(run, message.split()[0] if message.startswith("-") else "hypoflow")
+    assert listing(tmp_path) == before  # no OUT, no OUT.partial
+
+
+def test_help_names_the_packaged_materials() -> None:
+    run = hypoflow("element", "--help", timeout=60)
+    assert run.returncode == 0
+    text = " ".join(run.stdout.split())
+    for name, law in material_names().items():
+        assert name in text
+    assert "default vw96" in text

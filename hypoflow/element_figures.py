@@ -47,10 +47,10 @@ def _label(result: ElementResult) -> str:
     return f"e0 = {result.e0:g}, σ0 = {result.sigma0_kpa:g} kPa"
 
 
-def _finish(fig, ax, path: Path, title: str) -> None:
+def _finish(fig, ax, path: Path, title: str, legend: str = "best") -> None:
     ax.set_title(title, fontsize=9)
     ax.grid(True, lw=0.4, color="0.85")
-    ax.legend(fontsize=7, loc="best")
+    ax.legend(fontsize=7, loc=legend, framealpha=0.7)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
 
@@ -95,7 +95,8 @@ def plot_element(results: Sequence[ElementResult], law: Law, directory: Path, pr
     ax.set_xscale("log")
     ax.set_xlabel("p = −tr σ/3, kPa")
     ax.set_ylabel("void ratio e")
-    _finish(fig, ax, paths[2], title)
+    # the paths run between e_d and e_i, from the left: the corner below e_d is free
+    _finish(fig, ax, paths[2], title, legend="lower left")
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(5.6, 4.0))

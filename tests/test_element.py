@@ -57,9 +57,9 @@ def test_triaxial_reaches_the_critical_state(karlsruhe, e0: float) -> None:
 
 def test_isotropic_compression_from_e_i_stays_on_e_i(karlsruhe) -> None:
     """Bauer's f_b makes e_i(p) the isotropic compression curve from e_i.  The domain is open
-    (e < e_i), so the start is δ = 1e-6 below it: from 100 kPa to 8 MPa the relative distance to
-    e_i(p) stays within δ (measured: it shrinks to 0.36 δ) to the tolerance 1e-8, and the stress
-    stays isotropic."""
+    (e < e_i), so the start is δ = 1e-6 below it: from 100 kPa to 7.8 MPa the relative distance to
+    e_i(p) stays within δ to the tolerance 1e-8 (measured: 0.89 δ at the end), and the stress stays
+    isotropic."""
     delta, tol = 1e-6, 1e-8
     e_i0 = karlsruhe.limit_void_ratios(3 * SIGMA0, NUMPY)[2]
     r = element_test(karlsruhe, "isotropic", e_i0 * (1 - delta), SIGMA0, 0.07, tol=tol, samples=29)
@@ -71,21 +71,21 @@ def test_isotropic_compression_from_e_i_stays_on_e_i(karlsruhe) -> None:
     assert np.max(r.column("q_kpa") / p) < 1e-9
 
 
-def test_isotropic_compression_from_denser_states_approaches_e_i(karlsruhe) -> None:
-    """A state below e_i is not held there: the relative distance shrinks (0.38 of its start at
-    8 MPa for a start 5 % below): the isotropic test is sensitive to where it starts, so the test
-    above could fail."""
+def test_isotropic_compression_from_a_denser_state_stays_off_e_i(karlsruhe) -> None:
+    """The e_i curve attracts only weakly (a start 5 % below is still 4.46 % below at 9 MPa): the
+    small distance of the test above comes from its start on e_i, not from an attractor that any
+    start would reach, so a wrong f_b would show there."""
     e_i0 = karlsruhe.limit_void_ratios(3 * SIGMA0, NUMPY)[2]
     r = element_test(karlsruhe, "isotropic", 0.95 * e_i0, SIGMA0, 0.07, samples=3)
     e_i = karlsruhe.limit_void_ratios(-3 * r.column("p_kpa") * 1e-3, NUMPY)[2]
     distance = r.column("e") / e_i - 1
     assert distance[0] == pytest.approx(-0.05, rel=1e-9)
-    assert -0.045 < distance[-1] < -0.01
+    assert distance[0] < distance[-1] < -0.04
 
 
 def test_isochoric_shear_keeps_volume_and_tends_to_the_critical_state(karlsruhe) -> None:
     """Constant-volume simple shear to γ = 8 from e0 = 0.75 (dense of e_c at 100 kPa): e is e0
-    exactly, the stress ends stationary on the Matsuoka–Nakai surface of φ_c (measured 1 − 3e-6),
+    exactly, the stress ends stationary on the Matsuoka–Nakai surface of φ_c (measured 1 + 1e-6),
     at the pressure where e_c(p) = e0 within 1e-3 in e (measured e/e_c = 0.99946, p/p_c = 0.983).
     Not exactly there: the stationary state of simple shear has Ṫ = 0, so the Jaumann rate is
     T° = T W − W T ≠ 0 rather than the law's critical state T° = 0 (without the spin the driver

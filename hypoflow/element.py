@@ -289,7 +289,7 @@ def element_test(law: Law, test: str, e0: float, sigma0_mpa: float, strain: floa
             if not np.all(np.isfinite(dy)):
                 raise ConvergenceError(f"the law's stress rate is not finite at e = {e:.6g}, "
                                        f"tr σ = {np.trace(T) * 1e3:.6g} kPa")
-        except (HypoflowError, ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+        except Exception as exc:  # noqa: BLE001 - raised after the step, outside the Fortran frame
             counters.failures.append(exc)
             return np.zeros_like(y)
         return dy
@@ -337,16 +337,19 @@ def element_test(law: Law, test: str, e0: float, sigma0_mpa: float, strain: floa
                          newton_max_residual=counters.newton_max_residual, method=method)
 
 
-def _left_domain(exc: Exception, control: MixedControl, reached: float, strain: float, law: Law) -> HypoflowError:
-    """The error that ends a path: where it ended, and the law's own reason."""
+def _left_domain(exc: Exception, control: MixedControl, reached: float, strain: float, law: Law) -> Exception:
+    """The error that ends a path: where it ended, and the law's own reason.  Anything but a
+    numerical failure (a defect) is passed on as it is, to be reported as such."""
     reason = str(exc).replace("void_ratio", "the void ratio")
     if isinstance(exc, InputError):
         return InputError(f"the state leaves the domain of {law.law} ({law.material}) at {control.measure} = "
                           f"{reached:.4g} of the {strain:g} asked: {reason}", "strain")
     if isinstance(exc, HypoflowError):
         return type(exc)(f"element test stopped at {control.measure} = {reached:.4g}: {reason}")
-    return ConvergenceError(f"element test stopped at {control.measure} = {reached:.4g}: "
-                            f"{type(exc).__name__}: {reason}")
+    if isinstance(exc, (ArithmeticError, ValueError, np.linalg.LinAlgError)):
+        return ConvergenceError(f"element test stopped at {control.measure} = {reached:.4g}: "
+                                f"{type(exc).__name__}: {reason}")
+    return exc
 
 
 def _q(sigma: np.ndarray) -> float:

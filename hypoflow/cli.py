@@ -611,6 +611,10 @@ def _in_user_terms(exc: HypoflowError) -> str:
     return "".join(part if i % 2 else rename(part) for i, part in enumerate(parts))
 
 
+#: the duplicate of stdout that carries the ``--json`` document (None: stdout itself)
+_document = None
+
+
 def _keep_stdout_for_the_document() -> None:
     """With ``--json`` stdout carries the one JSON document only: whatever else writes to file
     descriptor 1 or to ``sys.stdout`` (a PETSc monitor, gmsh, a Fortran library) is sent to

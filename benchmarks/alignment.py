@@ -152,7 +152,8 @@ def plot(rows: list[dict], path: Path) -> None:
 
     plt = _pyplot()
     labels = list(dict.fromkeys(r["configuration"] for r in rows))
-    colours = {label: f"C{i % 10}" for i, label in enumerate(labels)}
+    palette = plt.get_cmap("tab20")  # 10 colours would repeat among the configurations
+    colours = {label: palette(i % 20) for i, label in enumerate(labels)}
     markers = {"A": "o", "B": "s", "C": "^"}
     titles = {"state": "state σ⁰ vs D", "stress": "stress after the step σ⁰+Δσ vs D",
               "increment": "increment Δσ vs D"}
@@ -173,9 +174,9 @@ def plot(rows: list[dict], path: Path) -> None:
     axes[0].set_ylabel("k − 1  (> 0: the core leads)")
     for label in labels:
         axes[-1].plot([], [], "o", color=colours[label], label=label)
-    axes[-1].legend(fontsize=7, loc="best")
+    fig.legend(*axes[-1].get_legend_handles_labels(), fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5))
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -13,6 +14,17 @@ def hypoflow(*args: str, cwd=None, mpi: int = 0, timeout: float = 600) -> subpro
     prefix = ["mpirun", "-n", str(mpi)] if mpi else []
     return subprocess.run([*prefix, sys.executable, "-m", "hypoflow", *args], capture_output=True, text=True,
                           cwd=cwd, timeout=timeout)
+
+
+def two_ranks(script: str, *args: str) -> dict:
+    """``mpirun -n 2 python tests/SCRIPT ARGS``: its last line of stdout, a JSON report (the
+    scripts of the serial = parallel tests print one); a failure shows the ranks' stderr."""
+    done = subprocess.run(["mpirun", "-n", "2", sys.executable, str(Path(__file__).with_name(script)), *args],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    assert report["ranks"] == 2
+    return report
 
 
 def listing(directory: Path) -> dict[str, str]:

@@ -4,15 +4,12 @@ and a hypoplastic case around the core."""
 
 from __future__ import annotations
 
-import json
 import math
-import subprocess
-import sys
-from pathlib import Path
 
 import dolfinx
 import numpy as np
 import pytest
+from cli_run import two_ranks
 import ufl
 
 from hypoflow.alignment import (ALIGNMENT_THRESHOLD, alignment_map, alignment_summary, deviator_norm,
@@ -171,12 +168,8 @@ def test_serial_equals_two_ranks() -> None:
     """The means are sums over owned cells only, reduced: `mpirun -n 2` gives the serial numbers."""
     from mpi_alignment import alignment_means
 
-    script = Path(__file__).with_name("mpi_alignment.py")
-    run = subprocess.run(["mpirun", "-n", "2", sys.executable, str(script)], capture_output=True, text=True,
-                         timeout=600)
-    assert run.returncode == 0, run.stderr[-3000:]
-    parallel = json.loads(run.stdout.strip().splitlines()[-1])
-    assert parallel.pop("ranks") == 2
+    parallel = two_ranks("mpi_alignment.py")
+    parallel.pop("ranks")
     serial = alignment_means()
     assert parallel.keys() == serial.keys()
     for medium, means in serial.items():

@@ -5,13 +5,12 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import dolfinx.jit
 import numpy as np
 import pytest
+from cli_run import two_ranks
 from mpi4py import MPI
 
 from hypoflow.case import CaseParameters, solve_case
@@ -151,12 +150,7 @@ def test_restart_reproduces_uninterrupted_run(tmp_path) -> None:
 @pytest.mark.mpi
 def test_restart_under_two_ranks(tmp_path) -> None:
     """The same under mpirun -n 2, to 1e-12 |σ33| (a fresh run may partition differently)."""
-    script = Path(__file__).with_name("run_state.py")
-    result = subprocess.run(["mpirun", "-n", "2", sys.executable, str(script), str(tmp_path)],
-                            capture_output=True, text=True, timeout=600)
-    assert result.returncode == 0, result.stderr[-3000:]
-    report = json.loads(result.stdout.strip().splitlines()[-1])
-    assert report["ranks"] == 2
+    report = two_ranks("run_state.py", str(tmp_path))
     for frame in ("paper", "lagrangian"):
         assert report[frame]["state_difference"] / 0.020 < 1e-12
         assert report[frame]["k_difference"] < 1e-12

@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-import json
 import math
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_run import two_ranks
 
 from hypoflow.case import CaseParameters, solve_case
 from hypoflow.trajectories import Tracers
@@ -129,15 +126,10 @@ def test_points_outside_are_reported_not_dropped(liquid_a) -> None:
 
 @pytest.mark.mpi
 def test_trajectories_serial_equals_two_ranks(tmp_path) -> None:
-    script = Path(__file__).with_name("mpi_trajectories.py")
-    run = subprocess.run(["mpirun", "-n", "2", sys.executable, str(script)], capture_output=True, text=True,
-                         timeout=600)
-    assert run.returncode == 0, run.stderr[-3000:]
-    parallel = json.loads(run.stdout.strip().splitlines()[-1])
+    parallel = two_ranks("mpi_trajectories.py")
     from mpi_trajectories import trajectories
 
     serial = trajectories()
-    assert parallel["ranks"] == 2
     for integrator in ("euler", "rk4"):
         difference = np.abs(np.array(parallel[integrator]) - np.array(serial[integrator])).max(axis=1)
         assert difference[:-1].max() < 1e-10

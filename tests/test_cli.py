@@ -50,7 +50,7 @@ def test_solve_json_and_files(tmp_path) -> None:
         result["omega"] * result["perimeter"] / (2 * 3.141592653589793 * result["d"]), rel=1e-12)
     assert result["lag_deg_per_cycle"] == pytest.approx(360 * (1 - result["reduction_coefficient"]), rel=1e-12)
     assert 0.0 <= result["ellipticity_lost_fraction"] <= 1.0
-    assert {p.name for p in out.iterdir()} >= {"du.bp", "dsigma.bp", "ellipticity.xdmf", "du.png", "summary.json"}
+    assert {p.name for p in out.iterdir()} >= {"du.bp", "dsigma.bp", "ellipticity.xdmf", "alignment.xdmf", "du.png", "summary.json"}
     assert json.loads((out / "summary.json").read_text())["omega"] == result["omega"]
     assert not (tmp_path / "case_a.partial").exists()
 

@@ -11,7 +11,10 @@ A material file names its law and its source and lists the law's constants::
     ...
 
 Every constant of the law must be given, no other key is accepted, and each is checked against
-its range (docs/model.md §10) before the law is built.
+its range (docs/model.md §10) before the law is built.  An optional ``[intergranular]`` table
+gives the five constants of the intergranular strain (Niemunis & Herle 1997;
+:mod:`hypoflow.laws.intergranular`), checked as strictly by :func:`load_intergranular` when an
+element test asks for it; :func:`load_law` does not read it.
 """
 
 from __future__ import annotations
@@ -24,10 +27,13 @@ from typing import Any
 
 from hypoflow.errors import InputError
 from hypoflow.laws.base import Law
+from hypoflow.laws.intergranular import CONSTANTS as INTERGRANULAR_CONSTANTS
+from hypoflow.laws.intergranular import Intergranular
 from hypoflow.laws.khw95 import KHW95
 from hypoflow.laws.vw96 import VW96
 
-__all__ = ["DEFAULT_MATERIAL", "LAWS", "MATERIALS_DIR", "default_law", "load_law", "material_names"]
+__all__ = ["DEFAULT_MATERIAL", "LAWS", "MATERIALS_DIR", "default_law", "load_intergranular", "load_law",
+           "material_names"]
 
 LAWS: dict[str, type] = {"khw95": KHW95, "vw96": VW96}
 
@@ -95,29 +101,82 @@ def _check_constants(law: str, constants: dict[str, Any], where: str) -> dict[st
     return values
 
 
-def load_law(law: str | None = None, material: str | None = None) -> Law:
-    """The law ``law`` with the constants of ``material``: a packaged name (:func:`material_names`)
-    or the path of a ``.toml`` file.  Either may be omitted: the law is then the material's, the
-    material the law's default (:data:`DEFAULT_MATERIAL`); with neither, the paper's KHW law."""
+def _material_path(law: str | None, material: str | None) -> tuple[str, Path]:
+    """The material's name as given (the law's default if None) and its file."""
     if law is not None and law not in LAWS:
         raise InputError(f"law must be one of {', '.join(LAWS)} (got {law!r})", "law")
     if material is None:
         material = DEFAULT_MATERIAL[law or "khw95"]
     names = material_names()
     if material in names:
-        path = MATERIALS_DIR / f"{material}.toml"
-    elif material.endswith(".toml"):
+        return material, MATERIALS_DIR / f"{material}.toml"
+    if material.endswith(".toml"):
         path = Path(material)
         if not path.is_file():
             raise InputError(f"material file {material!r} does not exist", "material")
-    else:
-        raise InputError(f"material must be one of {', '.join(names)} or a .toml file (got {material!r})",
-                         "material")
+        return material, path
+    raise InputError(f"material must be one of {', '.join(names)} or a .toml file (got {material!r})",
+                     "material")
+
+
+def load_law(law: str | None = None, material: str | None = None) -> Law:
+    """The law ``law`` with the constants of ``material``: a packaged name (:func:`material_names`)
+    or the path of a ``.toml`` file.  Either may be omitted: the law is then the material's, the
+    material the law's default (:data:`DEFAULT_MATERIAL`); with neither, the paper's KHW law."""
+    material, path = _material_path(law, material)
     data = _read(path)
     if law is not None and data["law"] != law:
         raise InputError(f"material {material!r} is for law {data['law']}, not {law}", "material")
     values = _check_constants(data["law"], data["constants"], f"material {material!r}")
     return LAWS[data["law"]](**values, material=str(data.get("name", path.stem)), source=str(data.get("source", "")))
+
+
+#: (low, high, closed at low) of the intergranular constants; m_R ≥ m_T is checked separately.
+#: m_T ≥ 1: after a 90° turn the stiffness is m_T L, at least the law's own linear part; χ > 1:
+#: ρ^χ = (‖h‖/R)^χ is then differentiable at h = 0, where every element test starts
+_INTERGRANULAR_RANGES: dict[str, tuple[float, float, bool]] = {
+    "R": (0.0, math.inf, False), "m_R": (1.0, math.inf, True), "m_T": (1.0, math.inf, True),
+    "beta_r": (0.0, math.inf, False), "chi": (1.0, math.inf, False)}
+
+
+def load_intergranular(material: str | None, law: Law) -> Intergranular:
+    """The intergranular strain (Niemunis & Herle 1997) of ``material`` (as for :func:`load_law`;
+    None: the default material of ``law``) on ``law``, from the file's ``[intergranular]`` table:
+    the five constants R, m_R, m_T, beta_r, chi, each required, no other accepted, within
+    R > 0, m_R ≥ m_T ≥ 1, beta_r > 0, chi > 1."""
+    material, path = _material_path(law.law, material)
+    data = _read(path)
+    if data["law"] != law.law:
+        raise InputError(f"material {material!r} is for law {data['law']}, not {law.law}", "material")
+    table = data.get("intergranular")
+    if table is None:
+        raise InputError(f"intergranular needs a material with an '[intergranular]' table "
+                         f"(material {material!r} has none)", "intergranular")
+    where = f"material {material!r}, [intergranular]"
+    if not isinstance(table, dict):
+        raise InputError(f"{where} must be a table of {', '.join(INTERGRANULAR_CONSTANTS)}", "material")
+    unknown = sorted(set(table) - set(INTERGRANULAR_CONSTANTS))
+    if unknown:
+        raise InputError(f"{where}: unknown constant {unknown[0]!r} (accepted: {', '.join(INTERGRANULAR_CONSTANTS)})",
+                         "material")
+    missing = [name for name in INTERGRANULAR_CONSTANTS if name not in table]
+    if missing:
+        raise InputError(f"{where}: constant {missing[0]!r} is missing", "material")
+    values = {}
+    for name in INTERGRANULAR_CONSTANTS:
+        value = table[name]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise InputError(f"{where}: constant {name} must be a finite number (got {value!r})", "material")
+        low, high, closed = _INTERGRANULAR_RANGES[name]
+        if not (low <= value if closed else low < value) or not value < high:
+            raise InputError(f"{where}: constant {name} must be in {'[' if closed else '('}{low:g}, {high:g}) "
+                             f"(got {value!r})", "material")
+        values[name] = float(value)
+    if not values["m_R"] >= values["m_T"]:
+        raise InputError(f"{where}: the stiffness multipliers must be ordered m_R >= m_T (got m_R = "
+                         f"{values['m_R']:g}, m_T = {values['m_T']:g}): a reversal stiffens at least as much as a "
+                         "90° turn", "material")
+    return Intergranular(law, **values)
 
 
 def default_law() -> Law:

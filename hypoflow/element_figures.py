@@ -2,7 +2,8 @@
 
 Four figures, each drawing one or more tests of the same kind side by side (a loose and a dense
 start, say): q against the controlled strain, the volumetric strain, e against log p with the
-limit void ratios of vW96 (Bauer 1996), and the stress path q–p with vW96's critical line.
+limit void ratios of vW96 (Bauer 1996), and the stress path q–p with vW96's critical line.  A
+cyclic test adds a fifth, :func:`plot_cyclic`: its stress–strain loops and p cycle by cycle.
 """
 
 from __future__ import annotations
@@ -16,10 +17,16 @@ from hypoflow.algebra import NUMPY
 from hypoflow.element import ElementResult
 from hypoflow.laws import Law
 
-__all__ = ["FIGURES", "controlled_strain", "plot_element"]
+__all__ = ["CYCLIC_FIGURE", "FIGURES", "controlled_strain", "controlled_stress", "plot_cyclic", "plot_element"]
 
 #: the files :func:`plot_element` writes
 FIGURES = ("q_strain.png", "volumetric.png", "compression.png", "stress_path.png")
+
+#: the file it adds for cyclic tests
+CYCLIC_FIGURE = "cyclic.png"
+
+_STRESS_LABEL = {"oedometer": "σ22 − σ11, kPa", "triaxial": "σ22 − σ11, kPa", "isotropic": "p, kPa",
+                 "isochoric-shear": "σ12, kPa"}
 
 _STRAIN_LABEL = {"oedometer": "−ε11 (axial compression)", "triaxial": "−ε11 (axial compression)",
                  "isotropic": "−ε_v (volumetric compression)", "isochoric-shear": "γ = 2 ε12"}
@@ -43,8 +50,19 @@ def controlled_strain(result: ElementResult) -> np.ndarray:
     return -result.column("eps11")
 
 
+def controlled_stress(result: ElementResult) -> np.ndarray:
+    """The stress that the controlled strain drives, signed so that loading (the first leg) raises
+    it: σ12 in shear, σ22 − σ11 in compression along e1, p in isotropic compression (kPa)."""
+    if result.test == "isochoric-shear":
+        return result.column("sig12_kpa")
+    if result.test == "isotropic":
+        return result.column("p_kpa")
+    return result.column("sig22_kpa") - result.column("sig11_kpa")
+
+
 def _label(result: ElementResult) -> str:
-    return f"e0 = {result.e0:g}, σ0 = {result.sigma0_kpa:g} kPa"
+    label = f"e0 = {result.e0:g}, σ0 = {result.sigma0_kpa:g} kPa"
+    return label + (" with intergranular strain" if result.intergranular else "")
 
 
 def _finish(fig, ax, path: Path, title: str, legend: str = "best") -> None:
@@ -55,9 +73,36 @@ def _finish(fig, ax, path: Path, title: str, legend: str = "best") -> None:
     fig.savefig(path, dpi=100)
 
 
+def plot_cyclic(results: Sequence[ElementResult], law: Law, path: Path) -> Path:
+    """Cyclic tests of one kind and one law side by side: the stress–strain loops
+    (:func:`controlled_stress` against :func:`controlled_strain`) and p at every row against the
+    number of cycles run."""
+    plt = _pyplot()
+    r0 = results[0]
+    fig, (left, right) = plt.subplots(1, 2, figsize=(9.6, 4.0))
+    for r, c in zip(results, [f"C{i}" for i in range(10)]):
+        left.plot(controlled_strain(r), controlled_stress(r), color=c, lw=0.9, label=_label(r))
+        cycles = np.linspace(0.0, r.cycles, len(r.rows))
+        right.plot(cycles, r.column("p_kpa"), color=c, lw=1.2, label=_label(r))
+    left.set_xlabel(_STRAIN_LABEL[r0.test])
+    left.set_ylabel(_STRESS_LABEL[r0.test])
+    left.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))  # amplitudes are small strains
+    right.set_xlabel("cycles")
+    right.set_ylabel("p = −tr σ/3, kPa")
+    title = (f"{r0.test}, {r0.cycles} cycles of amplitude {r0.strain:g}, {law.law} ({law.material})")
+    for ax in (left, right):
+        ax.grid(True, lw=0.4, color="0.85")
+        ax.legend(fontsize=7, loc="best", framealpha=0.7)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
 def plot_element(results: Sequence[ElementResult], law: Law, directory: Path, prefix: str = "") -> list[Path]:
     """The four figures (:data:`FIGURES`, each name after ``prefix``) of tests of one kind and one
-    law; their paths."""
+    law, and :data:`CYCLIC_FIGURE` if they are cyclic; their paths."""
     plt = _pyplot()
     directory = Path(directory)
     test = results[0].test
@@ -113,4 +158,6 @@ def plot_element(results: Sequence[ElementResult], law: Law, directory: Path, pr
     ax.set_ylabel("q, kPa")
     _finish(fig, ax, paths[3], title)
     plt.close(fig)
+    if results[0].cycles:
+        paths.append(plot_cyclic(results, law, directory / f"{prefix}{CYCLIC_FIGURE}"))
     return paths

@@ -13,9 +13,9 @@ from cli_run import assert_one_line_error, hypoflow, listing
 
 from hypoflow.algebra import NUMPY
 from hypoflow.element import NEWTON_TOL, element_test
-from hypoflow.element_figures import FIGURES
+from hypoflow.element_figures import CYCLIC_FIGURE, FIGURES
 from hypoflow.errors import InputError
-from hypoflow.laws import load_law, material_names
+from hypoflow.laws import load_intergranular, load_law, material_names
 
 SIGMA0 = -0.1  # MPa
 STRESSES = ("sig11_kpa", "sig22_kpa", "sig33_kpa", "sig12_kpa")
@@ -174,6 +174,69 @@ def test_leaving_the_domain_names_the_strain_reached(karlsruhe) -> None:
         element_test(karlsruhe, "oedometer", 0.7, SIGMA0, 0.5)
 
 
+# --- cyclic tests and the intergranular strain (Niemunis & Herle 1997)
+
+
+@pytest.fixture(scope="module")
+def igs(karlsruhe):
+    return load_intergranular("karlsruhe", karlsruhe)
+
+
+def test_cyclic_path_turns_at_the_amplitude(karlsruhe) -> None:
+    """Three cycles of γ about the start: the rows fall on the reversals, 0 → X → −X → X → … → 0."""
+    X = 1e-3
+    r = element_test(karlsruhe, "isochoric-shear", 0.7, SIGMA0, X, cycles=3)
+    gamma = 2 * r.column("eps12")
+    assert len(r.rows) == 3 * 40 + 1
+    turns = [0.0, X, -X, X, -X, X, -X, 0.0]
+    expected = np.interp(np.linspace(0, 12 * X, len(r.rows)), np.linspace(0, 12 * X, 13),
+                         [0.0, X, 0.0, -X, 0.0, X, 0.0, -X, 0.0, X, 0.0, -X, 0.0])
+    assert gamma == pytest.approx(expected, abs=1e-15)
+    assert gamma[10::20] == pytest.approx(turns[1:-1], abs=1e-15)
+    assert r.cycles == 3 and r.summary()["cycles"] == 3 and "h_norm_over_R" not in r.rows[0]
+
+
+def test_small_strain_shear_stiffness_is_m_R_times_the_law(karlsruhe, igs) -> None:
+    """From h = 0 the stiffness is m_R L: at the isotropic start N has no shear component, so the
+    shear modulus of the first rows is m_R times the law's (measured G = 10.57 MPa without, 52.84
+    MPa with: ratio 5.00003 over the first γ = 1e-7, a secant of a stress path that bends)."""
+    kwargs = dict(samples=11)
+    plain = element_test(karlsruhe, "isochoric-shear", 0.7, SIGMA0, 1e-6, **kwargs)
+    with_igs = element_test(karlsruhe, "isochoric-shear", 0.7, SIGMA0, 1e-6, intergranular=igs, **kwargs)
+    G = [r.column("sig12_kpa")[1] / (2 * r.column("eps12")[1]) for r in (plain, with_igs)]
+    assert G[1] / G[0] == pytest.approx(igs.m_R, rel=1e-4), G
+    assert with_igs.rows[1]["h_norm_over_R"] < 1e-2  # still at the start of the elastic range
+
+
+def test_monotonic_loading_from_a_mobilised_h_is_the_law(karlsruhe, igs) -> None:
+    """h0 = loading (ρ = 1 along D) in an oedometer and an isotropic test, whose D is fixed: the
+    table is the law's (measured 2e-16 and 2e-14 of the largest stress); from h = 0 it is not
+    (0.43 and 0.55: five times stiffer at first)."""
+    for test in ("oedometer", "isotropic"):
+        plain = element_test(karlsruhe, test, 0.7, SIGMA0, 0.02, samples=11)
+        loading = element_test(karlsruhe, test, 0.7, SIGMA0, 0.02, samples=11, intergranular=igs, h0="loading")
+        zero = element_test(karlsruhe, test, 0.7, SIGMA0, 0.02, samples=11, intergranular=igs)
+        scale = np.max(np.abs(_stresses(plain)))
+        assert np.max(np.abs(_stresses(loading) - _stresses(plain))) < 1e-12 * scale
+        assert np.max(np.abs(_stresses(zero) - _stresses(plain))) > 0.1 * scale
+        assert np.all(loading.column("h_norm_over_R") == pytest.approx(1.0, abs=1e-12))
+
+
+def test_intergranular_strain_reduces_the_ratcheting(karlsruhe, igs) -> None:
+    """Ten cycles of isochoric shear, γ amplitude 1e-3, from −100 kPa and e0 = 0.70: without the
+    intergranular strain p falls 46.0 kPa in the first cycle and to 10.4 kPa after three (to 0.003
+    kPa after seven); with it 18.6 kPa in the first cycle (ratio 0.40) and 41.0 kPa after three
+    (2.8 kPa after ten).  ρ ≤ 1 in every row (the largest 0.99898)."""
+    runs = [element_test(karlsruhe, "isochoric-shear", 0.70, SIGMA0, 1e-3, cycles=10, intergranular=g)
+            for g in (None, igs)]
+    plain, with_igs = (r.column("p_kpa")[::40] for r in runs)
+    first = (with_igs[0] - with_igs[1]) / (plain[0] - plain[1])
+    assert 0 < first < 0.5, first
+    assert np.all(with_igs[1:] > plain[1:]) and np.all(np.diff(with_igs) < 0)
+    rho = runs[1].column("h_norm_over_R")
+    assert np.max(rho) <= 1 + 1e-6 and np.max(rho) > 0.99
+
+
 # --- the command
 
 
@@ -218,18 +281,47 @@ BAD_ELEMENT_INPUT = [
     (["--samples", "1"], "--samples must be in [2, 100000]"),
     # the path, not the start, leaves the domain: refused after the work, still nothing written
     (["--test", "isochoric-shear", "--e0", "0.9", "--strain", "10"], "at gamma = 0."),
+    # the intergranular strain needs a material's table; a cyclic test an amplitude and not --strain
+    (["--law", "khw95", "--e0", "0.7", "--intergranular"],
+     "--intergranular needs a material with an '[intergranular]' table (material 'lavrikov2002' has none)"),
+    (["--h0", "loading"], "--h0 is the initial intergranular strain: it needs --intergranular"),
+    (["--cycles", "3", "--amplitude", "1e-3"], "--strain is the end of a monotonic test"),
+    (["--strain", None, "--cycles", "3"], "--amplitude is required with --cycles"),
+    (["--strain", None, "--amplitude", "1e-3"], "--amplitude is for a cyclic test"),
+    (["--strain", None], "--strain is required"),
+    (["--strain", None, "--cycles", "0", "--amplitude", "1e-3"], "--cycles must be an integer in [1, 1000]"),
+    (["--strain", None, "--cycles", "2", "--amplitude", "4"], "--amplitude must be in (0, 3] for the triaxial"),
 ]
 
 
-@pytest.mark.parametrize(("extra", "message"), BAD_ELEMENT_INPUT, ids=[" ".join(a) for a, _ in BAD_ELEMENT_INPUT])
+@pytest.mark.parametrize(("extra", "message"), BAD_ELEMENT_INPUT,
+                         ids=[" ".join(str(x) for x in a) for a, _ in BAD_ELEMENT_INPUT])
 def test_cli_bad_input(tmp_path, extra: list[str], message: str) -> None:
-    args = {"--test": "triaxial", "--e0": "0.6", "--strain": "0.2"}
-    for flag, value in zip(extra[::2], extra[1::2]):
-        args[flag] = value
+    args: dict[str, str | None] = {"--test": "triaxial", "--e0": "0.6", "--strain": "0.2"}
+    flags = iter(extra)
+    for flag in flags:
+        args[flag] = None if flag == "--intergranular" else next(flags)
+    words = [x for flag, value in args.items() if value is not None or flag == "--intergranular"
+             for x in (flag, value) if x is not None]
     before = listing(tmp_path)
-    run = hypoflow("element", *[x for kv in args.items() for x in kv], "--out", "new", cwd=tmp_path, timeout=120)
+    run = hypoflow("element", *words, "--out", "new", cwd=tmp_path, timeout=120)
     assert message in assert_one_line_error(run, message.split()[0] if message.startswith("-") else "hypoflow")
     assert listing(tmp_path) == before  # no OUT, no OUT.partial
+
+
+def test_cli_cyclic_with_intergranular_strain(tmp_path) -> None:
+    """Two cycles with the intergranular strain: ρ in the table, the constants in the summary,
+    the loops in cyclic.png, and the pressure at the end of each cycle on stdout."""
+    out = tmp_path / "cyc"
+    run = hypoflow("element", "--test", "isochoric-shear", "--e0", "0.7", "--cycles", "2", "--amplitude", "1e-3",
+                   "--intergranular", "--out", str(out), cwd=tmp_path, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert "R = 0.0001, m_R = 5, m_T = 2, beta_r = 0.5, chi = 6; h0 = zero" in run.stdout
+    assert "p at the end of each cycle: 100, 81.45, 58.33 kPa" in run.stdout
+    document = json.loads((out / "element.json").read_text())
+    assert document["cycles"] == 2 and document["h0"] == "zero" and document["intergranular"]["m_R"] == 5.0
+    assert document["columns"][-1] == "h_norm_over_R" and len(document["rows"]) == 81
+    assert {CYCLIC_FIGURE, *FIGURES} <= {p.name for p in out.iterdir()}
 
 
 def test_help_names_the_packaged_materials() -> None:

@@ -149,7 +149,7 @@ def _element(args: argparse.Namespace, print_json: Callable[[object], None]) -> 
         print_json(result.document())
         return 0
     last = result.rows[-1]
-    path = f"{cycles} cycles of amplitude {strain:g}" if cycles else f"strain {strain:g}"
+    path = (f"{cycles} cycle{'s' if cycles > 1 else ''} of amplitude {strain:g}" if cycles else f"strain {strain:g}")
     print(f"{args.test} test, {law.law} ({law.material}), e0 = {args.e0:g}, sigma0 = {args.sigma0_kpa:g} kPa, "
           f"{path}: {result.steps} steps, {result.evaluations} evaluations, "
           f"{result.newton_iterations} Newton iterations (tol {args.tol:g})")

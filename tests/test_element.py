@@ -211,7 +211,8 @@ def test_small_strain_shear_stiffness_is_m_R_times_the_law(karlsruhe, igs) -> No
 def test_monotonic_loading_from_a_mobilised_h_is_the_law(karlsruhe, igs) -> None:
     """h0 = loading (ρ = 1 along D) in an oedometer and an isotropic test, whose D is fixed: the
     table is the law's (measured 2e-16 and 2e-14 of the largest stress); from h = 0 it is not
-    (0.43 and 0.55: five times stiffer at first)."""
+    (0.43 and 0.55: five times stiffer at first).  h0 = isotropic is the same start in the
+    isotropic test."""
     for test in ("oedometer", "isotropic"):
         plain = element_test(karlsruhe, test, 0.7, SIGMA0, 0.02, samples=11)
         loading = element_test(karlsruhe, test, 0.7, SIGMA0, 0.02, samples=11, intergranular=igs, h0="loading")
@@ -220,6 +221,10 @@ def test_monotonic_loading_from_a_mobilised_h_is_the_law(karlsruhe, igs) -> None
         assert np.max(np.abs(_stresses(loading) - _stresses(plain))) < 1e-12 * scale
         assert np.max(np.abs(_stresses(zero) - _stresses(plain))) > 0.1 * scale
         assert np.all(loading.column("h_norm_over_R") == pytest.approx(1.0, abs=1e-12))
+        if test == "isotropic":  # h0 = isotropic is mobilised along −I, the direction of this test
+            consolidated = element_test(karlsruhe, test, 0.7, SIGMA0, 0.02, samples=11, intergranular=igs,
+                                        h0="isotropic")
+            assert np.max(np.abs(_stresses(consolidated) - _stresses(plain))) < 1e-12 * scale
 
 
 def test_intergranular_strain_reduces_the_ratcheting(karlsruhe, igs) -> None:

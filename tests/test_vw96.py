@@ -177,6 +177,7 @@ def test_domain(sand) -> None:
     ("law = 'mohr'\n[constants]\n", "law must be one of khw95, vw96"),
     ("law = 'vw96'\n", "has no \\[constants\\] table"),
     ("law = 'vw96'\n[constants\n", "is not valid TOML"),
+    ("law = 'vw96'\n[constants]\nphi_c_deg = 30.0\n[intergranullar]\nR = 1e-4", "unknown key 'intergranullar'"),
 ])
 def test_material_file_errors(tmp_path, text, message) -> None:
     path = tmp_path / "sand.toml"

@@ -60,7 +60,15 @@ def _read(path: Path) -> dict[str, Any]:
                          f"(got {data.get('law')!r})", "material")
     if not isinstance(data.get("constants"), dict):
         raise InputError(f"material file {str(path)!r} has no [constants] table", "material")
+    unknown = sorted(set(data) - _TOP_LEVEL_KEYS)
+    if unknown:  # a misspelt table would otherwise be ignored without a word
+        raise InputError(f"material file {str(path)!r}: unknown key {unknown[0]!r} (accepted: "
+                         f"{', '.join(sorted(_TOP_LEVEL_KEYS))})", "material")
     return data
+
+
+#: what a material file may hold besides its constants
+_TOP_LEVEL_KEYS = {"law", "name", "description", "source", "constants", "intergranular"}
 
 
 def _positive(*names: str):

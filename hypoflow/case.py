@@ -65,7 +65,8 @@ class CaseParameters:
         check_range("a_over_b", self.a_over_b, ge=1.0)
         if self.medium == "hypoplastic" and self.initial == "steady":
             check_steady_a_over_b(self.a_over_b)
-        check_range("d", self.d, gt=0.0)
+        # a step moves the boundary by d b; beyond one b a step is no increment (and 1e308 overflows)
+        check_range("d", self.d, gt=0.0, le=1.0)
         check_sigma33_kpa(self.sigma33_kpa)
         # δ must stay small against the increments (docs/model.md §1): k moves by 2e-4 at 1e-2
         check_range("delta_over_d", self.delta_over_d, gt=0.0, le=0.1)
@@ -97,9 +98,11 @@ class CaseParameters:
         if self.law not in LAWS:
             raise InputError(f"law must be one of {', '.join(LAWS)} (got {self.law!r})", "law")
         if self.medium != "hypoplastic":
-            if self.law != "khw95" or self.material is not None or self.void_ratio0 is not None:
-                raise InputError(f"law, material and void_ratio0 apply to the hypoplastic medium only (got medium "
-                                 f"{self.medium!r})", "law")
+            for name, value in (("law", None if self.law == "khw95" else self.law), ("material", self.material),
+                                ("void_ratio0", self.void_ratio0)):
+                if value is not None:
+                    raise InputError(f"{name} applies to the hypoplastic medium only (got {name} {value!r} with "
+                                     f"medium {self.medium!r})", name)
             return
         law = self.constitutive_law  # reads and checks the material
         if self.initial == "paper" and law.law != "khw95":

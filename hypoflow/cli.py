@@ -150,7 +150,9 @@ def _headline(s: dict, as_json: bool, details: str) -> bool:
     if as_json:
         _print_json(s)
         return False
-    medium = s["medium"] + (f" (l/b = {s['l_over_b']:g})" if s.get("l_over_b") else "")
+    law = f"{s['law']}, {s['material']}" if s.get("law") else ""
+    detail = ", ".join(part for part in (law, f"l/b = {s['l_over_b']:g}" if s.get("l_over_b") else "") if part)
+    medium = s["medium"] + (f" ({detail})" if detail else "")
     print(f"{medium} medium, a/b = {s['a_over_b']:g}, r/b = {s['r_over_b']}, {details}: "
           f"{s['dofs']} DOFs on {s['ranks']} rank(s)")
     return True
@@ -269,7 +271,7 @@ def _case_arguments(parser: argparse.ArgumentParser, defaults: dict, suppress: b
         "local law (k then depends on the mesh)", type=float)
     add("--h", "bulk element size / b, in (0, (1 - r/b)/2]", type=float)
     add("--h-core", "element size on the core / b, in (0, 2 pi (r/b) / 12]; None: h/4", type=float)
-    add("--d", "loading parameter: boundary increment / b, > 0", type=float)
+    add("--d", "loading parameter: boundary increment / b, in (0, 1]", type=float)
     add("--initial", "initial state: the law's computed steady state, the paper's Eq. (14) literally (KHW law), "
         "or isotropic, sigma = sigma33 I with e = --void-ratio0", choices=("steady", "paper", "isotropic"))
     add("--void-ratio0", "void ratio of the isotropic start (--initial isotropic), inside the law's domain (vw96: "
@@ -339,6 +341,9 @@ def _run(args: argparse.Namespace) -> int:
                   f"{r['steadiness_max']:14.4g} {r['steadiness_median']:8.4g} {r['void_ratio_min']:9.6f} "
                   f"{r['void_ratio_max']:9.6f} {r['trace_abs_min_kpa']:9.3f}")
         print(f"  {r['step']:4d} {r['reduction_coefficient']:10.6f} {r['newton_iterations']:6d} {steady}")
+    if s.get("critical_ratio_mean") is not None:
+        print(f"  e/e_c(p) over the state after the last step: min {s['critical_ratio_min']:.4f}, mean "
+              f"{s['critical_ratio_mean']:.4f}, max {s['critical_ratio_max']:.4f}")
     print(f"  wall time {s['wall_s']:.2f} s; results in {result.out}")
     return 0
 

@@ -53,7 +53,9 @@ __all__ = [
     "SAMPLES_PER_CYCLE",
     "SIGMA0_KPA_RANGE",
     "TESTS",
+    "STRAIN_MIN",
     "TOL_MAX",
+    "TOL_MIN",
     "check_element_inputs",
     "element_test",
     "mixed_control",
@@ -79,6 +81,10 @@ P_MAX_KPA = 1e5
 
 #: loosest tolerance accepted: beyond it the curves are no longer worth plotting
 TOL_MAX = 1e-2
+#: below this LSODA asks for more accuracy than double precision holds (scipy refuses rtol < 100 ε)
+TOL_MIN = 1e-12
+#: below this the first step of the integrator underflows: no laboratory strain is that small
+STRAIN_MIN = 1e-8
 
 #: the most cycles a cyclic test runs: a thousand cycles of the law's ratcheting is already far
 #: beyond what either law was calibrated for, and takes minutes
@@ -204,15 +210,11 @@ def check_element_inputs(law: Law, test: str, e0: float, sigma0_kpa: float, stra
         raise InputError(f"cycles must be an integer in [1, {MAX_CYCLES}] (got {cycles!r})", "cycles")
     name = "amplitude" if cycles else "strain"
     top = MAX_STRAIN[test]
-    if not check_range(name, strain) > 0 or not strain <= top:
-        raise InputError(f"{name} must be in (0, {top:g}] for the {test} test (got {strain!r})", name)
-    check_range("tol", tol, gt=0.0, le=TOL_MAX)
+    if not check_range(name, strain) >= STRAIN_MIN or not strain <= top:
+        raise InputError(f"{name} must be in [{STRAIN_MIN:g}, {top:g}] for the {test} test (got {strain!r})", name)
+    check_range("tol", tol, ge=TOL_MIN, le=TOL_MAX)
+    law.check_state(3 * sigma0_kpa * 1e-3, e0, "e0")  # the law's domain, with its range in the message
     check_range("e0", e0, gt=0.0)
-    try:
-        law.check_state(3 * sigma0_kpa * 1e-3, e0)
-    except InputError as exc:
-        message = str(exc).replace("void_ratio", "e0").replace("void ratio", "e0")
-        raise InputError(message if "e0" in message else f"e0: {message}", "e0") from None
     return control
 
 

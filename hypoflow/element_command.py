@@ -29,7 +29,7 @@ _OPTIONS = re.compile(r"(?<![-\w])(sigma0_kpa)(?![\w])")
 
 def add_element_command(subparsers, outputs: Callable[..., None]) -> None:
     """Register ``element`` on ``subparsers``; ``outputs`` adds --out/--overwrite/--json (cli.py)."""
-    from hypoflow.element import H0, MAX_CYCLES, MAX_STRAIN, P_MAX_KPA, SAMPLES_PER_CYCLE, SIGMA0_KPA_RANGE, TESTS, TOL_MAX
+    from hypoflow.element import H0, MAX_CYCLES, MAX_STRAIN, P_MAX_KPA, SAMPLES_PER_CYCLE, SIGMA0_KPA_RANGE, STRAIN_MIN, TESTS, TOL_MAX, TOL_MIN
 
     maxima = ", ".join(f"{test} {value:g}" for test, value in MAX_STRAIN.items())
     parser = subparsers.add_parser(
@@ -60,13 +60,14 @@ def add_element_command(subparsers, outputs: Callable[..., None]) -> None:
                         help=f"initial isotropic stress, kPa, in [{SIGMA0_KPA_RANGE[0]:g}, {SIGMA0_KPA_RANGE[1]:g}] "
                         "(compression negative; default -100)")
     parser.add_argument("--strain", type=float, default=None,
-                        help=f"the controlled strain reached (-eps11, -eps_v or gamma), > 0 and at most: {maxima} "
+                        help=f"the controlled strain reached (-eps11, -eps_v or gamma), at least {STRAIN_MIN:g} and at most: "
+                        f"{maxima} "
                         "(required unless --cycles)")
     parser.add_argument("--cycles", type=int, default=None,
                         help=f"a cyclic test: the number of strain cycles about the start, in [1, {MAX_CYCLES}], "
                         "with --amplitude instead of --strain")
     parser.add_argument("--amplitude", type=float, default=None,
-                        help="the amplitude of the controlled strain in a cyclic test, > 0 and at most the test's "
+                        help=f"the amplitude of the controlled strain in a cyclic test, at least {STRAIN_MIN:g} and at most the test's "
                         "--strain maximum (e.g. 1e-3)")
     parser.add_argument("--intergranular", action="store_true",
                         help="add the intergranular strain of Niemunis & Herle (1997), with the constants of the "
@@ -78,7 +79,7 @@ def add_element_command(subparsers, outputs: Callable[..., None]) -> None:
                         "the law's own response at the start), isotropic (fully mobilised along -I: after isotropic "
                         "consolidation)")
     parser.add_argument("--tol", type=float, default=1e-6,
-                        help=f"integration tolerance (rtol; atol scaled per component), in (0, {TOL_MAX:g}] "
+                        help=f"integration tolerance (rtol; atol scaled per component), in [{TOL_MIN:g}, {TOL_MAX:g}] "
                         "(default 1e-6)")
     parser.add_argument("--samples", type=int, default=None,
                         help=f"rows of the table, evenly spaced along the path of the controlled strain, in [2, "

@@ -27,6 +27,7 @@ from hypoflow.figures import plot_run_core_angle, run_core_angles_deg
 from hypoflow.errors import HypoflowError, InadmissibleStateError, InputError, Interrupted
 from hypoflow.geometry import build_mesh
 from hypoflow.interrupt import StopBetweenSteps
+from hypoflow.laws import DEFAULT_MATERIAL
 from hypoflow.output import render_pictures, write_json
 from hypoflow.render import render_run_state
 from hypoflow.resultdir import ResultDirectory
@@ -56,6 +57,8 @@ def restart_parameters(restart: Path, given: dict, frame: str | None, comm: MPI.
     for name, value in given.items():
         if name == "max_cells":
             case[name] = value
+        elif name == "material" and _material(case, case.get(name)) == _material(case, value):
+            continue  # the law's default named or left out: the same material
         elif case.get(name) != value:
             raise InputError(f"{name} = {value!r} differs from the checkpoint's {case.get(name)!r}: a restart "
                              f"continues the stored case, so leave {name} out", name)
@@ -68,10 +71,41 @@ def restart_parameters(restart: Path, given: dict, frame: str | None, comm: MPI.
         raise InputError(f"restart: {store.directory / 'manifest.json'} is damaged (parameters.case has unknown "
                          f"keys: {', '.join(unknown)})", "restart")
     try:
-        return CaseParameters(**case), store.parameters["frame"]
-    except (InputError, TypeError) as exc:
+        p = CaseParameters(**case)
+    except InputError as exc:
+        if exc.parameter == "material":  # the user's file, not the checkpoint
+            raise InputError(f"restart: the run's material cannot be read now: {exc}", "material") from None
         raise InputError(f"restart: {store.directory / 'manifest.json'} is damaged (its case: {exc})",
                          "restart") from None
+    except TypeError as exc:
+        raise InputError(f"restart: {store.directory / 'manifest.json'} is damaged (its case: {exc})",
+                         "restart") from None
+    _check_same_constants(p, store.parameters.get("law"))
+    return p, store.parameters["frame"]
+
+
+def _material(case: dict, material: str | None) -> str:
+    return material or DEFAULT_MATERIAL.get(case.get("law", "khw95"), "")
+
+
+def law_record(p: CaseParameters) -> dict | None:
+    """The constants the run computes with, kept with its checkpoints: a material file may change
+    after the run started (:func:`restart_parameters` compares)."""
+    return p.constitutive_law.constants() if p.medium == "hypoplastic" else None
+
+
+def _check_same_constants(p: CaseParameters, stored: dict | None) -> None:
+    """A restart computes with the constants the run started with, or refuses (checkpoints
+    written before the constants were kept have none to compare)."""
+    if stored is None or p.medium != "hypoplastic":
+        return
+    now = p.constitutive_law.constants()
+    changed = [name for name in stored if name not in ("material", "source") and now.get(name) != stored[name]]
+    if changed:
+        name = changed[0]
+        raise InputError(f"material {p.material_name!r} has changed since the run started ({name}: "
+                         f"{stored[name]!r} then, {now.get(name)!r} now): a restart continues the stored case; "
+                         "restore the material file, or start a new run", "material")
 
 
 def _progress(total: int, initial: int, enabled: bool):
@@ -116,7 +150,8 @@ def run(p: CaseParameters, controls: RunControls, out: Path, restart: Path | Non
         if source is None:
             mesh, _, facets = build_mesh(p.geometry(), comm)
             store = CheckpointStore.create(partial / "checkpoints", comm, mesh, facets,
-                                           {"case": dataclasses.asdict(p), "frame": controls.frame})
+                                           {"case": dataclasses.asdict(p), "frame": controls.frame,
+                                            "law": law_record(p)})
         elif keep:
             store = source_store
         else:

@@ -235,7 +235,7 @@ def _critical_ratio(comm: MPI.Comm, e: np.ndarray, trace: np.ndarray, law: Law) 
     if e_c is None:
         return {"critical_ratio_min": None, "critical_ratio_mean": None, "critical_ratio_max": None}
     ratio = e / e_c
-    total, count = comm.allreduce((float(ratio.sum()), len(ratio)))
+    total, count = comm.allreduce(float(ratio.sum())), comm.allreduce(len(ratio))
     return {"critical_ratio_min": comm.allreduce(float(ratio.min()) if len(ratio) else np.inf, op=MPI.MIN),
             "critical_ratio_mean": total / count,
             "critical_ratio_max": comm.allreduce(float(ratio.max()) if len(ratio) else -np.inf, op=MPI.MAX)}

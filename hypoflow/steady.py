@@ -204,6 +204,10 @@ def check_steady_a_over_b(a_over_b: float) -> float:
 SIGMA33_KPA_RANGE = (-1e5, -0.01)
 
 
+#: a residual above this is no round-off floor (the floor is about 1e-13, solve_steady_state)
+STALLED_RESIDUAL = 1e-8
+
+
 def check_sigma33_kpa(sigma33_kpa: float) -> float:
     """``sigma33_kpa`` if it is within :data:`SIGMA33_KPA_RANGE`, else :class:`InputError`."""
     low, high = SIGMA33_KPA_RANGE
@@ -253,8 +257,12 @@ def solve_steady_state(
             )
         dx = np.linalg.solve(jac, f)
         x = x - dx
+        step_scale[3] = abs(x[3])  # e relative to itself: a sand's e may be far below 1
         if np.max(np.abs(dx) / step_scale) < 1e-14:  # at round-off: the residual cannot drop further
             history.append(float(np.max(np.abs(equations(x)))))
+            if history[-1] > STALLED_RESIDUAL:
+                raise ConvergenceError(f"steady state: Newton stalled at a residual of {history[-1]:.2e} (residual "
+                                       f"history {', '.join(f'{r:.2e}' for r in history)})")
             break
     state = _state(x, s33)
     _check_law_defined(state, law)

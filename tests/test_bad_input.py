@@ -39,6 +39,7 @@ BAD_INPUT = [
     (["solve", "--h", "0.001"], "--max-cells"),
     (["solve", "--h-core", "0.2"], "--h-core"),
     (["solve", "--d", "0"], "--d must"),
+    (["solve", "--d", "1e308"], "--d must be in (0, 1]"),
     (["solve", "--delta-over-d", "1e300"], "--delta-over-d"),
     (["solve", "--sigma33-kpa", "-1e300"], "--sigma33-kpa"),
     (["solve", "--medium", "sand"], "--medium"),

@@ -272,11 +272,13 @@ BAD_ELEMENT_INPUT = [
     (["--e0", "0.45"], "--e0 must be in (e_d, e_i) = (0.4976, 0.9389)"),
     (["--e0", "0.95"], "--e0 must be in (e_d, e_i) = (0.4976, 0.9389)"),
     (["--test", "shear"], "argument --test: invalid choice"),
-    (["--strain", "0"], "--strain must be in (0, 3] for the triaxial test"),
-    (["--strain", "-0.1"], "--strain must be in (0, 3]"),
+    (["--strain", "0"], "--strain must be in [1e-08, 3] for the triaxial test"),
+    (["--strain", "-0.1"], "--strain must be in [1e-08, 3]"),
+    (["--strain", "1e-300"], "--strain must be in [1e-08, 3]"),  # LSODA's first step would underflow
     (["--strain", "nan"], "--strain must be"),
     (["--sigma0-kpa", "100"], "--sigma0-kpa must be in [-100000, -0.1]"),
-    (["--tol", "0"], "--tol must be in (0, 0.01]"),
+    (["--tol", "0"], "--tol must be in [1e-12, 0.01]"),
+    (["--tol", "1e-300"], "--tol must be in [1e-12, 0.01]"),
     (["--law", "mohr"], "--law must be one of khw95, vw96"),
     (["--material", "sand"], "--material must be one of"),
     (["--material", "lavrikov2002"], "--material 'lavrikov2002' is for"),
@@ -295,7 +297,7 @@ BAD_ELEMENT_INPUT = [
     (["--strain", None, "--amplitude", "1e-3"], "--amplitude is for a cyclic test"),
     (["--strain", None], "--strain is required"),
     (["--strain", None, "--cycles", "0", "--amplitude", "1e-3"], "--cycles must be an integer in [1, 1000]"),
-    (["--strain", None, "--cycles", "2", "--amplitude", "4"], "--amplitude must be in (0, 3] for the triaxial"),
+    (["--strain", None, "--cycles", "2", "--amplitude", "4"], "--amplitude must be in [1e-08, 3] for the triaxial"),
 ]
 
 

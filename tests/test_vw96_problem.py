@@ -6,10 +6,11 @@ from __future__ import annotations
 import json
 
 import pytest
-from cli_run import hypoflow
+from cli_run import assert_one_line_error, hypoflow
 
 from hypoflow.algebra import NUMPY
 from hypoflow.laws import load_law
+from hypoflow.laws.materials import MATERIALS_DIR
 
 
 def test_run_stops_at_the_law_domain(tmp_path) -> None:
@@ -49,3 +50,46 @@ def test_run_reports_the_critical_ratio(tmp_path, law) -> None:
         # from the steady state, e/e_c = 0.992 (docs/model.md §10), and two steps change it little
         assert s["critical_ratio_min"] == pytest.approx(0.992, abs=0.02)
         assert s["critical_ratio_max"] == pytest.approx(0.992, abs=0.02)
+
+
+@pytest.mark.mpi
+def test_run_serial_equals_two_ranks(tmp_path) -> None:
+    """A vW96 run under `mpirun -n 2`: the same k and e/e_c(p) as in serial (the reductions over
+    the ranks' own points)."""
+    args = ["run", "--law", "vw96", "--h", "0.3", "--l-over-b", "0.05", "--steps", "2", "--json"]
+    summaries = []
+    for ranks in (0, 2):
+        done = hypoflow(*args, "--out", str(tmp_path / f"ranks{ranks}"), mpi=ranks, timeout=300)
+        assert done.returncode == 0, done.stderr[-2000:]
+        summaries.append(json.loads(done.stdout))
+    serial, parallel = summaries
+    assert parallel["ranks"] == 2
+    assert parallel["reduction_coefficient"] == pytest.approx(serial["reduction_coefficient"], rel=1e-10)
+    for key in ("critical_ratio_min", "critical_ratio_mean", "critical_ratio_max"):
+        assert parallel[key] == pytest.approx(serial[key], rel=1e-10), key
+
+
+def test_restart_keeps_the_material(tmp_path) -> None:
+    """The run keeps the constants it computed with: a restart after the user's material file has
+    changed refuses (naming the constant), and runs again once the file is restored; the law's
+    default material named explicitly is the stored one."""
+    original = (MATERIALS_DIR / "karlsruhe.toml").read_text()
+    sand = tmp_path / "my sand.toml"
+    sand.write_text(original)
+    out = tmp_path / "run"
+    common = ["--law", "vw96", "--h", "0.3", "--l-over-b", "0.05"]
+    done = hypoflow("run", *common, "--material", str(sand), "--steps", "2", "--checkpoint-every", "1",
+                    "--out", str(out), timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    sand.write_text(original.replace("phi_c_deg = 30.0", "phi_c_deg = 40.0"))
+    refused = hypoflow("run", "--restart", str(out), "--steps", "3", "--out", str(tmp_path / "more"), timeout=300)
+    assert_one_line_error(refused, "--material")
+    assert "phi_c_deg: 30.0 then, 40.0 now" in refused.stderr
+    sand.write_text(original)
+    again = hypoflow("run", "--restart", str(out), "--steps", "3", "--out", str(tmp_path / "more"), timeout=300)
+    assert again.returncode == 0, again.stderr[-2000:]
+    default = tmp_path / "default"
+    assert hypoflow("run", *common, "--steps", "1", "--out", str(default), timeout=300).returncode == 0
+    named = hypoflow("run", "--restart", str(default), "--material", "karlsruhe", "--steps", "2", "--out",
+                     str(tmp_path / "named"), timeout=300)
+    assert named.returncode == 0, named.stderr[-2000:]

@@ -60,6 +60,9 @@ def _read(path: Path) -> dict[str, Any]:
                          f"(got {data.get('law')!r})", "material")
     if not isinstance(data.get("constants"), dict):
         raise InputError(f"material file {str(path)!r} has no [constants] table", "material")
+    for key in ("name", "description", "source"):
+        if key in data and not isinstance(data[key], str):
+            raise InputError(f"material file {str(path)!r}: {key} must be a string (got {data[key]!r})", "material")
     unknown = sorted(set(data) - _TOP_LEVEL_KEYS)
     if unknown:  # a misspelt table would otherwise be ignored without a word
         raise InputError(f"material file {str(path)!r}: unknown key {unknown[0]!r} (accepted: "
@@ -77,8 +80,10 @@ def _positive(*names: str):
 
 #: (low, high, closed at low) of each constant; the orderings are checked separately
 _RANGES: dict[str, dict[str, tuple[float, float, bool]]] = {
-    "vw96": {"phi_c_deg": (0.0, 90.0, False), "n": (0.0, 1.0, False),
-             **_positive("h_s_mpa", "e_d0", "e_c0", "e_i0", "alpha", "beta")},
+    # h_s: the published sands lie between 100 MPa and 30 GPa; far outside, e_d, e_c, e_i are
+    # degenerate (1e-6 MPa gives e_i ~ 1e-10 at 20 kPa)
+    "vw96": {"phi_c_deg": (0.0, 90.0, False), "n": (0.0, 1.0, False), "h_s_mpa": (1.0, 1e6, False),
+             **_positive("e_d0", "e_c0", "e_i0", "alpha", "beta")},
     "khw95": {"pr_mpa": (-math.inf, 0.0, False), "p0_mpa": (-math.inf, 0.0, False),
               **_positive("er", "e0")},
 }
@@ -120,6 +125,8 @@ def _material_path(law: str | None, material: str | None) -> tuple[str, Path]:
         return material, MATERIALS_DIR / f"{material}.toml"
     if material.endswith(".toml"):
         path = Path(material)
+        if path.is_dir():
+            raise InputError(f"material file {material!r} is a directory, not a .toml file", "material")
         if not path.is_file():
             raise InputError(f"material file {material!r} does not exist", "material")
         return material, path
@@ -136,7 +143,9 @@ def load_law(law: str | None = None, material: str | None = None) -> Law:
     if law is not None and data["law"] != law:
         raise InputError(f"material {material!r} is for law {data['law']}, not {law}", "material")
     values = _check_constants(data["law"], data["constants"], f"material {material!r}")
-    return LAWS[data["law"]](**values, material=str(data.get("name", path.stem)), source=str(data.get("source", "")))
+    # a user's file is named by its path: a modified copy of a packaged set must not pass for it
+    name = material if material in material_names() else str(path)
+    return LAWS[data["law"]](**values, material=name, source=str(data.get("source", "")))
 
 
 #: (low, high, closed at low) of the intergranular constants; m_R ≥ m_T is checked separately.

@@ -57,7 +57,7 @@ class CaseParameters:
     max_cells: int = DEFAULT_MAX_CELLS  # a guard against meshes the machine cannot hold
     core: CoreInterface = "bonded"  # the interface at the core (docs/model.md §9)
     wall_friction_deg: float | None = None  # δ of the frictional core, in (0, 90) degrees
-    law: str = "khw95"  # hypoflow.laws: "khw95" (the paper's) or "vw96"
+    law: str | None = None  # hypoflow.laws: "khw95" (the paper's) or "vw96"; None: the material's, else khw95
     material: str | None = None  # a packaged parameter set or a .toml file; None: the law's default
     void_ratio0: float | None = None  # e of the isotropic start (initial "isotropic")
 
@@ -95,6 +95,10 @@ class CaseParameters:
                              "max_cells if the machine holds that many", "max_cells")
 
     def _check_law(self) -> None:
+        if self.law is None:  # the material says which law it is for; without one, the paper's
+            resolved = "khw95" if self.material is None or self.medium != "hypoplastic" else \
+                load_law(None, self.material).law
+            object.__setattr__(self, "law", resolved)
         if self.law not in LAWS:
             raise InputError(f"law must be one of {', '.join(LAWS)} (got {self.law!r})", "law")
         if self.medium != "hypoplastic":
@@ -180,7 +184,8 @@ def make_problem(
         # facets), and the wall's traction starts from the homogeneous state (docs/model.md §9)
         if wall_state is None:
             raise TypeError("a frictional core about a state field needs wall_state")
-        wall = dict(wall_medium=Hypoplastic(*wall_state, **kwargs), wall_stress=state.tensor())
+        wall = dict(wall_medium=Hypoplastic(*wall_state, **kwargs), wall_stress=state.tensor(),
+                    wall_void_ratio=state.void_ratio)
     return CoreProblem(mesh, facets, geometry, medium, d=p.d, loading=p.loading,
                        petsc_options=p.petsc_options, rtol=p.newton_rtol, atol=p.newton_atol,
                        newton_scheme=p.newton_scheme, core=p.core, wall_friction_deg=p.wall_friction_deg, **wall)

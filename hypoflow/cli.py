@@ -40,7 +40,6 @@ def _steady(args: argparse.Namespace) -> int:
     from hypoflow.steady import (check_sigma33_kpa, homogeneous_flow, paper_initial_state, solve_steady_state,
                                  steady_residual)
 
-    from hypoflow.algebra import NUMPY
     from hypoflow.laws import load_law
 
     law = load_law(args.law, args.material)
@@ -49,7 +48,8 @@ def _steady(args: argparse.Namespace) -> int:
     result = {**steady.as_dict(), "law": law.law, "material": law.material}
     s = steady.state
     trace = s.sigma11_mpa + s.sigma22_mpa + s.sigma33_mpa
-    result["critical_void_ratio"] = float(law.limit_void_ratios(trace, NUMPY)[1]) if law.law == "vw96" else None
+    e_c = law.critical_void_ratio(trace)
+    result["critical_void_ratio"] = None if e_c is None else float(e_c)
     # Eq. (14) is a state of the KHW law
     result["paper_state_residual"] = (steady_residual(paper_initial_state(s33_mpa), args.a_over_b, law)
                                       if law.law == "khw95" else None)
@@ -237,7 +237,7 @@ DEFAULT_L_OVER_B = 0.05
 CASE_DEFAULTS = {"a_over_b": 1.1, "r_over_b": 0.21, "medium": "hypoplastic", "l_over_b": None, "h": 0.1,
                  "h_core": None, "d": 0.01, "initial": "steady", "sigma33_kpa": -20.0, "delta_over_d": 1e-6,
                  "loading": "constant-speed", "newton_rtol": 1e-10, "newton_atol": 0.0,
-                 "max_cells": 1_000_000, "core": "bonded", "wall_friction_deg": None, "law": "khw95",
+                 "max_cells": 1_000_000, "core": "bonded", "wall_friction_deg": None, "law": None,
                  "material": None, "void_ratio0": None}
 
 
@@ -259,8 +259,8 @@ def _case_arguments(parser: argparse.ArgumentParser, defaults: dict, suppress: b
         if dest not in defaults:  # the caller has its own (e.g. the lists of a sweep)
             return
         default = argparse.SUPPRESS if suppress else defaults[dest]
-        shown = defaults[dest] if defaults[dest] is not None or dest != "l_over_b" else (
-            f"{DEFAULT_L_OVER_B:g} for the hypoplastic medium")
+        shown = defaults[dest] if defaults[dest] is not None else {
+            "l_over_b": f"{DEFAULT_L_OVER_B:g} for the hypoplastic medium", "law": LAW_DEFAULT_TEXT}.get(dest, None)
         parser.add_argument(flag, default=default, help=f"{help} (default {shown})", **kwargs)
 
     add("--a-over-b", "ellipse axis ratio a/b: >= 1.001 for the hypoplastic medium from its steady state, "
@@ -289,6 +289,10 @@ def _case_arguments(parser: argparse.ArgumentParser, defaults: dict, suppress: b
     add("--wall-friction-deg", "wall friction angle delta of the frictional core, degrees, in (0, 90)", type=float)
 
 
+#: what --law is when not given
+LAW_DEFAULT_TEXT = "the material's law; without --material khw95"
+
+
 def _law_arguments(parser: argparse.ArgumentParser, defaults: dict, add: Callable | None = None) -> None:
     """--law and --material (docs/model.md §1, §10)."""
     from hypoflow.laws import DEFAULT_MATERIAL, material_names
@@ -299,7 +303,7 @@ def _law_arguments(parser: argparse.ArgumentParser, defaults: dict, add: Callabl
                      + ", ".join(f"{m} for {law}" for law, m in DEFAULT_MATERIAL.items()))
     if add is None:
         parser.add_argument("--law", default=defaults["law"], choices=("khw95", "vw96"),
-                            help=f"{law_help} (default {defaults['law']})")
+                            help=f"{law_help} (default {LAW_DEFAULT_TEXT})")
         parser.add_argument("--material", default=None, help=material_help)
         return
     add("--law", law_help, choices=("khw95", "vw96"))

@@ -272,7 +272,7 @@ class LoadStepDriver:
                        "(must be > 0)")
         law = self.problem.medium.law
         self._stop(n, check.min_domain_margin, "law_domain",
-                   f"the state left the domain of the law ({law.law}: {law.domain}): margin "
+                   f"the state left the domain of the law ({law.law}: {law.domain}): {check.domain_detail}, margin "
                    f"{check.min_domain_margin.value:.4g} (must be > 0)")
 
     def _stop(self, n: int, where: WorstPoint, quantity: str, what: str) -> None:

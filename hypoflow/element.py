@@ -214,7 +214,6 @@ def check_element_inputs(law: Law, test: str, e0: float, sigma0_kpa: float, stra
         raise InputError(f"{name} must be in [{STRAIN_MIN:g}, {top:g}] for the {test} test (got {strain!r})", name)
     check_range("tol", tol, ge=TOL_MIN, le=TOL_MAX)
     law.check_state(3 * sigma0_kpa * 1e-3, e0, "e0")  # the law's domain, with its range in the message
-    check_range("e0", e0, gt=0.0)
     return control
 
 
@@ -325,7 +324,8 @@ def element_test(law: Law, test: str, e0: float, sigma0_mpa: float, strain: floa
 
     def stiffness(T: np.ndarray, e: float) -> float:
         # with the intergranular strain the terms are up to m_R times the law's, and so is round-off
-        return law.stiffness_mpa(float(np.trace(T)), e) * (1.0 if igs is None else igs.m_R)
+        # abs: a scale, whatever the law's sign conventions make of its modulus
+        return abs(law.stiffness_mpa(float(np.trace(T)), e)) * (1.0 if igs is None else igs.m_R)
 
     def stretching(T: np.ndarray, e: float, at: Any, L: np.ndarray, W: np.ndarray, speed: float) -> np.ndarray:
         x = guess["x"] * speed
@@ -462,8 +462,6 @@ def _q(sigma: np.ndarray) -> float:
 
 
 def _row(y: np.ndarray, law: Law, igs: Intergranular | None) -> dict[str, float]:
-    from hypoflow.algebra import NUMPY
-
     sigma, e, eps = _tensor(y[:6]), float(y[6]), _tensor(y[7:])
     trace = float(np.trace(sigma))
     row = {"eps11": eps[0, 0], "eps22": eps[1, 1], "eps33": eps[2, 2], "eps12": eps[0, 1],
@@ -472,8 +470,9 @@ def _row(y: np.ndarray, law: Law, igs: Intergranular | None) -> dict[str, float]
            "sig12_kpa": sigma[0, 1] * 1e3, "e": e, "p_kpa": -trace / 3 * 1e3,
            "q_kpa": _q(sigma) * 1e3,
            "phi_mob_deg": mobilised_friction_deg(sigma)}
-    if hasattr(law, "limit_void_ratios"):
-        row["e_c"] = float(law.limit_void_ratios(trace, NUMPY)[1])
+    e_c = law.critical_void_ratio(trace)
+    if e_c is not None:
+        row["e_c"] = float(e_c)
     if igs is not None:
         h = _tensor(y[13:])
         row["h_norm_over_R"] = math.sqrt(float(np.trace(h @ h))) / igs.R

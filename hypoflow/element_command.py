@@ -45,10 +45,10 @@ def add_element_command(subparsers, outputs: Callable[..., None]) -> None:
         f"element.json and four plots (five for a cyclic test). A path stops with an error where it leaves the "
         f"law's domain or where p passes {P_MAX_KPA:g} kPa.",
     )
-    parser.add_argument("--law", default=DEFAULT_LAW,
+    parser.add_argument("--law", default=None, choices=("khw95", "vw96"),
                         help=f"constitutive law: khw95 (Kolymbas, Herle & von Wolffersdorff 1995) or vw96 (von "
-                        f"Wolffersdorff 1996 with Bauer's compression law) (default {DEFAULT_LAW}, the sand law "
-                        "with limit void ratios)")
+                        f"Wolffersdorff 1996 with Bauer's compression law) (default: the material's law; with no "
+                        f"material {DEFAULT_LAW}, the sand law with limit void ratios)")
     parser.add_argument("--material", default=None,
                         help="a packaged parameter set (hypoflow/laws/materials/: karlsruhe, toyoura, hochstetten for "
                         "vw96; lavrikov2002 for khw95) or a .toml file of the same form (default: the law's own, "
@@ -104,7 +104,7 @@ def _element(args: argparse.Namespace, print_json: Callable[[object], None]) -> 
     from hypoflow.laws import load_intergranular, load_law
 
     try:
-        law = load_law(args.law, args.material)
+        law = load_law(args.law or (None if args.material else DEFAULT_LAW), args.material)
         cycles = 0
         if args.cycles is not None:
             if args.strain is not None:

@@ -126,6 +126,7 @@ class CoreProblem:
         core: CoreInterface = "bonded",
         wall_friction_deg: float | None = None,
         wall_stress: np.ndarray | None = None,
+        wall_void_ratio: float | None = None,
         nitsche_gamma0: float = NITSCHE_GAMMA0,
         wall_medium: Medium | None = None,
         newton_scheme: str = DEFAULT_NEWTON_SCHEME,
@@ -183,7 +184,7 @@ class CoreProblem:
             # cell quadrature points cannot: the driver passes its DG1 image, docs/model.md §9)
             wall_dsigma = sigma if wall_medium is None else wall_medium.stress(self.grad_du, self.extras)
             self.wall = FrictionalWall(self, wall_dsigma, core_dofs, self.wall_friction_deg, nitsche_gamma0,
-                                       wall_stress)
+                                       wall_stress, wall_void_ratio)
             T, ds_core = self.wall.traction.vector, self.wall.ds
             # Eq. (9.8): the traction change T − t⁰ acts on the medium instead of the condition w = 0
             F[0] = F[0] - ufl.inner(T - self.wall.t0, v) * ds_core
@@ -355,7 +356,7 @@ class FrictionalWall:
     """
 
     def __init__(self, problem: CoreProblem, dsigma, core_dofs: np.ndarray, wall_friction_deg: float,
-                 gamma0: float, wall_stress: np.ndarray | None) -> None:
+                 gamma0: float, wall_stress: np.ndarray | None, wall_void_ratio: float | None = None) -> None:
         mesh = problem.mesh
         self.problem = problem
         check_range("nitsche_gamma0", gamma0, gt=0.0)
@@ -377,11 +378,13 @@ class FrictionalWall:
         # Eq. (9.7), h the size of the facet's cell (its longest edge: FFCx has no CellDiameter of
         # curved cells); at the core the cells are the finest, h_core
         # the law's modulus of the term linear in D (Eq. 9.7; KHW: |C1 tr σ|), at the wall's
-        # starting pressure and void ratio (a field's: the law's reference void ratio, a scale only)
+        # starting pressure and void ratio, those of the state the run started from
         trace, medium = float(np.trace(wall_stress)), problem.medium
-        e_wall = (float(medium.e.value) if isinstance(medium.e, dolfinx.fem.Constant)
-                  else medium.law.reference_void_ratio(trace))
-        self.stiffness_mpa = dolfinx.fem.Constant(mesh, medium.law.stiffness_mpa(trace, e_wall))
+        if wall_void_ratio is None:
+            if not isinstance(medium.e, dolfinx.fem.Constant):
+                raise TypeError("a frictional core on a medium whose void ratio is a field needs wall_void_ratio")
+            wall_void_ratio = float(medium.e.value)
+        self.stiffness_mpa = dolfinx.fem.Constant(mesh, medium.law.stiffness_mpa(trace, wall_void_ratio))
         self.cell_size = _cell_size(mesh)
         # Constants, not numbers in the forms: another δ or γ₀ compiles nothing new
         self.gamma0_target = float(gamma0)

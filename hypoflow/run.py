@@ -54,6 +54,8 @@ def restart_parameters(restart: Path, given: dict, frame: str | None, comm: MPI.
     the resource guard ``max_cells``, which the restart may change."""
     store = CheckpointStore.open(find_checkpoints(restart), comm, verify=False)  # run() checks the files
     case = dict(store.parameters["case"])
+    if case.get("law") is None:  # written before there was a choice of law: the paper's
+        case["law"] = "khw95"
     for name, value in given.items():
         if name == "max_cells":
             case[name] = value

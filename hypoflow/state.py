@@ -86,6 +86,7 @@ class Admissibility:
     max_trace: WorstPoint  # MPa
     min_void_ratio: WorstPoint
     min_domain_margin: WorstPoint
+    domain_detail: str  # the law's words for the state at the least margin
 
     @property
     def admissible(self) -> bool:
@@ -171,10 +172,16 @@ class StateIncrement:
         x = self.coordinates()
         comm = self.problem.mesh.comm
         trace = s[:, 0] + s[:, 1] + s[:, 3]
+        law = self.problem.medium.law
         with np.errstate(invalid="ignore", divide="ignore"):  # outside the domain: NaN, reported below
-            margin = self.problem.medium.law.domain_margin(np.minimum(trace, 0.0), np.maximum(e, 0.0))
-        return Admissibility(_worst(comm, trace, x, largest=True), _worst(comm, e, x, largest=False),
-                             _worst(comm, np.nan_to_num(margin, nan=-np.inf), x, largest=False))
+            margin = law.domain_margin(np.minimum(trace, 0.0), np.maximum(e, 0.0))
+        least = _worst(comm, np.nan_to_num(margin, nan=-np.inf), x, largest=False)
+        detail = None
+        if comm.rank == least.rank:
+            with np.errstate(invalid="ignore", divide="ignore"):
+                detail = law.domain_violation(float(trace[least.index]), float(e[least.index]))
+        return Admissibility(_worst(comm, trace, x, largest=True), _worst(comm, e, x, largest=False), least,
+                             comm.bcast(detail, root=least.rank))
 
     def promote(self) -> None:
         """σ ← σ + Δσ, e ← e + Δe (Eq. 13)."""
@@ -213,7 +220,7 @@ class PointHistory:
 def state_extremes(state: MaterialState, sigma33_initial_mpa: float, law: Law) -> dict[str, float | None]:
     """min/max e, min |tr σ| (kPa), the drift of σ33, max |σ33 − σ33⁰|/|σ33⁰|, and for a law with
     a critical state the least, mean and largest e/e_c(p) (docs/model.md §10), over all
-    quadrature points (collective)."""
+    quadrature points (collective; the mean is that of the points, not weighted by area)."""
     comm = state.mesh.comm
     e = owned_values(state.void_ratio)[:, 0]
     s = owned_values(state.sigma)

@@ -279,9 +279,9 @@ BAD_ELEMENT_INPUT = [
     (["--sigma0-kpa", "100"], "--sigma0-kpa must be in [-100000, -0.1]"),
     (["--tol", "0"], "--tol must be in [1e-12, 0.01]"),
     (["--tol", "1e-300"], "--tol must be in [1e-12, 0.01]"),
-    (["--law", "mohr"], "--law must be one of khw95, vw96"),
+    (["--law", "mohr"], "argument --law: invalid choice: 'mohr' (choose from khw95, vw96)"),
     (["--material", "sand"], "--material must be one of"),
-    (["--material", "lavrikov2002"], "--material 'lavrikov2002' is for"),
+    (["--law", "vw96", "--material", "lavrikov2002"], "--material 'lavrikov2002' is for law khw95"),
     (["--law", "khw95", "--e0", "1.2"], "--e0 1.2 is too loose"),
     # inside KHW's domain, but so loose that no lateral stretching holds the cell pressure
     (["--law", "khw95", "--e0", "0.95"], "no stretching D22, D33 makes the held stress rates zero"),
@@ -337,4 +337,4 @@ def test_help_names_the_packaged_materials() -> None:
     text = " ".join(run.stdout.split())
     for name, law in material_names().items():
         assert name in text
-    assert "default vw96" in text
+    assert "with no material vw96" in text

@@ -208,6 +208,9 @@ def test_material_file(tmp_path) -> None:
         load_law(material=_karlsruhe_file(tmp_path, n=1.2))
     with pytest.raises(InputError, match="e_d0 < e_c0 < e_i0"):
         load_law(material=_karlsruhe_file(tmp_path, e_c0=1.2))
+    # in range one by one, but f_b < 0 (the bracket of Eq. 10.6 is −4.4): compression would unload
+    with pytest.raises(InputError, match="make f_b negative"):
+        load_law(material=_karlsruhe_file(tmp_path, e_d0=0.50, e_c0=0.55, alpha=0.5))
     with pytest.raises(InputError, match="is for law vw96, not khw95"):
         load_law("khw95", _karlsruhe_file(tmp_path))
     with pytest.raises(InputError, match="does not exist"):
@@ -234,3 +237,14 @@ def test_steady_state_vw96() -> None:
         e0 = _mid_void_ratio(law, -0.02 * np.eye(3), where)
         end = homogeneous_flow(HomogeneousState(-0.02, -0.02, 0.0, -0.02, e0), 1.1, 10.0, law, samples=2).states[-1]
         assert abs(end.void_ratio - s.void_ratio) < 1e-5 and abs(end.sigma12_mpa - s.sigma12_mpa) < 1e-5 * 0.02
+
+
+def test_the_law_follows_the_material() -> None:
+    """Without --law the case's law is its material's; without either, the paper's KHW law."""
+    from hypoflow.case import CaseParameters
+
+    assert CaseParameters().law == "khw95"
+    assert CaseParameters(material="toyoura").law == "vw96"
+    assert CaseParameters(material="lavrikov2002").law == "khw95"
+    with pytest.raises(InputError, match="is for law vw96, not khw95"):
+        CaseParameters(law="khw95", material="karlsruhe")

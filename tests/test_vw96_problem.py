@@ -24,7 +24,8 @@ def test_run_stops_at_the_law_domain(tmp_path) -> None:
                     "isotropic", "--void-ratio0", f"{e_i - 0.004:.6f}", "--steps", "40", "--out", str(out),
                     "--json", timeout=300)
     assert done.returncode == 2, done.stderr[-2000:]
-    assert "left the domain of the law (vw96: e_d(p) < e < e_i(p))" in done.stderr
+    assert "left the domain of the law (vw96: e_d(p) < e < e_i(p)): e = " in done.stderr
+    assert "against e_i(p) = " in done.stderr
     summary = json.loads(done.stdout)
     assert summary["stopped"] == "error" and summary["stop"]["quantity"] == "law_domain"
     assert 1 <= summary["steps"] < 40

@@ -46,6 +46,9 @@ class Law(Protocol):
     def domain_margin(self, trace_mpa: Any, void_ratio: Any) -> Any:
         """A dimensionless number > 0 inside the law's domain, ≤ 0 (or NaN) outside (NumPy arrays)."""
 
+    def domain_violation(self, trace_mpa: float, void_ratio: float) -> str:
+        """In words, where a state stands against the domain (e.g. ``e = 0.961 ≥ e_i(p) = 0.960``)."""
+
     def critical_void_ratio(self, trace_mpa: Any) -> Any:
         """``e_c(tr T)`` for a law with a critical state (NumPy), else None."""
 

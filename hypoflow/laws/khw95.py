@@ -102,6 +102,10 @@ class KHW95:
         """``−tr(T + S)/|tr T|``: the law divides by ``tr(T + S)`` (Eq. 3)."""
         return -(trace_mpa + 3 * self.back_stress(trace_mpa, void_ratio, NUMPY)) / abs(trace_mpa)
 
+    def domain_violation(self, trace_mpa: float, void_ratio: float) -> str:
+        tr_ts = trace_mpa + 3 * self.back_stress(trace_mpa, void_ratio, NUMPY)
+        return f"tr(sigma + S) = {tr_ts * 1e3:+.4g} kPa at e = {void_ratio:.4g}, tr sigma = {trace_mpa * 1e3:.4g} kPa"
+
     def critical_void_ratio(self, trace_mpa: Any) -> None:
         """None: the KHW law has no critical state (its void ratio is not bounded)."""
         return None

@@ -45,6 +45,20 @@ class VW96:
     material: str = ""
     source: str = ""
 
+    def __post_init__(self) -> None:
+        if not self.barotropy_bracket > 0:
+            raise InputError(
+                f"material {self.material or 'of vw96'}: the constants make f_b negative (Eq. 10.6: "
+                f"3 + a² − a√3 ((e_i0 − e_d0)/(e_c0 − e_d0))^α = {self.barotropy_bracket:.4g}, must be > 0): "
+                "isotropic compression would lower the pressure", "material")
+
+    @property
+    def barotropy_bracket(self) -> float:
+        """``3 + a² − a √3 ((e_i0 − e_d0)/(e_c0 − e_d0))^α``, the bracket of Eq. (10.6); > 0 for
+        the packaged sands (5.6–6.8), and f_b has its sign."""
+        a = self.a
+        return 3 + a**2 - a * math.sqrt(3) * ((self.e_i0 - self.e_d0) / (self.e_c0 - self.e_d0)) ** self.alpha
+
     @property
     def a(self) -> float:
         """``a = √3 (3 − sin φ_c) / (2√2 sin φ_c)`` (Eq. 10.4)."""
@@ -69,10 +83,8 @@ class VW96:
         [3 + a² − a √3 ((e_i0 − e_d0)/(e_c0 − e_d0))^α]^(−1)``.
         """
         _, _, e_i = self.limit_void_ratios(trace, alg)
-        a = self.a
-        bracket = 3 + a**2 - a * math.sqrt(3) * ((self.e_i0 - self.e_d0) / (self.e_c0 - self.e_d0)) ** self.alpha
         return (self.h_s_mpa / self.n * (self.e_i0 / self.e_c0) ** self.beta * (1 + e_i) / e_i
-                * (-trace / self.h_s_mpa) ** (1 - self.n) / bracket)
+                * (-trace / self.h_s_mpa) ** (1 - self.n) / self.barotropy_bracket)
 
     def objective_stress_rate(self, T: Any, e: Any, D: Any, alg: Algebra, delta: float = 0.0,
                               norm: Any = None) -> Any:
@@ -129,6 +141,12 @@ class VW96:
         e_d, _, e_i = self.limit_void_ratios(trace_mpa, NUMPY)
         return np.minimum(void_ratio - e_d, e_i - void_ratio) / (e_i - e_d)
 
+    def domain_violation(self, trace_mpa: float, void_ratio: float) -> str:
+        e_d, _, e_i = self.limit_void_ratios(trace_mpa, NUMPY)
+        nearer = (f"e = {void_ratio:.4g} against e_i(p) = {e_i:.4g}" if e_i - void_ratio < void_ratio - e_d
+                  else f"e = {void_ratio:.4g} against e_d(p) = {e_d:.4g}")
+        return f"{nearer} at tr sigma = {trace_mpa * 1e3:.4g} kPa"
+
     def critical_void_ratio(self, trace_mpa: Any) -> Any:
         return self.limit_void_ratios(trace_mpa, NUMPY)[1]
 
@@ -140,7 +158,7 @@ class VW96:
 
     def reference_void_ratio(self, trace_mpa: float) -> float:
         """``e_c(p)``: a sheared sand tends to its critical void ratio."""
-        return float(self.limit_void_ratios(trace_mpa, NUMPY)[1])
+        return float(self.critical_void_ratio(trace_mpa))
 
     def constants(self) -> dict[str, Any]:
         return {"law": self.law, **asdict(self)}

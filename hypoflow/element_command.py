@@ -60,15 +60,14 @@ def add_element_command(subparsers, outputs: Callable[..., None]) -> None:
                         help=f"initial isotropic stress, kPa, in [{SIGMA0_KPA_RANGE[0]:g}, {SIGMA0_KPA_RANGE[1]:g}] "
                         "(compression negative; default -100)")
     parser.add_argument("--strain", type=float, default=None,
-                        help=f"the controlled strain reached (-eps11, -eps_v or gamma), at least {STRAIN_MIN:g} and at most: "
-                        f"{maxima} "
-                        "(required unless --cycles)")
+                        help=f"the controlled strain reached (-eps11, -eps_v or gamma), at least {STRAIN_MIN:g} "
+                        f"and at most: {maxima} (required unless --cycles)")
     parser.add_argument("--cycles", type=int, default=None,
                         help=f"a cyclic test: the number of strain cycles about the start, in [1, {MAX_CYCLES}], "
                         "with --amplitude instead of --strain")
     parser.add_argument("--amplitude", type=float, default=None,
-                        help=f"the amplitude of the controlled strain in a cyclic test, at least {STRAIN_MIN:g} and at most the test's "
-                        "--strain maximum (e.g. 1e-3)")
+                        help=f"the amplitude of the controlled strain in a cyclic test, at least {STRAIN_MIN:g} "
+                        "and at most the test's --strain maximum (e.g. 1e-3)")
     parser.add_argument("--intergranular", action="store_true",
                         help="add the intergranular strain of Niemunis & Herle (1997), with the constants of the "
                         "material's [intergranular] table (packaged: karlsruhe, toyoura, hochstetten); element tests "

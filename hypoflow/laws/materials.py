@@ -23,6 +23,7 @@ import dataclasses
 import math
 import tomllib
 from pathlib import Path
+from collections.abc import Sequence
 from typing import Any
 
 from hypoflow.errors import InputError
@@ -89,25 +90,33 @@ _RANGES: dict[str, dict[str, tuple[float, float, bool]]] = {
 }
 
 
-def _check_constants(law: str, constants: dict[str, Any], where: str) -> dict[str, float]:
-    cls = LAWS[law]
-    required = [f.name for f in dataclasses.fields(cls) if f.name not in ("material", "source")]
-    unknown = sorted(set(constants) - set(required))
+def _checked_table(table: dict[str, Any], names: Sequence[str], ranges: dict[str, tuple[float, float, bool]],
+                   where: str, of: str = "") -> dict[str, float]:
+    """The numbers of a table of constants: each of ``names`` required, no other key, finite, and
+    within its range (low, high, closed at low) of ``ranges``; :class:`InputError` naming the first
+    that is not."""
+    unknown = sorted(set(table) - set(names))
     if unknown:
-        raise InputError(f"{where}: unknown constant {unknown[0]!r} for law {law} (accepted: {', '.join(required)})",
-                         "material")
-    missing = [name for name in required if name not in constants]
+        raise InputError(f"{where}: unknown constant {unknown[0]!r}{of} (accepted: {', '.join(names)})", "material")
+    missing = [name for name in names if name not in table]
     if missing:
-        raise InputError(f"{where}: constant {missing[0]!r} of law {law} is missing", "material")
+        raise InputError(f"{where}: constant {missing[0]!r}{of} is missing", "material")
     values = {}
-    for name in required:
-        value = constants[name]
+    for name in names:
+        value = table[name]
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise InputError(f"{where}: constant {name} must be a finite number (got {value!r})", "material")
-        low, high, _ = _RANGES[law].get(name, (-math.inf, math.inf, False))
-        if not low < value < high:
-            raise InputError(f"{where}: constant {name} must be in ({low:g}, {high:g}) (got {value!r})", "material")
+        low, high, closed = ranges.get(name, (-math.inf, math.inf, False))
+        if not (low <= value if closed else low < value) or not value < high:
+            raise InputError(f"{where}: constant {name} must be in {'[' if closed else '('}{low:g}, {high:g}) "
+                             f"(got {value!r})", "material")
         values[name] = float(value)
+    return values
+
+
+def _check_constants(law: str, constants: dict[str, Any], where: str) -> dict[str, float]:
+    required = [f.name for f in dataclasses.fields(LAWS[law]) if f.name not in ("material", "source")]
+    values = _checked_table(constants, required, _RANGES[law], where, f" of law {law}")
     if law == "vw96" and not values["e_d0"] < values["e_c0"] < values["e_i0"]:
         raise InputError(f"{where}: the limit void ratios must be ordered e_d0 < e_c0 < e_i0 (got "
                          f"{values['e_d0']:g}, {values['e_c0']:g}, {values['e_i0']:g})", "material")
@@ -172,23 +181,7 @@ def load_intergranular(material: str | None, law: Law) -> Intergranular:
     where = f"material {material!r}, [intergranular]"
     if not isinstance(table, dict):
         raise InputError(f"{where} must be a table of {', '.join(INTERGRANULAR_CONSTANTS)}", "material")
-    unknown = sorted(set(table) - set(INTERGRANULAR_CONSTANTS))
-    if unknown:
-        raise InputError(f"{where}: unknown constant {unknown[0]!r} (accepted: {', '.join(INTERGRANULAR_CONSTANTS)})",
-                         "material")
-    missing = [name for name in INTERGRANULAR_CONSTANTS if name not in table]
-    if missing:
-        raise InputError(f"{where}: constant {missing[0]!r} is missing", "material")
-    values = {}
-    for name in INTERGRANULAR_CONSTANTS:
-        value = table[name]
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise InputError(f"{where}: constant {name} must be a finite number (got {value!r})", "material")
-        low, high, closed = _INTERGRANULAR_RANGES[name]
-        if not (low <= value if closed else low < value) or not value < high:
-            raise InputError(f"{where}: constant {name} must be in {'[' if closed else '('}{low:g}, {high:g}) "
-                             f"(got {value!r})", "material")
-        values[name] = float(value)
+    values = _checked_table(table, INTERGRANULAR_CONSTANTS, _INTERGRANULAR_RANGES, where)
     if not values["m_R"] >= values["m_T"]:
         raise InputError(f"{where}: the stiffness multipliers must be ordered m_R >= m_T (got m_R = "
                          f"{values['m_R']:g}, m_T = {values['m_T']:g}): a reversal stiffens at least as much as a "

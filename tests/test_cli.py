@@ -76,7 +76,8 @@ def test_solve_local_law_warns(tmp_path) -> None:
 def test_solve_default_is_regularised_and_says_lead_or_lag() -> None:
     run = hypoflow("solve", "--h", "0.2")
     assert run.returncode == 0, run.stderr
-    assert "(l/b = 0.05)" in run.stdout and "the core leads by" in run.stdout and run.stderr == ""
+    assert "(khw95, lavrikov2002, l/b = 0.05)" in run.stdout and "the core leads by" in run.stdout
+    assert run.stderr == ""
     viscous = hypoflow("solve", "--h", "0.2", "--medium", "viscous")
     assert "the core lags by" in viscous.stdout
 

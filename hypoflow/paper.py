@@ -74,7 +74,8 @@ def run_paper(out: Path, media: Sequence[str] = MEDIA, l_over_b: Sequence[float]
                 if case_name != name:
                     continue
                 p = parameters[(case_name, choice, loading)]
-                label = f"{name}, {medium_label(choice)}" + (", Kepler loading (1)" if loading == "kepler" else "")
+                law = f" ({p.law}, {p.material_name})" if p.medium == "hypoplastic" and p.law != "khw95" else ""
+                label = f"{name}, {medium_label(choice)}{law}" + (", Kepler loading (1)" if loading == "kepler" else "")
                 start = time.perf_counter()
                 try:
                     case = solve_case(p, comm)

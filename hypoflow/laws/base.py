@@ -32,7 +32,8 @@ class Law(Protocol):
     """The common signature of the laws (docs/model.md §10)."""
 
     law: ClassVar[str]  # "khw95", "vw96"
-    material: str  # the name of the parameter set
+    domain: ClassVar[str]  # the law's domain in words, for messages
+    material: str  # the name of the parameter set (a packaged name, or the path of the user's file)
 
     def objective_stress_rate(self, T: Any, e: Any, D: Any, alg: Algebra, delta: float = 0.0,
                               norm: Any = None) -> Any:
@@ -41,13 +42,11 @@ class Law(Protocol):
     def check_state(self, trace_mpa: float, void_ratio: float, name: str = "void_ratio") -> None:
         """Raise :class:`~hypoflow.errors.InputError` (naming the parameter ``name``) outside the law's domain."""
 
-    domain: ClassVar[str]  # the law's domain in words, for messages
-
     def domain_margin(self, trace_mpa: Any, void_ratio: Any) -> Any:
         """A dimensionless number > 0 inside the law's domain, ≤ 0 (or NaN) outside (NumPy arrays)."""
 
     def domain_violation(self, trace_mpa: float, void_ratio: float) -> str:
-        """In words, where a state stands against the domain (e.g. ``e = 0.961 ≥ e_i(p) = 0.960``)."""
+        """In words, where a state stands against the domain (e.g. ``e = 0.9582 against e_i(p) = 0.9572``)."""
 
     def critical_void_ratio(self, trace_mpa: Any) -> Any:
         """``e_c(tr T)`` for a law with a critical state (NumPy), else None."""

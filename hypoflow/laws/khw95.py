@@ -31,6 +31,7 @@ class KHW95:
     ``hypoflow/laws/materials/lavrikov2002.toml``, read by :func:`hypoflow.laws.load_law`."""
 
     law: ClassVar[str] = "khw95"
+    domain: ClassVar[str] = "tr(sigma + S) < 0"
     C1: float
     C2: float
     C3: float
@@ -95,8 +96,6 @@ class KHW95:
             raise InputError(
                 f"{label} {void_ratio:g} is too loose for a stress of trace {trace_mpa * 1e3:g} kPa: the law "
                 f"needs tr(σ + S) < 0, with its back stress S (got {tr_ts * 1e3:+g} kPa)", name)
-
-    domain: ClassVar[str] = "tr(sigma + S) < 0"
 
     def domain_margin(self, trace_mpa: Any, void_ratio: Any) -> Any:
         """``−tr(T + S)/|tr T|``: the law divides by ``tr(T + S)`` (Eq. 3)."""

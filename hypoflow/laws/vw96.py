@@ -34,6 +34,7 @@ class VW96:
     ``hypoflow/laws/materials/``, read by :func:`hypoflow.laws.load_law`."""
 
     law: ClassVar[str] = "vw96"
+    domain: ClassVar[str] = "e_d(p) < e < e_i(p)"
     phi_c_deg: float
     h_s_mpa: float
     n: float
@@ -132,8 +133,6 @@ class VW96:
                 f"{label} must be in (e_d, e_i) = ({e_d:.4g}, {e_i:.4g}) at a mean stress of "
                 f"{-trace_mpa / 3 * 1e3:g} kPa for {self.material or 'this sand'} (vw96; got {void_ratio!r})",
                 name)
-
-    domain: ClassVar[str] = "e_d(p) < e < e_i(p)"
 
     def domain_margin(self, trace_mpa: Any, void_ratio: Any) -> Any:
         """``min(e − e_d, e_i − e)/(e_i − e_d)``: f_d is a power of ``e − e_d`` (Eq. 10.2), and

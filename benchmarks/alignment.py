@@ -77,14 +77,14 @@ def measure(case: str, label: str, fields: dict, h: float) -> dict:
         params = CaseParameters(a_over_b=a_over_b, r_over_b=r_over_b, h=h, h_core=h / 4, **fields)
         if steps is not None:
             problem, s = run_steps(params, steps)
+            m = alignment_map(problem)  # the run's summary keeps the means only
         elif turned is None:
             solved = solve_case(params)
-            problem, s = solved.problem, solved.summary
+            problem, s, m = solved.problem, solved.summary, solved.alignment
         else:
-            problem, s = solve_turned(params, turned)
+            problem, s, m = solve_turned(params, turned)
     except HypoflowError as exc:
         return {**row, "failed": str(exc)[:200]}
-    m = alignment_map(problem)
     k = s["reduction_coefficient"]
     row.update(dofs=s["dofs"], cells=s["cells"], newton_iterations=s["newton_iterations"], k=k, k_minus_1=k - 1,
                lag_deg_per_cycle=s["lag_deg_per_cycle"], ellipticity_lost_fraction=s["ellipticity_lost_fraction"],
@@ -118,8 +118,8 @@ def solve_turned(params: CaseParameters, deg: float) -> tuple:
     """solve_case's step, from the case's initial state turned by ``deg`` (collective)."""
     mesh, _, facets = build_mesh(params.geometry(), MPI.COMM_WORLD)
     problem = make_problem(params, mesh, facets, turn(initial_state(params), deg))
-    summary, _ = summarise(params, problem, problem.solve())
-    return problem, summary
+    summary, _, alignment = summarise(params, problem, problem.solve())
+    return problem, summary, alignment
 
 
 def _f(value, digits: int = 2) -> str:

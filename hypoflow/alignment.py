@@ -70,7 +70,7 @@ from mpi4py import MPI
 from hypoflow.media import Hypoplastic, Viscous
 from hypoflow.problem import QUADRATURE_DEGREE, CoreProblem
 
-__all__ = ["ALIGNMENT_THRESHOLD", "ANGLES", "AlignmentMap", "alignment_map", "alignment_summary", "deviator_norm",
+__all__ = ["ALIGNMENT_THRESHOLD", "ANGLES", "AlignmentMap", "alignment_map", "alignment_means", "alignment_summary", "deviator_norm",
            "misalignment_deg", "principal_angle_deg"]
 
 #: a deviator counts where its norm exceeds this fraction of its scale (the module's docstring)
@@ -193,11 +193,15 @@ def alignment_map(problem: CoreProblem, threshold: float = ALIGNMENT_THRESHOLD,
 
 
 def alignment_summary(problem: CoreProblem, threshold: float = ALIGNMENT_THRESHOLD) -> dict:
-    """The means of :func:`alignment_map` for a case summary (``hypoflow solve --json``;
-    collective): ``alignment_deg`` holds, for each stress of :data:`ANGLES`, the area mean and
-    (``…_weighted``) the ‖D*‖-weighted mean; ``alignment_defined_fraction`` the fraction of the
-    area where each angle is defined.  The liquid has no ``state``."""
-    m = alignment_map(problem, threshold)
+    """:func:`alignment_means` of :func:`alignment_map` (collective)."""
+    return alignment_means(alignment_map(problem, threshold))
+
+
+def alignment_means(m: AlignmentMap) -> dict:
+    """The means of a map for a case summary (``hypoflow solve --json``): ``alignment_deg`` holds,
+    for each stress of :data:`ANGLES`, the area mean and (``…_weighted``) the ‖D*‖-weighted mean;
+    ``alignment_defined_fraction`` the fraction of the area where each angle is defined.  The
+    liquid has no ``state``."""
     means = {}
     for name in m.area_mean_deg:
         means[name] = m.area_mean_deg[name]

@@ -12,7 +12,7 @@ import dolfinx
 import numpy as np
 from mpi4py import MPI
 
-from hypoflow.alignment import alignment_summary
+from hypoflow.alignment import AlignmentMap, alignment_map, alignment_means
 from hypoflow.diagnostics import EllipticityMap, ellipticity_map, steadiness
 from hypoflow.errors import InputError, check_range
 from hypoflow.geometry import EllipseWithCore, build_mesh
@@ -141,6 +141,7 @@ class SolvedCase:
     initial_state: HomogeneousState | None
     ellipticity: EllipticityMap | None
     summary: dict
+    alignment: AlignmentMap  # per cell (docs/model.md §11), written by hypoflow.output
 
 
 def initial_state(p: CaseParameters) -> HomogeneousState | None:
@@ -208,11 +209,13 @@ def case_keys(p: CaseParameters, problem: CoreProblem) -> dict:
 
 def summarise(
     p: CaseParameters, problem: CoreProblem, result: StepResult, ellipticity_points: np.ndarray | None = None
-) -> tuple[dict, EllipticityMap | None]:
-    """The numbers of the step just solved (the keys of ``hypoflow solve --json``; collective).
+) -> tuple[dict, EllipticityMap | None, AlignmentMap]:
+    """The numbers of the step just solved (the keys of ``hypoflow solve --json``; collective),
+    and the per-cell maps they are the means of.
     ``core_moment`` needs the stress on the core's facets: it is None when the state is a
     quadrature field (``ellipticity_points`` given), which lives at cell points only."""
     mesh, comm = problem.mesh, problem.mesh.comm
+    alignment = alignment_map(problem)  # the angles of the alignment hypothesis (docs/model.md §11)
     summary = {
         **case_keys(p, problem),
         # without a core there is no ω, k or lag (None, not the 0 and 360° they would compute to)
@@ -227,7 +230,7 @@ def summarise(
         "ellipticity_lost_fraction": None,
         "core_moment": problem.core_moment() if ellipticity_points is None or p.medium != "hypoplastic" else None,
         **problem.interface_report(),
-        **alignment_summary(problem),  # the angles of the alignment hypothesis (docs/model.md §11)
+        **alignment_means(alignment),
     }
     ellipticity = None
     if p.medium == "hypoplastic":
@@ -237,7 +240,7 @@ def summarise(
         summary["steadiness_max"] = steady.max
         summary["steadiness_median"] = steady.median
         summary["ellipticity_lost_fraction"] = ellipticity.lost_fraction
-    return summary, ellipticity
+    return summary, ellipticity, alignment
 
 
 def solve_case(p: CaseParameters, comm: MPI.Comm = MPI.COMM_WORLD) -> SolvedCase:
@@ -247,6 +250,6 @@ def solve_case(p: CaseParameters, comm: MPI.Comm = MPI.COMM_WORLD) -> SolvedCase
     state = initial_state(p)
     problem = make_problem(p, mesh, facets, state)
     result = problem.solve()
-    summary, ellipticity = summarise(p, problem, result)
+    summary, ellipticity, alignment = summarise(p, problem, result)
     summary["wall_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
-    return SolvedCase(p, problem, state, ellipticity, summary)
+    return SolvedCase(p, problem, state, ellipticity, summary, alignment)

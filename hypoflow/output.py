@@ -16,7 +16,6 @@ import numpy as np
 from mpi4py import MPI
 
 from hypoflow import strictjson
-from hypoflow.alignment import alignment_map
 from hypoflow.case import SolvedCase
 from hypoflow.collective import on_rank0
 from hypoflow.media import Hypoplastic
@@ -67,7 +66,7 @@ def _fields(case: SolvedCase, du: dolfinx.fem.Function, out: Path) -> None:
     # the misalignment of each stress with D per cell (docs/model.md §11; NaN where undefined)
     with dolfinx.io.XDMFFile(comm, out / "alignment.xdmf", "w") as xdmf:
         xdmf.write_mesh(mesh)
-        for angle in alignment_map(problem).maps.values():
+        for angle in case.alignment.maps.values():
             xdmf.write_function(angle)
     if case.ellipticity is not None:
         with dolfinx.io.XDMFFile(comm, out / "ellipticity.xdmf", "w") as xdmf:

@@ -281,7 +281,7 @@ def _summary(driver: LoadStepDriver, controls: RunControls, records: list[dict],
                                                               "slip_fraction", "open_fraction")})
     else:
         points = driver.state.points if driver.state is not None else None
-        summary, _ = summarise(p, driver.problem, driver.last, ellipticity_points=points)
+        summary, _, _ = summarise(p, driver.problem, driver.last, ellipticity_points=points)
         if driver.last_interface is not None:  # the wall as the last step left it, not recomputed
             summary.update(driver.last_interface)
     last = records[-1] if records else {}

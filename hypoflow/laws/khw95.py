@@ -63,6 +63,10 @@ class KHW95:
         ratio = p / self.p0_mpa
         return (self.s0_mpa + self.k_mpa * ratio**self.beta * alg.ln((1 + e) / (1 + self.e0))) * ratio**self.alpha
 
+    def trace_with_back_stress(self, trace: Any, e: Any, alg: Algebra) -> Any:
+        """``tr(T + S) = tr T + 3 s``: the law divides by it (Eq. 3), so it must be negative."""
+        return trace + 3 * self.back_stress(trace, e, alg)
+
     def objective_stress_rate(self, T: Any, e: Any, D: Any, alg: Algebra, delta: float = 0.0,
                               norm: Any = None) -> Any:
         """Jaumann stress rate ``T° = H(T, e; D)`` of Eq. (3), 3×3.
@@ -91,7 +95,7 @@ class KHW95:
         label = "void ratio" if name == "void_ratio" else name
         if not void_ratio > 0:
             raise InputError(f"{label} must be > 0 (got {void_ratio!r})", name)
-        tr_ts = trace_mpa + 3 * self.back_stress(trace_mpa, void_ratio, NUMPY)
+        tr_ts = self.trace_with_back_stress(trace_mpa, void_ratio, NUMPY)
         if not tr_ts < 0:
             raise InputError(
                 f"{label} {void_ratio:g} is too loose for a stress of trace {trace_mpa * 1e3:g} kPa: the law "
@@ -99,10 +103,10 @@ class KHW95:
 
     def domain_margin(self, trace_mpa: Any, void_ratio: Any) -> Any:
         """``−tr(T + S)/|tr T|``: the law divides by ``tr(T + S)`` (Eq. 3)."""
-        return -(trace_mpa + 3 * self.back_stress(trace_mpa, void_ratio, NUMPY)) / abs(trace_mpa)
+        return -self.trace_with_back_stress(trace_mpa, void_ratio, NUMPY) / abs(trace_mpa)
 
     def domain_violation(self, trace_mpa: float, void_ratio: float) -> str:
-        tr_ts = trace_mpa + 3 * self.back_stress(trace_mpa, void_ratio, NUMPY)
+        tr_ts = self.trace_with_back_stress(trace_mpa, void_ratio, NUMPY)
         return f"tr(sigma + S) = {tr_ts * 1e3:+.4g} kPa at e = {void_ratio:.4g}, tr sigma = {trace_mpa * 1e3:.4g} kPa"
 
     def critical_void_ratio(self, trace_mpa: Any) -> None:

@@ -46,7 +46,12 @@ MATERIALS_DIR = Path(__file__).with_name("materials")
 
 def material_names() -> dict[str, str]:
     """The packaged materials: name → law."""
-    return {path.stem: _read(path)["law"] for path in sorted(MATERIALS_DIR.glob("*.toml"))}
+    return {name: _read(MATERIALS_DIR / f"{name}.toml")["law"] for name in _packaged()}
+
+
+def _packaged() -> list[str]:
+    """The names of the packaged materials (their files, unread)."""
+    return sorted(path.stem for path in MATERIALS_DIR.glob("*.toml"))
 
 
 def _read(path: Path) -> dict[str, Any]:
@@ -129,7 +134,7 @@ def _material_path(law: str | None, material: str | None) -> tuple[str, Path]:
         raise InputError(f"law must be one of {', '.join(LAWS)} (got {law!r})", "law")
     if material is None:
         material = DEFAULT_MATERIAL[law or "khw95"]
-    names = material_names()
+    names = _packaged()
     if material in names:
         return material, MATERIALS_DIR / f"{material}.toml"
     if material.endswith(".toml"):
@@ -153,7 +158,7 @@ def load_law(law: str | None = None, material: str | None = None) -> Law:
         raise InputError(f"material {material!r} is for law {data['law']}, not {law}", "material")
     values = _check_constants(data["law"], data["constants"], f"material {material!r}")
     # a user's file is named by its path: a modified copy of a packaged set must not pass for it
-    name = material if material in material_names() else str(path)
+    name = material if material in _packaged() else str(path)
     return LAWS[data["law"]](**values, material=name, source=str(data.get("source", "")))
 
 

@@ -21,6 +21,7 @@ from hypoflow.laws import DEFAULT_MATERIAL, LAWS, Law, load_law
 from hypoflow.media import Hypoplastic, Viscous
 from hypoflow.plane import HomogeneousState
 from hypoflow.problem import CoreProblem, Loading, StepResult
+from hypoflow.linear_solver import DEFAULT_LINEAR_SOLVER, check_linear_solver
 from hypoflow.solver import DEFAULT_NEWTON_SCHEME, check_newton_scheme
 from hypoflow.steady import check_sigma33_kpa, check_steady_a_over_b, paper_initial_state, solve_steady_state
 
@@ -53,6 +54,7 @@ class CaseParameters:
     newton_rtol: float = 1e-10
     newton_atol: float = 0.0
     newton_scheme: str = DEFAULT_NEWTON_SCHEME  # hypoflow.solver: "reuse" (warm start, kept LU) or "fresh"
+    solver: str = DEFAULT_LINEAR_SOLVER  # hypoflow.linear_solver: "direct" (MUMPS LU) or "iterative"
     petsc_options: dict = field(default_factory=dict)
     max_cells: int = DEFAULT_MAX_CELLS  # a guard against meshes the machine cannot hold
     core: CoreInterface = "bonded"  # the interface at the core (docs/model.md §9)
@@ -82,6 +84,7 @@ class CaseParameters:
         check_newton_scheme(self.newton_scheme)
         if self.medium not in ("hypoplastic", "viscous"):
             raise InputError(f"medium must be 'hypoplastic' or 'viscous' (got {self.medium!r})", "medium")
+        check_linear_solver(self.solver, self.medium)
         if self.initial not in ("steady", "paper", "isotropic"):
             raise InputError(f"initial must be 'steady', 'paper' or 'isotropic' (got {self.initial!r})", "initial")
         self._check_law()
@@ -189,7 +192,7 @@ def make_problem(
                     wall_void_ratio=state.void_ratio)
     return CoreProblem(mesh, facets, geometry, medium, d=p.d, loading=p.loading,
                        petsc_options=p.petsc_options, rtol=p.newton_rtol, atol=p.newton_atol,
-                       newton_scheme=p.newton_scheme, core=p.core, wall_friction_deg=p.wall_friction_deg, **wall)
+                       newton_scheme=p.newton_scheme, linear_solver=p.solver, core=p.core, wall_friction_deg=p.wall_friction_deg, **wall)
 
 
 def case_keys(p: CaseParameters, problem: CoreProblem) -> dict:
@@ -224,6 +227,8 @@ def summarise(
         "omega": result.omega if problem.has_core else None,
         "newton_iterations": result.newton.iterations,
         "newton_residuals": result.newton.residuals,
+        "solver": result.newton.linear_solver,  # the one that gave the answer (iterative may fall back)
+        "linear_iterations": result.newton.linear_iterations,
         "converged": result.newton.converged,
         "steadiness_max": None,
         "steadiness_median": None,

@@ -211,7 +211,8 @@ def _solve(args: argparse.Namespace) -> int:
     print(f"  core rotation per step omega = {s['omega']:.6e} for d = {s['d']:g}; perimeter P = {s['perimeter']:.6f}")
     print(f"  reduction coefficient k = omega P / (2 pi d) = {s['reduction_coefficient']:.6f}: "
           f"{pace(s['lag_deg_per_cycle'])}")
-    print(f"  Newton: {s['newton_iterations']} iterations, max-norm residuals "
+    krylov = f" ({s['linear_iterations']} GMRES iterations)" if s["solver"] == "iterative" else ""
+    print(f"  Newton: {s['newton_iterations']} iterations{krylov}, max-norm residuals "
           + ", ".join(f"{r:.1e}" for r in s["newton_residuals"]))
     if s["core"] == "frictional":
         print(f"  frictional core, delta = {s['wall_friction_deg']:g} deg: open {100 * s['open_fraction']:.1f} %, "
@@ -238,7 +239,7 @@ CASE_DEFAULTS = {"a_over_b": 1.1, "r_over_b": 0.21, "medium": "hypoplastic", "l_
                  "h_core": None, "d": 0.01, "initial": "steady", "sigma33_kpa": -20.0, "delta_over_d": 1e-6,
                  "loading": "constant-speed", "newton_rtol": 1e-10, "newton_atol": 0.0,
                  "max_cells": 1_000_000, "core": "bonded", "wall_friction_deg": None, "law": None,
-                 "material": None, "void_ratio0": None}
+                 "material": None, "void_ratio0": None, "solver": "direct"}
 
 
 def _radius(text: str) -> float | None:
@@ -282,6 +283,8 @@ def _case_arguments(parser: argparse.ArgumentParser, defaults: dict, suppress: b
     add("--loading", "Eq. (8), or the ideal Kepler condition, Eq. (1)", choices=("constant-speed", "kepler"))
     add("--newton-rtol", "stop when max|F| <= rtol max|F0|, in [0, 1)", type=float)
     add("--newton-atol", "or when max|F| <= atol, in [0, 1e-6] (the paper: 1e-9 with --newton-rtol 0)", type=float)
+    add("--solver", "the linear solver of the Newton systems: MUMPS LU, or GMRES with a field-split algebraic "
+        "multigrid preconditioner (the hypoplastic medium; docs/model.md §4)", choices=("direct", "iterative"))
     add("--max-cells", "refuse a mesh estimated above this many cells (about 7 unknowns a cell), >= 1", type=int)
     add("--core", "the interface at the core: bonded (Eq. 9) or frictional contact (docs/model.md §9; the "
         "hypoplastic medium with a core; in 'run' the paper frame)",

@@ -33,6 +33,7 @@ from hypoflow.errors import ConvergenceError, InputError, check_range
 from hypoflow.geometry import CORE, OUTER, EllipseWithCore, outer_tangent
 from hypoflow.interface import NITSCHE_GAMMA0, CoreInterface, gamma0_ladder, check_interface, wall_traction
 from hypoflow.kepler import kepler_velocity
+from hypoflow.linear_solver import DEFAULT_LINEAR_SOLVER, check_linear_solver
 from hypoflow.media import Medium
 from hypoflow.realspace import real_functionspace
 from hypoflow.solver import DEFAULT_NEWTON_SCHEME, BlockedNonlinearProblem, LinearSolve, NewtonReport
@@ -119,7 +120,7 @@ class CoreProblem:
         medium: Medium,
         d: float = 0.01,
         loading: Loading = "constant-speed",
-        lift: Lift = "harmonic",
+        lift: Lift = "boundary",
         petsc_options: dict | None = None,
         rtol: float = 1e-10,
         atol: float = 0.0,
@@ -130,8 +131,10 @@ class CoreProblem:
         nitsche_gamma0: float = NITSCHE_GAMMA0,
         wall_medium: Medium | None = None,
         newton_scheme: str = DEFAULT_NEWTON_SCHEME,
+        linear_solver: str = DEFAULT_LINEAR_SOLVER,
     ) -> None:
         self.mesh, self.geometry, self.medium = mesh, geometry, medium
+        check_linear_solver(linear_solver, medium.name)
         self._facet_tags = facet_tags
         self.d = check_range("d", d, gt=0.0)
         if loading not in ("constant-speed", "kepler"):
@@ -190,13 +193,17 @@ class CoreProblem:
             F[0] = F[0] - ufl.inner(T - self.wall.t0, v) * ds_core
             # Eq. (9.9): the zero moment of the contact traction on the core
             F.append(ufl.inner(T, self.wall.x_perp) * mu * ds_core)
+        J = None
+        if self.has_core and lift == "boundary":
+            F, J = _confine_rotation_coupling(F, unknowns, self._lift_support(core_dofs))
         options = dict(petsc_options or {})
         if medium.name == "viscous":
             # singular but consistent (the pressure's constant): MUMPS' null-pivot detection
             # together with the null space attached to the matrix
             options = {"mat_mumps_icntl_24": 1, "mat_mumps_icntl_25": 0, **options}
         self.problem = BlockedNonlinearProblem(
-            F, unknowns, bcs=bcs, petsc_options=options, rtol=rtol, atol=atol, newton_scheme=newton_scheme
+            F, unknowns, bcs=bcs, J=J, petsc_options=options, rtol=rtol, atol=atol, newton_scheme=newton_scheme,
+            linear_solver=linear_solver,
         )
         if medium.name == "viscous":
             self.problem.A.setNullSpace(self._pressure_nullspace(unknowns))
@@ -240,6 +247,16 @@ class CoreProblem:
         self._lift = (rotation, on_core, laplace)
         self._update_lift(psi)
         return psi
+
+    def _lift_support(self, core_dofs: np.ndarray) -> dolfinx.mesh.MeshTags:
+        """The cells where the ``boundary`` lift ψ can be nonzero: those with a degree of freedom
+        on the core (every cell touching one of its vertices), ghosts included, tagged 1."""
+        tdim = self.mesh.topology.dim
+        self.mesh.topology.create_connectivity(0, tdim)
+        core_facets = self._facet_tags.find(CORE)
+        vertices = dolfinx.mesh.compute_incident_entities(self.mesh.topology, core_facets, tdim - 1, 0)
+        cells = np.unique(dolfinx.mesh.compute_incident_entities(self.mesh.topology, vertices, 0, tdim))
+        return dolfinx.mesh.meshtags(self.mesh, tdim, cells.astype(np.int32), np.ones(cells.size, dtype=np.int32))
 
     def _update_lift(self, psi: dolfinx.fem.Function) -> None:
         rotation, on_core, laplace = self._lift
@@ -529,6 +546,29 @@ class FrictionalWall:
     def destroy(self) -> None:
         for _, solve in self._projections or []:
             solve.destroy()
+
+
+def _confine_rotation_coupling(F: list, unknowns: list, support: dolfinx.mesh.MeshTags) -> tuple[list, list]:
+    """The residuals and Jacobian blocks with the ω row and column's cell integrals over
+    ``support`` alone.
+
+    With the ``boundary`` lift, ∇ψ vanishes off ``support``, and so does every cell integrand of the
+    μ-equation and of the derivatives by ω: integrating them over all cells changes no value but
+    gives the matrix a dense row and column (the real space's degree of freedom is in every cell's
+    dofmap).  That dense pair made MUMPS' analysis cost twice a numeric factorisation (docs/results.md
+    "Where one solve's time goes"); over ``support`` the row and column have the core's few entries.
+    Facet integrals (the frictional wall's) are kept as they are."""
+
+    def confined(form):
+        return ufl.Form([integral.reconstruct(subdomain_id=1, subdomain_data=support)
+                         if integral.integral_type() == "cell" else integral for integral in form.integrals()])
+
+    last = len(unknowns) - 1
+    J = [[ufl.algorithms.expand_derivatives(ufl.derivative(Fi, uj, ufl.TrialFunction(uj.function_space)))
+          for uj in unknowns] for Fi in F]
+    J = [[confined(Jij) if (i == last or j == last) and not Jij.empty() else Jij for j, Jij in enumerate(row)]
+         for i, row in enumerate(J)]
+    return F[:last] + [confined(F[last])], J
 
 
 def _set_line_search(snes: PETSc.SNES, kind: str) -> None:

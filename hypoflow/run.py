@@ -51,13 +51,13 @@ class RunResult:
 def restart_parameters(restart: Path, given: dict, frame: str | None, comm: MPI.Comm = MPI.COMM_WORLD
                        ) -> tuple[CaseParameters, str]:
     """The case and frame stored in a checkpoint; ``given`` (explicit options) must agree, except
-    the resource guard ``max_cells``, which the restart may change."""
+    the resource guard ``max_cells`` and the linear ``solver``, which the restart may change."""
     store = CheckpointStore.open(find_checkpoints(restart), comm, verify=False)  # run() checks the files
     case = dict(store.parameters["case"])
     if case.get("law") is None:  # written before there was a choice of law: the paper's
         case["law"] = "khw95"
     for name, value in given.items():
-        if name == "max_cells":
+        if name in ("max_cells", "solver"):  # how, not what, is computed
             case[name] = value
         elif name == "material" and _material(case, case.get(name)) == _material(case, value):
             continue  # the law's default named or left out: the same material

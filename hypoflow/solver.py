@@ -38,6 +38,7 @@ factorisation) is done once per problem.
 from __future__ import annotations
 
 from collections.abc import Sequence
+import sys
 import weakref
 from dataclasses import dataclass, field
 
@@ -48,20 +49,21 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from hypoflow.errors import ConvergenceError, InputError
+from hypoflow.linear_solver import (DEFAULT_LINEAR_SOLVER, check_linear_solver, configure_direct,
+                                    configure_iterative)
 
 __all__ = ["BlockedNonlinearProblem", "LinearSolve", "NewtonReport", "DEFAULT_PETSC_OPTIONS", "NEWTON_SCHEMES",
            "DEFAULT_NEWTON_SCHEME", "REFACTOR_AFTER_KRYLOV_ITS", "check_newton_scheme", "check_petsc_options",
            "unused_petsc_options"]
 
-#: What both schemes share.  The Krylov method is the scheme's (``preonly`` or GMRES) and is set
-#: on the KSP object itself, not in the options database: the database is one per process, and a
-#: value put there for one problem would be read by the next one, whatever its scheme.
+#: What both schemes share.  The Krylov method is the scheme's (``preonly`` or GMRES) and, with the
+#: preconditioner, the linear solver's (:mod:`hypoflow.linear_solver`); both are set on the KSP
+#: object itself, not in the options database: the database is one per process, and a value put
+#: there for one problem would be read by the next one, whatever its scheme.
 DEFAULT_PETSC_OPTIONS: dict[str, object] = {
     "snes_type": "newtonls",
     "snes_linesearch_type": "basic",
     "snes_max_it": 25,
-    "pc_type": "lu",
-    "pc_factor_mat_solver_type": "mumps",
 }
 
 NEWTON_SCHEMES = ("reuse", "fresh")
@@ -134,8 +136,9 @@ def unused_petsc_options(options: dict[str, object], prefix: str = "hypoflow_") 
 @dataclass
 class NewtonReport:
     """What one solve did: iterations, the max-norm residual history, PETSc's reason; whether it
-    started from the zero guess (``cold``), its Krylov iterations, and (``reuse`` scheme) the
-    Newton iterations of a warm start that failed and was redone from zero."""
+    started from the zero guess (``cold``), its Krylov iterations, (``reuse`` scheme) the
+    Newton iterations of a warm start that failed and was redone from zero, and the linear solver
+    that gave the answer."""
 
     iterations: int
     residuals: list[float] = field(default_factory=list)
@@ -143,6 +146,7 @@ class NewtonReport:
     cold: bool = True
     linear_iterations: int = 0
     failed_warm_iterations: int | None = None
+    linear_solver: str = "direct"
 
     @property
     def converged(self) -> bool:
@@ -169,8 +173,11 @@ class BlockedNonlinearProblem:
         atol: float = 0.0,
         jit_options: dict | None = None,
         newton_scheme: str = DEFAULT_NEWTON_SCHEME,
+        linear_solver: str = DEFAULT_LINEAR_SOLVER,
     ) -> None:
         self.scheme = check_newton_scheme(newton_scheme)
+        self.linear_solver = check_linear_solver(linear_solver)
+        self.fallback: str | None = None  # why an iterative problem went over to the direct solver
         self.u = list(u)
         self.bcs = list(bcs)
         if J is None:
@@ -198,7 +205,9 @@ class BlockedNonlinearProblem:
         self.A = dolfinx.fem.petsc.create_matrix_block(self.a)
         # reuse: the factorised matrix is a copy of A taken only when the factorisation is to be
         # refreshed; PCSetUp refactorises only when its matrix has changed
-        self.P = dolfinx.fem.petsc.create_matrix_block(self.a) if self.scheme == "reuse" else self.A
+        # (the iterative solver builds its preconditioner from each Jacobian: no copy)
+        kept = self.scheme == "reuse" and self.linear_solver == "direct"
+        self.P = dolfinx.fem.petsc.create_matrix_block(self.a) if kept else self.A
         self._exact = True  # reuse: factorise every Jacobian (a solve from zero)
         self._reference: float | None = None  # ‖F₀‖∞ when the start is not the zero guess
 
@@ -206,13 +215,14 @@ class BlockedNonlinearProblem:
         self.comm = comm
         self.snes = PETSc.SNES().create(comm)
         self.snes.setOptionsPrefix(petsc_options_prefix)
-        ksp = self.snes.getKSP()
-        if self.scheme == "reuse":
-            ksp.setType("gmres")
-            ksp.setGMRESRestart(KRYLOV_MAX_IT)
-            ksp.setTolerances(rtol=KRYLOV_RTOL, atol=0.0, max_it=KRYLOV_MAX_IT)
+        self._krylov: str | None = None  # the KSP's type under the direct solver: set per solve (_set_krylov)
+        self._split_objects: list = []
+        if self.linear_solver == "iterative":
+            self._split_objects = configure_iterative(self.snes.getKSP(), petsc_options_prefix, self.u,
+                                                      self.x.getOwnershipRange()[0])
         else:
-            ksp.setType("preonly")
+            configure_direct(self.snes.getKSP(), petsc_options_prefix)
+            self._set_krylov(exact=True)
         options = PETSc.Options()
         for key, value in {**DEFAULT_PETSC_OPTIONS, **(petsc_options or {})}.items():
             # command-line options (-hypoflow_snes_...) win over the defaults given here
@@ -228,6 +238,22 @@ class BlockedNonlinearProblem:
         self.snes.setConvergenceTest(lambda snes, it, norms: me()._converged(snes, it, norms))
         self.snes.setFromOptions()
         self._report = NewtonReport(0)
+
+    def _set_krylov(self, exact: bool) -> None:
+        """``preonly`` when every iteration's Jacobian is factorised (the ``fresh`` scheme, and a
+        ``reuse`` solve from zero): the factors solve the system, and GMRES would only add a
+        second triangular solve per iteration; GMRES about the kept factors otherwise."""
+        if self.linear_solver == "iterative":
+            return
+        kind = "preonly" if exact or self.scheme == "fresh" else "gmres"
+        if kind == self._krylov or PETSc.Options().hasName(self.snes.getOptionsPrefix() + "ksp_type"):
+            return
+        ksp = self.snes.getKSP()
+        ksp.setType(kind)
+        if kind == "gmres":
+            ksp.setGMRESRestart(KRYLOV_MAX_IT)
+            ksp.setTolerances(rtol=KRYLOV_RTOL, atol=0.0, max_it=KRYLOV_MAX_IT)
+        self._krylov = kind
 
     # -- the blocks of the PETSc vector <-> the functions
     def _functions_to_vec(self, x: PETSc.Vec) -> None:
@@ -300,6 +326,7 @@ class BlockedNonlinearProblem:
         cold = self.is_zero()
         self._reference = None if cold else self._zero_guess_residual()
         self._exact = cold
+        self._set_krylov(exact=cold)
         self._report = NewtonReport(0, cold=cold)
         self._impose_dirichlet()
         self._functions_to_vec(self.x)
@@ -307,6 +334,12 @@ class BlockedNonlinearProblem:
         self._report.reason = int(self.snes.getConvergedReason())
         self._report.linear_iterations = int(self.snes.getLinearSolveIterations())
         self._vec_to_functions(self.x)
+        self._report.linear_solver = self.linear_solver
+        if self._report.reason == PETSc.SNES.ConvergedReason.DIVERGED_LINEAR_SOLVE and self.linear_solver == "iterative":
+            self._fall_back(what)
+            for ui in self.u:
+                ui.x.array[:] = 0.0
+            return self.solve(what, retry_cold)
         if not self._report.converged and not cold and self.scheme == "reuse" and retry_cold:
             failed = self._report.iterations
             for ui in self.u:
@@ -321,6 +354,19 @@ class BlockedNonlinearProblem:
                 f"{self._report.iterations} iterations; max-norm residual history: {history}"
             )
         return self._report
+
+    def _fall_back(self, what: str) -> None:
+        """The iterative linear solve failed: the direct solver from now on, said once on stderr
+        (module :mod:`hypoflow.linear_solver`: where the iterative solver does not work)."""
+        ksp = self.snes.getKSP()
+        self.fallback = (f"{what}: the iterative linear solve did not converge (KSP reason {int(ksp.getConvergedReason())} "
+                         f"after {ksp.getIterationNumber()} iterations at Newton iteration {self._report.iterations}); "
+                         "the direct solver (MUMPS LU) from here on")
+        if self.comm.rank == 0:
+            print(f"hypoflow: warning: {self.fallback}", file=sys.stderr)
+        self.linear_solver = "direct"
+        configure_direct(ksp, self.snes.getOptionsPrefix())
+        self._set_krylov(exact=True)
 
     def is_zero(self) -> bool:
         """Whether every unknown is zero on every rank (collective)."""
@@ -354,6 +400,8 @@ class BlockedNonlinearProblem:
     def destroy(self) -> None:
         """Free the PETSc objects now (collective); otherwise they go with this object."""
         for obj in (self.snes, self.A, self.b, self.x) + ((self.P,) if self.P is not self.A else ()):
+            obj.destroy()
+        for obj in self._split_objects:
             obj.destroy()
 
 

@@ -38,6 +38,12 @@ Initial = Literal["steady", "paper", "isotropic"]
 MediumName = Literal["hypoplastic", "viscous"]
 
 
+#: the band of a graded mesh (docs/model.md §3 "Meshes"), when only its size or only its width is
+#: given: the width in internal lengths ℓ, and at most this many b
+DEFAULT_BAND_WIDTH_OVER_L = 20.0
+MAX_DEFAULT_BAND_WIDTH = 0.4
+
+
 @dataclass(frozen=True)
 class CaseParameters:
     a_over_b: float = 1.1
@@ -45,6 +51,8 @@ class CaseParameters:
     medium: MediumName = "hypoplastic"
     h: float = 0.1
     h_core: float | None = None  # default h/4
+    h_band: float | None = None  # element size in a band around the core; None: l/2 when band_width is given
+    band_width: float | None = None  # the band's width / b; None: no band, or DEFAULT_BAND_WIDTH_OVER_L l with h_band
     d: float = 0.01
     initial: Initial = "steady"
     sigma33_kpa: float = -20.0
@@ -134,7 +142,26 @@ class CaseParameters:
         return self.material or DEFAULT_MATERIAL[self.law]
 
     def geometry(self) -> EllipseWithCore:
-        return EllipseWithCore(self.a_over_b, self.r_over_b, h=self.h, h_core=self.h_core)
+        h_band, band_width = self.band()
+        return EllipseWithCore(self.a_over_b, self.r_over_b, h=self.h, h_core=self.h_core, h_band=h_band,
+                               band_width=band_width)
+
+    def band(self) -> tuple[float | None, float]:
+        """``(h_band, band_width)`` of the mesh, either given or taken from ℓ (docs/model.md §3
+        "Meshes"): h_band = ℓ/2 and a width of :data:`DEFAULT_BAND_WIDTH_OVER_L` ℓ (at most
+        :data:`MAX_DEFAULT_BAND_WIDTH`); ``(None, 0)``: no band."""
+        if self.h_band is None and self.band_width is None:
+            return None, 0.0
+        if self.h_band is None and self.l_over_b == 0:
+            raise InputError("band_width without h_band needs an internal length (l_over_b > 0), from which h_band "
+                             "= l/2 is taken; give h_band", "h_band")
+        h_band = self.h_band if self.h_band is not None else 0.5 * self.l_over_b
+        if self.band_width is not None:
+            return h_band, self.band_width
+        if self.l_over_b == 0:
+            raise InputError("h_band without band_width needs an internal length (l_over_b > 0), from which the "
+                             "width is taken; give band_width", "band_width")
+        return h_band, min(DEFAULT_BAND_WIDTH_OVER_L * self.l_over_b, MAX_DEFAULT_BAND_WIDTH)
 
 
 @dataclass
@@ -204,7 +231,8 @@ def case_keys(p: CaseParameters, problem: CoreProblem) -> dict:
         "law": p.law if hypoplastic else None, "material": p.material_name if hypoplastic else None,
         "void_ratio0": p.void_ratio0 if hypoplastic else None,
         "sigma33_kpa": p.sigma33_kpa if hypoplastic else None, "loading": p.loading, "h": p.h,
-        "h_core": problem.geometry.core_size, "d": p.d, "perimeter": problem.geometry.perimeter,
+        "h_core": problem.geometry.core_size, "h_band": problem.geometry.h_band,
+        "band_width": problem.geometry.band_width if problem.geometry.h_band is not None else None, "d": p.d, "perimeter": problem.geometry.perimeter,
         "dofs": problem.dofs, "cells": problem.mesh.topology.index_map(2).size_global,
         "ranks": problem.mesh.comm.size,
     }

@@ -203,7 +203,8 @@ def _solve(args: argparse.Namespace) -> int:
         _warn("solve", f"the local law (--l-over-b 0) loses ellipticity in "
               f"{100 * s['ellipticity_lost_fraction']:.1f} % of the area: k then depends on the mesh "
               f"(--l-over-b {DEFAULT_L_OVER_B:g} is mesh-independent)")
-    if not _headline(s, args.json, f"h = {s['h']:g}, h_core = {s['h_core']:g}"):
+    band = f", h_band = {s['h_band']:g} to {s['band_width']:g} b from the core" if s["h_band"] is not None else ""
+    if not _headline(s, args.json, f"h = {s['h']:g}, h_core = {s['h_core']:g}{band}"):
         return 0
     if s["r_over_b"] is None:
         print(f"  no core; Newton: {s['newton_iterations']} iterations")
@@ -236,7 +237,8 @@ DEFAULT_L_OVER_B = 0.05
 
 #: the defaults of a case's options (l_over_b None: DEFAULT_L_OVER_B for the hypoplastic medium)
 CASE_DEFAULTS = {"a_over_b": 1.1, "r_over_b": 0.21, "medium": "hypoplastic", "l_over_b": None, "h": 0.1,
-                 "h_core": None, "d": 0.01, "initial": "steady", "sigma33_kpa": -20.0, "delta_over_d": 1e-6,
+                 "h_core": None, "h_band": None, "band_width": None, "d": 0.01, "initial": "steady",
+                 "sigma33_kpa": -20.0, "delta_over_d": 1e-6,
                  "loading": "constant-speed", "newton_rtol": 1e-10, "newton_atol": 0.0,
                  "max_cells": 1_000_000, "core": "bonded", "wall_friction_deg": None, "law": None,
                  "material": None, "void_ratio0": None, "solver": "direct"}
@@ -272,6 +274,10 @@ def _case_arguments(parser: argparse.ArgumentParser, defaults: dict, suppress: b
         "local law (k then depends on the mesh)", type=float)
     add("--h", "bulk element size / b, in (0, (1 - r/b)/2]", type=float)
     add("--h-core", "element size on the core / b, in (0, 2 pi (r/b) / 12]; None: h/4", type=float)
+    add("--h-band", "element size / b in a band around the core, in (0, h]; None: l/2 when --band-width is given "
+        "(docs/model.md §3 Meshes)", type=float)
+    add("--band-width", "width / b of that band from the core, in (0, 1 - r/b); None: no band, or 20 l (at most "
+        "0.4) when --h-band is given", type=float)
     add("--d", "loading parameter: boundary increment / b, in (0, 1]", type=float)
     add("--initial", "initial state: the law's computed steady state, the paper's Eq. (14) literally (KHW law), "
         "or isotropic, sigma = sigma33 I with e = --void-ratio0", choices=("steady", "paper", "isotropic"))
@@ -602,7 +608,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 #: the parameters whose Python names the messages use, and the options a user typed
-_OPTION_NAMES = re.compile(r"(?<![-\w])(a_over_b|r_over_b|l_over_b|h_core|sigma33_kpa|delta_over_d|"
+_OPTION_NAMES = re.compile(r"(?<![-\w])(a_over_b|r_over_b|l_over_b|h_core|h_band|band_width|sigma33_kpa|delta_over_d|"
                            r"newton_rtol|newton_atol|max_cells|checkpoint_every|series_every|steady_tol|ranks_per_case|"
                            r"integrate_from|restart_step|track_points|wall_friction_deg|void_ratio0)(?![\w])")
 

@@ -2,7 +2,9 @@
 
 One definition, built with the gmsh Python API on rank 0 and distributed by
 :mod:`dolfinx.io.gmshio`.  The element size grows from ``h_core`` on the core to ``h`` in the bulk
-(linear over ``grading_length``); ``order=2`` gives curved, second-order geometry.
+(linear over ``grading_length``); a band of width ``band_width`` around the core can be meshed at
+``h_band`` throughout, the size growing to ``h`` beyond it over the same length (docs/model.md §3
+"Meshes"); ``order=2`` gives curved, second-order geometry.
 """
 
 from __future__ import annotations
@@ -60,6 +62,8 @@ class EllipseWithCore:
     b: float = 1.0
     order: int = 2
     grading_length: float | None = None  # default: half the gap b − r
+    h_band: float | None = None  # element size in the band around the core (None: no band)
+    band_width: float = 0.0  # its width, from the core outwards
 
     def __post_init__(self) -> None:
         check_range("a_over_b", self.a_over_b, ge=1.0)
@@ -81,8 +85,28 @@ class EllipseWithCore:
                     f"h_core must be in (0, {resolve:.4g}] to resolve the core (at least "
                     f"{_MIN_ELEMENTS_AROUND_CORE} elements around it) (got {self.core_size:g})", "h_core"
                 )
+        if self.h_band is not None or self.band_width != 0.0:
+            self._check_band(gap)
         if self.order not in (1, 2):
             raise InputError(f"order must be 1 or 2 (got {self.order!r})", "order")
+
+    def _check_band(self, gap: float) -> None:
+        if self.r_over_b is None:
+            raise InputError("h_band and band_width need a core (the band lies around it)", "h_band")
+        if self.h_band is None:
+            raise InputError(f"band_width = {self.band_width:g} needs h_band, the element size in the band", "h_band")
+        check_finite("h_band", self.h_band)
+        if not 0 < self.h_band <= self.h:
+            raise InputError(f"h_band must be in (0, h] = (0, {self.h:g}] (got {self.h_band:g})", "h_band")
+        check_finite("band_width", self.band_width)
+        if not 0 < self.band_width < gap:
+            raise InputError(f"band_width must be in (0, b - r) = (0, {gap:.4g}) (got {self.band_width:g})",
+                             "band_width")
+
+    @property
+    def grading(self) -> float:
+        """The length over which the size grows to ``h`` (default half the gap b − r)."""
+        return self.grading_length if self.grading_length is not None else 0.5 * (self.b - self.r)
 
     @property
     def a(self) -> float:
@@ -102,12 +126,16 @@ class EllipseWithCore:
 
     def size_at(self, rho: np.ndarray) -> np.ndarray:
         """The element size the mesh asks for at distance ``rho`` from the centre: ``h_core``
-        on the core, growing linearly to ``h`` over the grading length (the gmsh field)."""
+        on the core, growing linearly to ``h`` over the grading length; with a band, the smaller
+        of that and ``h_band`` out to ``band_width``, growing to ``h`` over the grading length
+        beyond (the gmsh fields of :func:`build_mesh`)."""
         if self.r_over_b is None:
             return np.full_like(rho, self.h)
-        grading = self.grading_length if self.grading_length is not None else 0.5 * (self.b - self.r)
-        t = np.clip((rho - self.r) / grading, 0.0, 1.0)
-        return self.core_size + t * (self.h - self.core_size)
+        size = _threshold(rho - self.r, self.core_size, self.h, 0.0, self.grading)
+        if self.h_band is not None:
+            size = np.minimum(size, _threshold(rho - self.r, self.h_band, self.h, self.band_width,
+                                               self.band_width + self.grading))
+        return size
 
     def estimated_cells(self) -> int:
         """Triangles the mesh will have, to about 10 %, before it is built: ``∫ dA / h(x)²``
@@ -123,6 +151,13 @@ class EllipseWithCore:
         density = np.where(inside, 1.0 / self.size_at(rho) ** 2, 0.0)
         estimate = _CELLS_PER_H2 * float(np.sum(density * jacobian))
         return int(round(min(estimate, 1e18)))  # an absurdly small h must not overflow the count
+
+
+def _threshold(distance: np.ndarray, size_min: float, size_max: float, dist_min: float,
+               dist_max: float) -> np.ndarray:
+    """gmsh's Threshold field: ``size_min`` up to ``dist_min``, linear to ``size_max`` at ``dist_max``."""
+    t = np.clip((distance - dist_min) / (dist_max - dist_min), 0.0, 1.0)
+    return size_min + t * (size_max - size_min)
 
 
 def build_mesh(geometry: EllipseWithCore, comm: MPI.Comm = MPI.COMM_WORLD):
@@ -178,16 +213,23 @@ def _define(g: EllipseWithCore, gmsh) -> None:
         distance = gmsh.model.mesh.field.add("Distance")
         gmsh.model.mesh.field.setNumbers(distance, "CurvesList", core_curves)
         gmsh.model.mesh.field.setNumber(distance, "Sampling", 200)
-        threshold = gmsh.model.mesh.field.add("Threshold")
-        gmsh.model.mesh.field.setNumber(threshold, "InField", distance)
-        gmsh.model.mesh.field.setNumber(threshold, "SizeMin", g.core_size)
-        gmsh.model.mesh.field.setNumber(threshold, "SizeMax", g.h)
-        gmsh.model.mesh.field.setNumber(threshold, "DistMin", 0.0)
-        grading = g.grading_length if g.grading_length is not None else 0.5 * (g.b - g.r)
-        gmsh.model.mesh.field.setNumber(threshold, "DistMax", grading)
-        gmsh.model.mesh.field.setAsBackgroundMesh(threshold)
+        sizes = [_threshold_field(gmsh, distance, g.core_size, g.h, 0.0, g.grading)]
+        if g.h_band is not None:
+            sizes.append(_threshold_field(gmsh, distance, g.h_band, g.h, g.band_width, g.band_width + g.grading))
+        smallest = gmsh.model.mesh.field.add("Min")
+        gmsh.model.mesh.field.setNumbers(smallest, "FieldsList", sizes)
+        gmsh.model.mesh.field.setAsBackgroundMesh(smallest)
     else:
         gmsh.option.setNumber("Mesh.MeshSizeMin", g.h)
         gmsh.option.setNumber("Mesh.MeshSizeMax", g.h)
     gmsh.model.mesh.generate(2)
     gmsh.model.mesh.setOrder(g.order)
+
+
+def _threshold_field(gmsh, distance: int, size_min: float, size_max: float, dist_min: float, dist_max: float) -> int:
+    """The gmsh field of :func:`_threshold` on the distance field ``distance``."""
+    field = gmsh.model.mesh.field.add("Threshold")
+    gmsh.model.mesh.field.setNumber(field, "InField", distance)
+    for name, value in (("SizeMin", size_min), ("SizeMax", size_max), ("DistMin", dist_min), ("DistMax", dist_max)):
+        gmsh.model.mesh.field.setNumber(field, name, value)
+    return field

@@ -35,18 +35,17 @@ from petsc4py import PETSc
 from hypoflow.errors import InputError
 
 __all__ = ["LINEAR_SOLVERS", "DEFAULT_LINEAR_SOLVER", "ITERATIVE_RTOL", "ITERATIVE_MAX_IT", "check_linear_solver",
-           "configure_direct", "configure_iterative", "rigid_body_modes"]
+           "configure_direct", "configure_iterative", "default_option", "rigid_body_modes", "user_option"]
 
 LINEAR_SOLVERS = ("direct", "iterative")
 DEFAULT_LINEAR_SOLVER = "direct"
 
-#: GMRES' relative tolerance (true residual, 2-norm) in the iterative solver: below Newton's own
-#: relative tolerance on ‖F‖∞ (1e-10) over the few iterations a step takes, and far enough above
-#: round-off that it is reached; Newton then needs the direct solver's iterations (measured:
-#: 4 and 4 in case A at 25k–380k DOFs, docs/results.md "An iterative solver").
+#: GMRES' relative tolerance (true residual, 2-norm) in the iterative solver: with it Newton needs
+#: the direct solver's iterations and reaches its tolerance (1e-10 of the load in ‖F‖∞) at the
+#: same k to 1e-14 (case A, 6.6k–610k DOFs, 4 iterations; docs/results.md "An iterative solver").
 ITERATIVE_RTOL = 1e-8
 #: GMRES iterations of one linear solve before it counts as failed (the fallback to direct); the
-#: regularised medium needs 40–45 (case A, 25k–380k DOFs).
+#: regularised medium needs 36–46 (case A, 6.6k–610k DOFs), the local law about 100 (25k DOFs).
 ITERATIVE_MAX_IT = 500
 #: GMRES' restart: above the iterations the regularised medium needs, so that it is not reached
 #: there; the Krylov basis, allocated as it grows, is at most this many vectors.
@@ -64,11 +63,28 @@ def check_linear_solver(solver: object, medium: str = "hypoplastic") -> str:
     return solver
 
 
-def _default(prefix: str, key: str, value: object) -> None:
-    """``value`` for ``prefix + key`` unless the database has one (the user's)."""
+#: the entries of PETSc's options database that hypoflow put there as defaults (and may replace);
+#: any other entry is the user's and is left alone
+_DEFAULTED: set[str] = set()
+
+
+def default_option(name: str, value: object) -> None:
+    """``value`` for option ``name`` unless the user has given one.  The database is one per
+    process and outlives the problem: an earlier problem's default is replaced, the user's kept."""
     options = PETSc.Options()
-    if not options.hasName(prefix + key):
-        options.setValue(prefix + key, value)
+    if name in _DEFAULTED or not options.hasName(name):
+        options.setValue(name, value)
+        _DEFAULTED.add(name)
+
+
+def user_option(name: str, value: object) -> None:
+    """The user's ``value`` for option ``name``, over any default."""
+    PETSc.Options().setValue(name, value)
+    _DEFAULTED.discard(name)
+
+
+def _default(prefix: str, key: str, value: object) -> None:
+    default_option(prefix + key, value)
 
 
 def configure_direct(ksp: PETSc.KSP, prefix: str) -> None:
@@ -130,8 +146,8 @@ def configure_iterative(ksp: PETSc.KSP, prefix: str, unknowns: Sequence[dolfinx.
                 modes = rigid_body_modes(space)
                 rows.compose("nearnullspace", modes)
                 made.append(modes)
-                # SOR smoothing on every level: 15–20 % fewer iterations and cheaper ones than
-                # GAMG's default Chebyshev (case A, 25k–380k DOFs)
+                # SOR smoothing on every level: 16 % fewer iterations and a third less time
+                # than GAMG's default Chebyshev (case A, 96k and 378k DOFs)
                 _default(field, "mg_levels_ksp_type", "richardson")
                 _default(field, "mg_levels_pc_type", "sor")
         splits.append((u.name, rows))

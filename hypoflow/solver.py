@@ -50,7 +50,7 @@ from petsc4py import PETSc
 
 from hypoflow.errors import ConvergenceError, InputError
 from hypoflow.linear_solver import (DEFAULT_LINEAR_SOLVER, check_linear_solver, configure_direct,
-                                    configure_iterative)
+                                    configure_iterative, default_option, user_option)
 
 __all__ = ["BlockedNonlinearProblem", "LinearSolve", "NewtonReport", "DEFAULT_PETSC_OPTIONS", "NEWTON_SCHEMES",
            "DEFAULT_NEWTON_SCHEME", "REFACTOR_AFTER_KRYLOV_ITS", "check_newton_scheme", "check_petsc_options",
@@ -216,6 +216,11 @@ class BlockedNonlinearProblem:
         self.snes = PETSc.SNES().create(comm)
         self.snes.setOptionsPrefix(petsc_options_prefix)
         self._krylov: str | None = None  # the KSP's type under the direct solver: set per solve (_set_krylov)
+        # the user's options first, so that the linear solver's defaults below know them
+        for key, value in DEFAULT_PETSC_OPTIONS.items():
+            default_option(petsc_options_prefix + key, value)
+        for key, value in (petsc_options or {}).items():
+            user_option(petsc_options_prefix + key, value)
         self._split_objects: list = []
         if self.linear_solver == "iterative":
             self._split_objects = configure_iterative(self.snes.getKSP(), petsc_options_prefix, self.u,
@@ -223,11 +228,6 @@ class BlockedNonlinearProblem:
         else:
             configure_direct(self.snes.getKSP(), petsc_options_prefix)
             self._set_krylov(exact=True)
-        options = PETSc.Options()
-        for key, value in {**DEFAULT_PETSC_OPTIONS, **(petsc_options or {})}.items():
-            # command-line options (-hypoflow_snes_...) win over the defaults given here
-            if not options.hasName(petsc_options_prefix + key):
-                options.setValue(petsc_options_prefix + key, value)
         # The callbacks hold this object weakly: a strong reference would make a cycle
         # (self → snes → callback → self) that only the cyclic garbage collector frees, at a
         # different moment on each rank, and PETSc's destroy is collective: a hang under MPI.

@@ -1,4 +1,5 @@
-"""k of case A on a coarse mesh for both media, printed as JSON by rank 0 (run by test_mpi.py)."""
+"""k of case A on a coarse mesh for both media, and for the regularised medium with each linear
+solver, printed as JSON by rank 0 (run by test_mpi.py)."""
 
 import json
 
@@ -15,7 +16,13 @@ def case_a_k() -> dict[str, float]:
     mesh, _, facets = build_mesh(g)
     state = solve_steady_state(1.1, -0.020).state
     media = [Viscous(), Hypoplastic.from_state(mesh, state, delta=1e-8)]
-    return {m.name: CoreProblem(mesh, facets, g, m, d=0.01).solve().reduction_coefficient for m in media}
+    k = {m.name: CoreProblem(mesh, facets, g, m, d=0.01).solve().reduction_coefficient for m in media}
+    regularised = Hypoplastic.from_state(mesh, state, delta=1e-8, length=0.05)
+    for solver in ("direct", "iterative"):
+        problem = CoreProblem(mesh, facets, g, regularised, d=0.01, linear_solver=solver)
+        k[f"regularised_{solver}"] = problem.solve().reduction_coefficient
+        problem.destroy()
+    return k
 
 
 if __name__ == "__main__":

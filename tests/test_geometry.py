@@ -1,4 +1,5 @@
-"""The geometry (docs/model.md §3): area, boundary lengths, tags, refinement towards the core, bad input."""
+"""The geometry (docs/model.md §3): area, boundary lengths, tags, refinement towards the core, the band
+of a graded mesh, bad input."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import sys
 from pathlib import Path
 
 import dolfinx
+import numpy as np
 import pytest
 import ufl
 
@@ -57,9 +59,33 @@ def test_grading_towards_core() -> None:
     assert mean_near < 0.5 * mean_far
 
 
+def test_band_around_core() -> None:
+    """A graded mesh (docs/model.md §3 Meshes): cells of about h_band out to band_width from the
+    core and about h far away; the cell count is what ``estimated_cells`` promised (to 15 %)."""
+    g = EllipseWithCore(1.1, 0.21, h=0.1, h_core=0.025, h_band=0.02, band_width=0.15)
+    assert g.size_at(np.array([0.21, 0.3, 0.36]))[:3] == pytest.approx([0.02, 0.02, 0.02])
+    assert g.size_at(np.array([0.36 + g.grading]))[0] == pytest.approx(0.1)
+    mesh, _, _ = build_mesh(g)
+    tdim = mesh.topology.dim
+    cells = np.arange(mesh.topology.index_map(tdim).size_local, dtype=np.int32)
+    sizes = mesh.h(tdim, cells)  # longest edge
+    midpoints = dolfinx.mesh.compute_midpoints(mesh, tdim, cells)
+    rho = np.hypot(midpoints[:, 0], midpoints[:, 1])
+    in_band, far = sizes[rho < 0.21 + 0.12], sizes[rho > 0.8]
+    assert np.median(in_band) < 1.5 * 0.02 < np.median(far) / 2
+    count = mesh.topology.index_map(tdim).size_global
+    assert count == pytest.approx(g.estimated_cells(), rel=0.15)
+    plain = EllipseWithCore(1.1, 0.21, h=0.1, h_core=0.025)
+    assert g.estimated_cells() > 2 * plain.estimated_cells()
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
+        ({"a_over_b": 1.1, "r_over_b": 0.2, "h": 0.1, "h_band": 0.2, "band_width": 0.1}, r"h_band must be in \(0, h\]"),
+        ({"a_over_b": 1.1, "r_over_b": 0.2, "h": 0.1, "h_band": 0.01, "band_width": 0.9}, "band_width must be in"),
+        ({"a_over_b": 1.1, "r_over_b": 0.2, "h": 0.1, "band_width": 0.1}, "needs h_band"),
+        ({"a_over_b": 1.1, "r_over_b": None, "h": 0.1, "h_band": 0.01, "band_width": 0.1}, "need a core"),
         ({"a_over_b": 0.9, "r_over_b": 0.2}, "a_over_b"),
         ({"a_over_b": 1.1, "r_over_b": 1.0}, "r_over_b"),
         ({"a_over_b": 1.1, "r_over_b": 0.2, "h": -1}, "h must"),
@@ -79,3 +105,17 @@ def test_write_meshes_script(tmp_path) -> None:
                          capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr
     assert sorted(p.name for p in tmp_path.glob("*.xdmf")) == [f"case_{c}_h0.2.xdmf" for c in "ABC"]
+
+
+def test_band_from_internal_length() -> None:
+    """A case's band: h_band = ℓ/2 when only the width is given, the width 20 ℓ (at most 0.4 b)
+    when only the size is; neither needs ℓ when both are given."""
+    from hypoflow.case import CaseParameters
+
+    assert CaseParameters(h=0.05, l_over_b=0.01, band_width=0.1).band() == (0.005, 0.1)
+    assert CaseParameters(h=0.05, l_over_b=0.01, h_band=0.004).band() == (0.004, pytest.approx(0.2))
+    assert CaseParameters(h=0.05, l_over_b=0.05, h_band=0.02).band() == (0.02, 0.4)
+    assert CaseParameters(h=0.05, l_over_b=0.0, h_band=0.02, band_width=0.1).band() == (0.02, 0.1)
+    assert CaseParameters(h=0.05, l_over_b=0.05).band() == (None, 0.0)
+    with pytest.raises(InputError, match="needs an internal length"):
+        CaseParameters(h=0.05, l_over_b=0.0, band_width=0.1)

@@ -1,4 +1,4 @@
-"""Serial and `mpirun -n 2` give the same k (1e-10 relative)."""
+"""Serial and `mpirun -n 2` give the same k (1e-10 relative), with either linear solver."""
 
 from __future__ import annotations
 

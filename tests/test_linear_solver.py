@@ -124,3 +124,20 @@ def test_user_options_reach_the_field_blocks() -> None:
     finally:
         PETSc.Options().delValue("hypoflow_fieldsplit_w_pc_type")
     assert w_block_type({}) == "gamg"
+
+
+def test_iterative_run_follows_the_direct_run() -> None:
+    """Four load steps of a run (the state evolving, warm starts from the second step on): the
+    iterative solver's k at every step is the direct solver's to Newton's tolerance."""
+    from mpi4py import MPI
+
+    from hypoflow.driver import LoadStepDriver
+
+    ks = {}
+    for solver in ("direct", "iterative"):
+        p = CaseParameters(h=0.2, l_over_b=0.05, solver=solver)
+        mesh, _, facets = build_mesh(p.geometry(), MPI.COMM_WORLD)
+        driver = LoadStepDriver(p, mesh, facets, "paper")
+        ks[solver] = [driver.step().reduction_coefficient for _ in range(4)]
+        driver.destroy()
+    assert ks["iterative"] == pytest.approx(ks["direct"], rel=1e-9)

@@ -92,7 +92,7 @@ class CaseParameters:
         check_newton_scheme(self.newton_scheme)
         if self.medium not in ("hypoplastic", "viscous"):
             raise InputError(f"medium must be 'hypoplastic' or 'viscous' (got {self.medium!r})", "medium")
-        check_linear_solver(self.solver, self.medium)
+        check_linear_solver(self.solver, self.medium, self.core)
         if self.initial not in ("steady", "paper", "isotropic"):
             raise InputError(f"initial must be 'steady', 'paper' or 'isotropic' (got {self.initial!r})", "initial")
         self._check_law()

@@ -15,7 +15,8 @@
     converge: a linear solve that fails sends the problem to the direct solver for good, with a
     warning (:meth:`hypoflow.solver.BlockedNonlinearProblem.solve`).  The liquid's saddle point
     (velocity and pressure) needs a pressure Schur complement this split does not have: the
-    iterative solver refuses it (:func:`check_linear_solver`).
+    iterative solver refuses it (:func:`check_linear_solver`), as it does the frictional core, whose
+    Nitsche terms (γ₀ = 100, docs/model.md §9) stall GMRES.
 
 The Krylov method and the preconditioner are set on the PETSc objects; the field blocks' solvers
 are defaults in PETSc's options database under the problem's prefix (they are read only by a
@@ -52,14 +53,18 @@ ITERATIVE_MAX_IT = 500
 ITERATIVE_RESTART = 100
 
 
-def check_linear_solver(solver: object, medium: str = "hypoplastic") -> str:
-    """``solver`` if it is one of :data:`LINEAR_SOLVERS` and can solve ``medium``'s systems, else a
-    one-line :class:`InputError`."""
+def check_linear_solver(solver: object, medium: str = "hypoplastic", core: str = "bonded") -> str:
+    """``solver`` if it is one of :data:`LINEAR_SOLVERS` and can solve the systems of ``medium``
+    with the ``core`` interface, else a one-line :class:`InputError`."""
     if solver not in LINEAR_SOLVERS:
         raise InputError(f"solver must be one of {', '.join(LINEAR_SOLVERS)} (got {solver!r})", "solver")
     if solver == "iterative" and medium == "viscous":
         raise InputError("solver iterative is for the hypoplastic medium: the liquid's velocity-pressure saddle "
                          "point needs a pressure Schur complement it does not build; use --solver direct", "solver")
+    if solver == "iterative" and core == "frictional":
+        # measured: case A, δ = 30°, h = 0.1: no convergence in 300 GMRES iterations at γ₀ = 100
+        raise InputError("solver iterative is for the bonded core: the frictional wall's Nitsche terms stall its "
+                         "GMRES; use --solver direct", "solver")
     return solver
 
 

@@ -134,7 +134,7 @@ class CoreProblem:
         linear_solver: str = DEFAULT_LINEAR_SOLVER,
     ) -> None:
         self.mesh, self.geometry, self.medium = mesh, geometry, medium
-        check_linear_solver(linear_solver, medium.name)
+        check_linear_solver(linear_solver, medium.name, core)
         self._facet_tags = facet_tags
         self.d = check_range("d", d, gt=0.0)
         if loading not in ("constant-speed", "kepler"):

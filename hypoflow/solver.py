@@ -18,7 +18,7 @@ converged when ``‖F‖∞ ≤ max(atol, rtol ‖F₀‖∞)``, with ``F₀`` t
 ``atol = 0``) because the residual scales with the load parameter d; the paper's absolute
 criterion is ``rtol = 0, atol = 1e-9``.
 
-Two schemes (``newton_scheme``, docs/model.md §4 "Cost of a step"):
+Two schemes (``newton_scheme``, docs/model.md §4 "Cost of a step") for the direct linear solver:
 
 ``fresh``
     each iteration's Jacobian is factorised (MUMPS LU, KSP ``preonly``): exact Newton.
@@ -27,12 +27,13 @@ Two schemes (``newton_scheme``, docs/model.md §4 "Cost of a step"):
     across iterations and across solves, in a matrix of its own, and refreshed (a copy of the
     Jacobian, factorised numerically) only when the last linear solve needed more than
     :data:`REFACTOR_AFTER_KRYLOV_ITS` Krylov iterations.  A solve that starts from zero is exact
-    Newton (a factorisation at every iteration, GMRES then converges in one iteration): it is the
-    ``fresh`` scheme's Newton to round-off.  A solve from a nonzero guess (a warm start) that fails
-    is redone from zero that way.
+    Newton (a factorisation at every iteration, KSP ``preonly``): the ``fresh`` scheme's Newton.
+    A solve from a nonzero guess (a warm start) that fails is redone from zero that way.
 
 In both the sparsity pattern of the matrices is fixed, so MUMPS' analysis (the symbolic
-factorisation) is done once per problem.
+factorisation) is done once per problem.  With ``linear_solver="iterative"``
+(:mod:`hypoflow.linear_solver`) every linear system is solved by preconditioned GMRES, the
+preconditioner built from each Jacobian; the schemes then differ only in the warm start.
 """
 
 from __future__ import annotations

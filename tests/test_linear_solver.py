@@ -77,13 +77,15 @@ def test_failed_iterative_solve_falls_back(capfd) -> None:
     assert result.reduction_coefficient == pytest.approx(reference.reduction_coefficient, rel=1e-10)
 
 
-def test_liquid_refused_by_the_iterative_solver() -> None:
+def test_liquid_and_frictional_core_refused_by_the_iterative_solver() -> None:
     g = EllipseWithCore(1.1, 0.21, h=0.25, h_core=0.0625)
     mesh, _, facets = build_mesh(g)
     with pytest.raises(InputError, match="solver iterative is for the hypoplastic medium"):
         CoreProblem(mesh, facets, g, Viscous(), linear_solver="iterative")
     with pytest.raises(InputError, match="solver must be one of direct, iterative"):
         CaseParameters(solver="lu")
+    with pytest.raises(InputError, match="solver iterative is for the bonded core"):
+        CaseParameters(solver="iterative", core="frictional", wall_friction_deg=30.0)
 
 
 def test_rotation_row_is_sparse() -> None:

@@ -18,10 +18,10 @@ from hypoflow.errors import InputError, check_range
 from hypoflow.geometry import EllipseWithCore, build_mesh
 from hypoflow.interface import CoreInterface, check_interface
 from hypoflow.laws import DEFAULT_MATERIAL, LAWS, Law, load_law
+from hypoflow.linear_solver import DEFAULT_LINEAR_SOLVER, check_linear_solver
 from hypoflow.media import Hypoplastic, Viscous
 from hypoflow.plane import HomogeneousState
 from hypoflow.problem import CoreProblem, Loading, StepResult
-from hypoflow.linear_solver import DEFAULT_LINEAR_SOLVER, check_linear_solver
 from hypoflow.solver import DEFAULT_NEWTON_SCHEME, check_newton_scheme
 from hypoflow.steady import check_sigma33_kpa, check_steady_a_over_b, paper_initial_state, solve_steady_state
 
@@ -219,7 +219,8 @@ def make_problem(
                     wall_void_ratio=state.void_ratio)
     return CoreProblem(mesh, facets, geometry, medium, d=p.d, loading=p.loading,
                        petsc_options=p.petsc_options, rtol=p.newton_rtol, atol=p.newton_atol,
-                       newton_scheme=p.newton_scheme, linear_solver=p.solver, core=p.core, wall_friction_deg=p.wall_friction_deg, **wall)
+                       newton_scheme=p.newton_scheme, linear_solver=p.solver, core=p.core,
+                       wall_friction_deg=p.wall_friction_deg, **wall)
 
 
 def case_keys(p: CaseParameters, problem: CoreProblem) -> dict:
@@ -232,7 +233,8 @@ def case_keys(p: CaseParameters, problem: CoreProblem) -> dict:
         "void_ratio0": p.void_ratio0 if hypoplastic else None,
         "sigma33_kpa": p.sigma33_kpa if hypoplastic else None, "loading": p.loading, "h": p.h,
         "h_core": problem.geometry.core_size, "h_band": problem.geometry.h_band,
-        "band_width": problem.geometry.band_width if problem.geometry.h_band is not None else None, "d": p.d, "perimeter": problem.geometry.perimeter,
+        "band_width": problem.geometry.band_width if problem.geometry.h_band is not None else None,
+        "d": p.d, "perimeter": problem.geometry.perimeter,
         "dofs": problem.dofs, "cells": problem.mesh.topology.index_map(2).size_global,
         "ranks": problem.mesh.comm.size,
     }

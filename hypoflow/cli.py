@@ -290,7 +290,8 @@ def _case_arguments(parser: argparse.ArgumentParser, defaults: dict, suppress: b
     add("--newton-rtol", "stop when max|F| <= rtol max|F0|, in [0, 1)", type=float)
     add("--newton-atol", "or when max|F| <= atol, in [0, 1e-6] (the paper: 1e-9 with --newton-rtol 0)", type=float)
     add("--solver", "the linear solver of the Newton systems: MUMPS LU, or GMRES with a field-split algebraic "
-        "multigrid preconditioner (the hypoplastic medium; docs/model.md §4)", choices=("direct", "iterative"))
+        "multigrid preconditioner (the hypoplastic medium with the bonded core; docs/model.md §4)",
+        choices=("direct", "iterative"))
     add("--max-cells", "refuse a mesh estimated above this many cells (about 7 unknowns a cell), >= 1", type=int)
     add("--core", "the interface at the core: bonded (Eq. 9) or frictional contact (docs/model.md §9; the "
         "hypoplastic medium with a core; in 'run' the paper frame)",

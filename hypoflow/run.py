@@ -77,6 +77,8 @@ def restart_parameters(restart: Path, given: dict, frame: str | None, comm: MPI.
     except InputError as exc:
         if exc.parameter == "material":  # the user's file, not the checkpoint
             raise InputError(f"restart: the run's material cannot be read now: {exc}", "material") from None
+        if exc.parameter == "solver" and "solver" in given:  # the user's choice for this case, not the checkpoint
+            raise
         raise InputError(f"restart: {store.directory / 'manifest.json'} is damaged (its case: {exc})",
                          "restart") from None
     except TypeError as exc:

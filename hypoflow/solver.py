@@ -336,7 +336,8 @@ class BlockedNonlinearProblem:
         self._report.linear_iterations = int(self.snes.getLinearSolveIterations())
         self._vec_to_functions(self.x)
         self._report.linear_solver = self.linear_solver
-        if self._report.reason == PETSc.SNES.ConvergedReason.DIVERGED_LINEAR_SOLVE and self.linear_solver == "iterative":
+        linear_failed = self._report.reason == PETSc.SNES.ConvergedReason.DIVERGED_LINEAR_SOLVE
+        if linear_failed and self.linear_solver == "iterative":
             self._fall_back(what)
             for ui in self.u:
                 ui.x.array[:] = 0.0
@@ -360,9 +361,9 @@ class BlockedNonlinearProblem:
         """The iterative linear solve failed: the direct solver from now on, said once on stderr
         (module :mod:`hypoflow.linear_solver`: where the iterative solver does not work)."""
         ksp = self.snes.getKSP()
-        self.fallback = (f"{what}: the iterative linear solve did not converge (KSP reason {int(ksp.getConvergedReason())} "
-                         f"after {ksp.getIterationNumber()} iterations at Newton iteration {self._report.iterations}); "
-                         "the direct solver (MUMPS LU) from here on")
+        self.fallback = (f"{what}: the iterative linear solve did not converge (KSP reason "
+                         f"{int(ksp.getConvergedReason())} after {ksp.getIterationNumber()} iterations at Newton "
+                         f"iteration {self._report.iterations}); the direct solver (MUMPS LU) from here on")
         if self.comm.rank == 0:
             print(f"hypoflow: warning: {self.fallback}", file=sys.stderr)
         self.linear_solver = "direct"

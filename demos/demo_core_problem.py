@@ -113,10 +113,25 @@ k = omega_step * geometry.perimeter / (2 * math.pi * d)  # core revolutions per 
 newton.destroy()
 
 # %% [markdown]
+# The same Newton with the iterative linear solver (§4 "Linear solvers"): GMRES preconditioned
+# by one block Gauss–Seidel sweep over $(w, \lambda, \omega)$, algebraic multigrid on the
+# displacement block with the rigid-body modes as its near-null space.
+
+# %%
+for f in (w, *extras, omega):
+    f.x.array[:] = 0.0
+newton = BlockedNonlinearProblem(F, [w, *extras, omega], bcs=bcs, rtol=1e-10, linear_solver="iterative")
+iterative = newton.solve()
+k_iterative = float(omega.x.array[0]) * geometry.perimeter / (2 * math.pi * d)
+newton.destroy()
+assert abs(k_iterative - k) < 1e-9
+
+# %% [markdown]
 # ## The same case through `solve_case`
 #
-# The package's driver uses a smooth (harmonic) extension for $\psi$ instead of the one-element
-# bump used here; $k$ must not depend on that choice.
+# The package's `CoreProblem` uses the same bump for $\psi$, but integrates the $\mu$-equation and
+# the derivatives by $\omega$ over the cells at the core alone, where $\nabla\psi \ne 0$: the same
+# values, without the dense row and column the integrals over every cell give the matrix (§3).
 
 # %%
 case = solve_case(CaseParameters(a_over_b=1.1, r_over_b=0.21, h=0.1, d=d, l_over_b=0.05), comm)
@@ -125,6 +140,8 @@ du_field = case.problem.increment()
 case.problem.destroy()
 if comm.rank == 0:
     print(f"built here: k = {k:.8f} ({report.iterations} Newton iterations): {pace(360 * (1 - k))}")
+    print(f"iterative:  k = {k_iterative:.8f} ({iterative.iterations} Newton, {iterative.linear_iterations} GMRES "
+          "iterations)")
     print(f"solve_case: k = {k_driver:.8f}; difference {abs(k - k_driver):.1e}")
 assert abs(k - k_driver) < 1e-6
 

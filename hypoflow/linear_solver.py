@@ -45,11 +45,12 @@ DEFAULT_LINEAR_SOLVER = "direct"
 #: the direct solver's iterations and reaches its tolerance (1e-10 of the load in ‖F‖∞) at the
 #: same k to 1e-14 (case A, 6.6k–610k DOFs, 4 iterations; docs/results.md "An iterative solver").
 ITERATIVE_RTOL = 1e-8
-#: GMRES iterations of one linear solve before it counts as failed (the fallback to direct); the
-#: regularised medium needs 36–46 (case A, 6.6k–610k DOFs), the local law about 100 (25k DOFs).
+#: GMRES iterations of one linear solve before it counts as failed (the fallback to direct); per
+#: Newton iteration the regularised medium needs 36–46 at ℓ/b = 0.05 (case A, 6.6k–610k DOFs) and
+#: 93–156 at ℓ/b = 0.005 (A, B, C, 392k–2.4M DOFs), the local law about 100 (22k DOFs).
 ITERATIVE_MAX_IT = 500
-#: GMRES' restart: above the iterations the regularised medium needs, so that it is not reached
-#: there; the Krylov basis, allocated as it grows, is at most this many vectors.
+#: GMRES' restart: above the iterations of the default ℓ, so that it is not reached there; the
+#: Krylov basis, allocated as it grows, is at most this many vectors.
 ITERATIVE_RESTART = 100
 
 

@@ -89,10 +89,6 @@ def user_option(name: str, value: object) -> None:
     _DEFAULTED.discard(name)
 
 
-def _default(prefix: str, key: str, value: object) -> None:
-    default_option(prefix + key, value)
-
-
 def configure_direct(ksp: PETSc.KSP, prefix: str) -> None:
     """MUMPS LU on ``ksp``'s preconditioner (the Krylov method is the Newton scheme's).  Set on
     the object, not in the options database, which is one per process and would hand it to the
@@ -142,11 +138,11 @@ def configure_iterative(ksp: PETSc.KSP, prefix: str, unknowns: Sequence[dolfinx.
         offset += n
         made.append(rows)
         field = f"{prefix}fieldsplit_{u.name}_"
-        _default(field, "ksp_type", "preonly")
+        default_option(field + "ksp_type", "preonly")
         if space.dofmap.index_map.size_global == 1:  # the real space: one global value
-            _default(field, "pc_type", "jacobi")
+            default_option(field + "pc_type", "jacobi")
         else:
-            _default(field, "pc_type", "gamg")
+            default_option(field + "pc_type", "gamg")
             if bs == space.mesh.geometry.dim:
                 rows.setBlockSize(bs)
                 modes = rigid_body_modes(space)
@@ -154,8 +150,8 @@ def configure_iterative(ksp: PETSc.KSP, prefix: str, unknowns: Sequence[dolfinx.
                 made.append(modes)
                 # SOR smoothing on every level: 16 % fewer iterations and a third less time
                 # than GAMG's default Chebyshev (case A, 96k and 378k DOFs)
-                _default(field, "mg_levels_ksp_type", "richardson")
-                _default(field, "mg_levels_pc_type", "sor")
+                default_option(field + "mg_levels_ksp_type", "richardson")
+                default_option(field + "mg_levels_pc_type", "sor")
         splits.append((u.name, rows))
     ksp.setType("gmres")
     ksp.setPCSide(PETSc.PC.Side.RIGHT)

@@ -36,7 +36,8 @@ from hypoflow.kepler import kepler_velocity
 from hypoflow.linear_solver import DEFAULT_LINEAR_SOLVER, check_linear_solver
 from hypoflow.media import Medium
 from hypoflow.realspace import real_functionspace
-from hypoflow.solver import DEFAULT_NEWTON_SCHEME, BlockedNonlinearProblem, LinearSolve, NewtonReport
+from hypoflow.solver import (DEFAULT_NEWTON_SCHEME, BlockedNonlinearProblem, LinearSolve, NewtonReport,
+                             jacobian_blocks)
 
 __all__ = ["CONTACT_QUADRATURE_DEGREE", "QUADRATURE_DEGREE", "CoreProblem", "FrictionalWall", "INTERFACE_KEYS", "Loading",
            "Lift", "StepResult", "cycle_steps"]
@@ -195,7 +196,7 @@ class CoreProblem:
             F.append(ufl.inner(T, self.wall.x_perp) * mu * ds_core)
         J = None
         if self.has_core and lift == "boundary":
-            F, J = _confine_rotation_coupling(F, unknowns, self._lift_support(core_dofs))
+            F, J = _confine_rotation_coupling(F, unknowns, self._lift_support())
         options = dict(petsc_options or {})
         if medium.name == "viscous":
             # singular but consistent (the pressure's constant): MUMPS' null-pivot detection
@@ -248,7 +249,7 @@ class CoreProblem:
         self._update_lift(psi)
         return psi
 
-    def _lift_support(self, core_dofs: np.ndarray) -> dolfinx.mesh.MeshTags:
+    def _lift_support(self) -> dolfinx.mesh.MeshTags:
         """The cells where the ``boundary`` lift ψ can be nonzero: those with a degree of freedom
         on the core (every cell touching one of its vertices), ghosts included, tagged 1."""
         tdim = self.mesh.topology.dim
@@ -564,10 +565,8 @@ def _confine_rotation_coupling(F: list, unknowns: list, support: dolfinx.mesh.Me
                          if integral.integral_type() == "cell" else integral for integral in form.integrals()])
 
     last = len(unknowns) - 1
-    J = [[ufl.algorithms.expand_derivatives(ufl.derivative(Fi, uj, ufl.TrialFunction(uj.function_space)))
-          for uj in unknowns] for Fi in F]
     J = [[confined(Jij) if (i == last or j == last) and not Jij.empty() else Jij for j, Jij in enumerate(row)]
-         for i, row in enumerate(J)]
+         for i, row in enumerate(jacobian_blocks(F, unknowns))]
     return F[:last] + [confined(F[last])], J
 
 

@@ -55,7 +55,7 @@ from hypoflow.linear_solver import (DEFAULT_LINEAR_SOLVER, check_linear_solver, 
 
 __all__ = ["BlockedNonlinearProblem", "LinearSolve", "NewtonReport", "DEFAULT_PETSC_OPTIONS", "NEWTON_SCHEMES",
            "DEFAULT_NEWTON_SCHEME", "REFACTOR_AFTER_KRYLOV_ITS", "check_newton_scheme", "check_petsc_options",
-           "unused_petsc_options"]
+           "jacobian_blocks", "unused_petsc_options"]
 
 #: What both schemes share.  The Krylov method is the scheme's (``preonly`` or GMRES) and, with the
 #: preconditioner, the linear solver's (:mod:`hypoflow.linear_solver`); both are set on the KSP
@@ -154,6 +154,12 @@ class NewtonReport:
         return self.reason > 0
 
 
+def jacobian_blocks(F: Sequence[ufl.Form], u: Sequence[dolfinx.fem.Function]) -> list[list[ufl.Form]]:
+    """``J[i][j] = ∂F_i/∂u_j``, UFL's derivatives of the residuals by each block (Eq. 11)."""
+    return [[ufl.algorithms.expand_derivatives(ufl.derivative(Fi, uj, ufl.TrialFunction(uj.function_space)))
+             for uj in u] for Fi in F]
+
+
 def _is_empty(form: ufl.Form) -> bool:
     return form.empty() if hasattr(form, "empty") else False
 
@@ -182,11 +188,7 @@ class BlockedNonlinearProblem:
         self.u = list(u)
         self.bcs = list(bcs)
         if J is None:
-            J = [
-                [ufl.algorithms.expand_derivatives(ufl.derivative(Fi, uj, ufl.TrialFunction(uj.function_space)))
-                 for uj in self.u]
-                for Fi in F
-            ]
+            J = jacobian_blocks(F, self.u)
         J = [[None if (Jij is None or _is_empty(Jij)) else Jij for Jij in row] for row in J]
         self.L = dolfinx.fem.form(list(F), jit_options=jit_options)
         self.a = dolfinx.fem.form(J, jit_options=jit_options)

@@ -32,23 +32,54 @@ CONFIGURATIONS: dict[str, list[str]] = {
     "bonded-l0.05-d0.0025": ["--l-over-b", "0.05", "--d", "0.0025"],
     "bonded-l0.05-d0.01": ["--l-over-b", "0.05", "--d", "0.01"],
     "no-core-l0.05": ["--l-over-b", "0.05", "--r-over-b", "none"],
-    **{f"frictional{delta}-l{l_over_b}": ["--l-over-b", l_over_b, "--core", "frictional", "--wall-friction-deg", delta]
-       for l_over_b in ("0.05", "0.02") for delta in ("20", "30", "40")},
+    **{
+        f"frictional{delta}-l{l_over_b}": [
+            "--l-over-b",
+            l_over_b,
+            "--core",
+            "frictional",
+            "--wall-friction-deg",
+            delta,
+        ]
+        for l_over_b in ("0.05", "0.02")
+        for delta in ("20", "30", "40")
+    },
     # the second law (docs/model.md §10), Karlsruhe sand: from its steady state, and from a dense
     # and a loose isotropic start (σ = σ33 I; e_d, e_c, e_i = 0.509, 0.807, 0.961 there)
-    **{f"vw96-{name}": ["--law", "vw96", "--material", "karlsruhe", "--l-over-b", "0.05", *options] for name, options in {
-        "bonded": [], "frictional30": ["--core", "frictional", "--wall-friction-deg", "30"],
-        "no-core": ["--r-over-b", "none"],
-        "dense": ["--initial", "isotropic", "--void-ratio0", "0.60"],
-        "loose": ["--initial", "isotropic", "--void-ratio0", "0.90"]}.items()},
+    **{
+        f"vw96-{name}": ["--law", "vw96", "--material", "karlsruhe", "--l-over-b", "0.05", *options]
+        for name, options in {
+            "bonded": [],
+            "frictional30": ["--core", "frictional", "--wall-friction-deg", "30"],
+            "no-core": ["--r-over-b", "none"],
+            "dense": ["--initial", "isotropic", "--void-ratio0", "0.60"],
+            "loose": ["--initial", "isotropic", "--void-ratio0", "0.90"],
+        }.items()
+    },
 }
 
 
 def run_one(name: str, options: list[str], cycles: float, d: float, extra: list[str]) -> dict:
     out = OUT / name
     # the configuration's own options after the common ones: argparse keeps the last of a repeated option
-    command = [sys.executable, "-m", "hypoflow", "run", "--d", str(d), *options, "--cycles", str(cycles),
-               "--checkpoint-every", "200", "--out", str(out), "--overwrite", "--json", *extra]
+    command = [
+        sys.executable,
+        "-m",
+        "hypoflow",
+        "run",
+        "--d",
+        str(d),
+        *options,
+        "--cycles",
+        str(cycles),
+        "--checkpoint-every",
+        "200",
+        "--out",
+        str(out),
+        "--overwrite",
+        "--json",
+        *extra,
+    ]
     print("  $", shlex.join(["hypoflow", *command[3:]]), file=sys.stderr, flush=True)
     start = time.perf_counter()
     done = subprocess.run(command, capture_output=True, text=True)
@@ -56,7 +87,11 @@ def run_one(name: str, options: list[str], cycles: float, d: float, extra: list[
     try:
         summary = json.loads(done.stdout)
     except json.JSONDecodeError:
-        return {"name": name, "error": (done.stderr.strip().splitlines() or ["no output"])[-1], "wall_s": wall}
+        return {
+            "name": name,
+            "error": (done.stderr.strip().splitlines() or ["no output"])[-1],
+            "wall_s": wall,
+        }
     summary["name"], summary["wall_s_total"] = name, wall
     return summary
 
@@ -70,8 +105,10 @@ def cause(s: dict) -> str:
     last = stop["path"][-1]
     x1, x2 = stop["point"]
     angle = math.degrees(math.atan2(x2, x1))
-    return (f"{stop['quantity']} at r = {math.hypot(x1, x2):.3f}, {angle:.0f}°: tr σ {last['trace_kpa']:.1f} kPa, "
-            f"e {last['void_ratio']:.3f}, tr D/(d/b) {last['trace_d_over_d']:+.2f}, margin {last['plane_stress_margin']:.2f}")
+    return (
+        f"{stop['quantity']} at r = {math.hypot(x1, x2):.3f}, {angle:.0f}°: tr σ {last['trace_kpa']:.1f} kPa, "
+        f"e {last['void_ratio']:.3f}, tr D/(d/b) {last['trace_d_over_d']:+.2f}, margin {last['plane_stress_margin']:.2f}"
+    )
 
 
 def main() -> None:
@@ -83,8 +120,10 @@ def main() -> None:
     names = args.only or list(CONFIGURATIONS)
     rows = [run_one(name, CONFIGURATIONS[name], args.cycles, args.d, extra) for name in names]
     print(f"\nd = {args.d:g}, up to {args.cycles:g} cycles\n")
-    print("| configuration | steps | n d / b | cycles | stopped: why | k last | core − boundary, evolving / frozen (°) "
-          "| steadiness median last | s/step (with start-up) |")
+    print(
+        "| configuration | steps | n d / b | cycles | stopped: why | k last | core − boundary, evolving / frozen (°) "
+        "| steadiness median last | s/step (with start-up) |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     for s in rows:
         if "steps" not in s:
@@ -92,13 +131,17 @@ def main() -> None:
             continue
         angles = s.get("core_angle_relative_deg") or {}
         k = s.get("reduction_coefficient") if s.get("r_over_b") is not None else None
-        turned = f"{angles['evolving']:+.3f} / {angles['frozen_first_step']:+.3f}" if angles else "–"
+        turned = (
+            f"{angles['evolving']:+.3f} / {angles['frozen_first_step']:+.3f}" if angles else "–"
+        )
         median = s.get("steadiness_median")
         per_step = s["wall_s_total"] / max(s["steps"], 1)
-        print(f"| {s['name']} | {s['steps']} | {s['travel_over_b']:.3f} | {s['steps'] / s['steps_per_cycle']:.3f} "
-              f"| {cause(s)} | {'–' if k is None else f'{k:.6f}'} "
-              f"| {turned} "
-              f"| {median if median is None else f'{median:.3g}'} | {per_step:.3f} |")
+        print(
+            f"| {s['name']} | {s['steps']} | {s['travel_over_b']:.3f} | {s['steps'] / s['steps_per_cycle']:.3f} "
+            f"| {cause(s)} | {'–' if k is None else f'{k:.6f}'} "
+            f"| {turned} "
+            f"| {median if median is None else f'{median:.3g}'} | {per_step:.3f} |"
+        )
     (OUT / "table.json").write_text(json.dumps(rows, indent=1, default=str) + "\n")
 
 

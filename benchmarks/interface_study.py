@@ -13,13 +13,25 @@ import argparse
 import json
 from pathlib import Path
 
-from hypoflow.case import CaseParameters, solve_case
-from hypoflow.convergence import extrapolated_fields
-from hypoflow.errors import ConvergenceError
+from hypoflow.fe.case import CaseParameters, solve_case
+from hypoflow.studies.convergence import extrapolated_fields
+from hypoflow.support.errors import ConvergenceError
 
-KEYS = ("h", "dofs", "reduction_coefficient", "newton_iterations", "wall_s", "open_fraction", "slip_fraction",
-        "wall_inadmissible_start_fraction", "wall_slip_rms_over_d", "wall_slip_max_over_d",
-        "wall_traction_change_rms_kpa", "core_moment", "d")
+KEYS = (
+    "h",
+    "dofs",
+    "reduction_coefficient",
+    "newton_iterations",
+    "wall_s",
+    "open_fraction",
+    "slip_fraction",
+    "wall_inadmissible_start_fraction",
+    "wall_slip_rms_over_d",
+    "wall_slip_max_over_d",
+    "wall_traction_change_rms_kpa",
+    "core_moment",
+    "d",
+)
 
 
 def solve(h: float, delta: float | None, d: float = 0.01) -> dict:
@@ -40,7 +52,9 @@ def main() -> None:
     parser.add_argument("--d-study", type=float, nargs="+", default=[0.005, 0.01, 0.02])
     parser.add_argument("--d-study-h", type=float, default=0.1)
     parser.add_argument("--out", type=Path, default=Path("results/interface_study"))
-    parser.add_argument("--table", type=Path, help="only print the Markdown tables of this study.json")
+    parser.add_argument(
+        "--table", type=Path, help="only print the Markdown tables of this study.json"
+    )
     args = parser.parse_args()
     if args.table:
         print(tables(json.loads(args.table.read_text())))
@@ -69,12 +83,21 @@ def _delta(value: float | None) -> str:
 
 
 def tables(study: dict) -> str:
-    lines = ["| core | k on h = … (Newton it.) | order | k extrapolated ± error | lag °/cycle | open, slipping, "
-             "outside the cone at the start (finest) | slip max/d, jump RMS kPa (finest) |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| core | k on h = … (Newton it.) | order | k extrapolated ± error | lag °/cycle | open, slipping, "
+        "outside the cone at the start (finest) | slip max/d, jump RMS kPa (finest) |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for r in study["meshes"]:
-        runs = "<br>".join(f"{run['h']:g}: " + (f"{run['reduction_coefficient']:.7f} ({run['newton_iterations']})"
-                                                if "failed" not in run else "failed") for run in r["runs"])
+        runs = "<br>".join(
+            f"{run['h']:g}: "
+            + (
+                f"{run['reduction_coefficient']:.7f} ({run['newton_iterations']})"
+                if "failed" not in run
+                else "failed"
+            )
+            for run in r["runs"]
+        )
         if "k_extrapolated" in r:
             k, err = r["k_extrapolated"], r["k_error"]
             middle = f"{r['order']:.2f} | {k:.6f} ± {err:.1e} | {360 * (1 - k):+.3f}"
@@ -84,19 +107,27 @@ def tables(study: dict) -> str:
         if finest is None or finest["open_fraction"] is None:
             wall = "– | –"
         else:
-            wall = (f"{finest['open_fraction']:.3f}, {finest['slip_fraction']:.3f}, "
-                    f"{finest['wall_inadmissible_start_fraction']:.3f} | {finest['wall_slip_max_over_d']:.4f}, "
-                    f"{finest['wall_traction_change_rms_kpa']:.2f}")
+            wall = (
+                f"{finest['open_fraction']:.3f}, {finest['slip_fraction']:.3f}, "
+                f"{finest['wall_inadmissible_start_fraction']:.3f} | {finest['wall_slip_max_over_d']:.4f}, "
+                f"{finest['wall_traction_change_rms_kpa']:.2f}"
+            )
         lines.append(f"| {_delta(r['wall_friction_deg'])} | {runs} | {middle} | {wall} |")
     if study.get("d_study"):
-        lines += ["", "| δ | d | k | Newton it. | slipping | slip max/d | jump RMS kPa |", "|---|---|---|---|---|---|---|"]
+        lines += [
+            "",
+            "| δ | d | k | Newton it. | slipping | slip max/d | jump RMS kPa |",
+            "|---|---|---|---|---|---|---|",
+        ]
         for r in study["d_study"]:
             if "failed" in r:
                 lines.append(f"| {_delta(r['wall_friction_deg'])} | {r['d']:g} | failed | | | | |")
                 continue
-            lines.append(f"| {_delta(r['wall_friction_deg'])} | {r['d']:g} | {r['reduction_coefficient']:.7f} | "
-                         f"{r['newton_iterations']} | {r['slip_fraction']:.3f} | {r['wall_slip_max_over_d']:.4f} | "
-                         f"{r['wall_traction_change_rms_kpa']:.2f} |")
+            lines.append(
+                f"| {_delta(r['wall_friction_deg'])} | {r['d']:g} | {r['reduction_coefficient']:.7f} | "
+                f"{r['newton_iterations']} | {r['slip_fraction']:.3f} | {r['wall_slip_max_over_d']:.4f} | "
+                f"{r['wall_traction_change_rms_kpa']:.2f} |"
+            )
     return "\n".join(lines)
 
 

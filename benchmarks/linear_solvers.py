@@ -41,14 +41,20 @@ def one(h: float, solver: str, l_over_b: float, petsc: str = "") -> dict:
     from mpi4py import MPI
     from petsc4py import PETSc
 
-    from hypoflow.case import CaseParameters, initial_state, make_problem, summarise
-    from hypoflow.geometry import build_mesh
+    from hypoflow.fe.case import CaseParameters, initial_state, make_problem, summarise
+    from hypoflow.fe.geometry import build_mesh
 
     comm = MPI.COMM_WORLD
     PETSc.Log.begin()
     options = dict(item.split("=", 1) for item in petsc.split(",") if item)
-    p = CaseParameters(h=h, h_core=h / 4, l_over_b=l_over_b, solver=solver, max_cells=10_000_000,
-                       petsc_options=options)
+    p = CaseParameters(
+        h=h,
+        h_core=h / 4,
+        l_over_b=l_over_b,
+        solver=solver,
+        max_cells=10_000_000,
+        petsc_options=options,
+    )
     mesh, _, facets = build_mesh(p.geometry(), comm)
     problem = make_problem(p, mesh, facets, initial_state(p))
     comm.Barrier()
@@ -61,11 +67,21 @@ def one(h: float, solver: str, l_over_b: float, petsc: str = "") -> dict:
     peak_mb = _status_mb("VmHWM")
     summary, _, _ = summarise(p, problem, result)
     snes_s = comm.allreduce(PETSc.Log.Event("SNESSolve").getPerfInfo()["time"], op=MPI.MAX)
-    record = {"h": h, "solver": summary["solver"], "requested": solver, "petsc": petsc, "ranks": comm.size,
-              "dofs": summary["dofs"],
-              "k": summary["reduction_coefficient"], "newton_iterations": summary["newton_iterations"],
-              "linear_iterations": summary["linear_iterations"], "snes_s": snes_s, "solve_wall_s": wall,
-              "solve_mb": comm.allreduce(peak_mb - before_mb), "process_mb": comm.allreduce(max(peak_mb, process_mb))}
+    record = {
+        "h": h,
+        "solver": summary["solver"],
+        "requested": solver,
+        "petsc": petsc,
+        "ranks": comm.size,
+        "dofs": summary["dofs"],
+        "k": summary["reduction_coefficient"],
+        "newton_iterations": summary["newton_iterations"],
+        "linear_iterations": summary["linear_iterations"],
+        "snes_s": snes_s,
+        "solve_wall_s": wall,
+        "solve_mb": comm.allreduce(peak_mb - before_mb),
+        "process_mb": comm.allreduce(max(peak_mb, process_mb)),
+    }
     problem.destroy()
     return record
 
@@ -73,10 +89,14 @@ def one(h: float, solver: str, l_over_b: float, petsc: str = "") -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--h", type=float, nargs="+", default=[0.0205, 0.0105])
-    parser.add_argument("--solvers", nargs="+", default=["direct", "iterative"], choices=("direct", "iterative"))
+    parser.add_argument(
+        "--solvers", nargs="+", default=["direct", "iterative"], choices=("direct", "iterative")
+    )
     parser.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--l-over-b", type=float, default=0.05)
-    parser.add_argument("--petsc", default="", help="PETSc options of every run, KEY=VALUE,... (without -hypoflow_)")
+    parser.add_argument(
+        "--petsc", default="", help="PETSc options of every run, KEY=VALUE,... (without -hypoflow_)"
+    )
     parser.add_argument("--out", type=Path, default=Path("results/linear_solvers.json"))
     parser.add_argument("--one", nargs=2, metavar=("H", "SOLVER"), help=argparse.SUPPRESS)
     parser.add_argument("--table", type=Path, help="only print the Markdown table of this JSON")
@@ -95,14 +115,31 @@ def main() -> None:
     for h in args.h:
         for ranks in args.ranks:
             for solver in args.solvers:
-                command = ["mpirun", "-n", str(ranks), sys.executable, __file__, "--one", str(h), solver,
-                           "--l-over-b", str(args.l_over_b), "--petsc", args.petsc]
+                command = [
+                    "mpirun",
+                    "-n",
+                    str(ranks),
+                    sys.executable,
+                    __file__,
+                    "--one",
+                    str(h),
+                    solver,
+                    "--l-over-b",
+                    str(args.l_over_b),
+                    "--petsc",
+                    args.petsc,
+                ]
                 run = subprocess.run(command, capture_output=True, text=True)
                 lines = [line for line in run.stdout.splitlines() if line.startswith("RECORD ")]
                 if run.returncode or not lines:
-                    record = {"h": h, "requested": solver, "ranks": ranks, "failed": run.stderr.strip()[-300:]}
+                    record = {
+                        "h": h,
+                        "requested": solver,
+                        "ranks": ranks,
+                        "failed": run.stderr.strip()[-300:],
+                    }
                 else:
-                    record = json.loads(lines[-1][len("RECORD "):])
+                    record = json.loads(lines[-1][len("RECORD ") :])
                 records.append(record)
                 print(json.dumps(record), flush=True)
                 args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -113,20 +150,35 @@ def main() -> None:
 def table(records: list[dict]) -> str:
     """Per mesh and solver: iterations, seconds and memory on each rank count, with the speed-up
     and memory per DOF."""
-    lines = ["| h | DOFs | solver | ranks | Newton | GMRES / Newton | k | SNESSolve s | speed-up | solve MB | "
-             "solve kB / DOF | process MB |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    serial = {(r["h"], r["requested"]): r["snes_s"] for r in records if "failed" not in r and r["ranks"] == 1}
+    lines = [
+        "| h | DOFs | solver | ranks | Newton | GMRES / Newton | k | SNESSolve s | speed-up | solve MB | "
+        "solve kB / DOF | process MB |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    serial = {
+        (r["h"], r["requested"]): r["snes_s"]
+        for r in records
+        if "failed" not in r and r["ranks"] == 1
+    }
     for r in records:
         if "failed" in r:
-            lines.append(f"| {r['h']:g} | | {r['requested']} | {r['ranks']} | failed: {r['failed'][-120:]} "
-                         "| | | | | | | |")
+            lines.append(
+                f"| {r['h']:g} | | {r['requested']} | {r['ranks']} | failed: {r['failed'][-120:]} "
+                "| | | | | | | |"
+            )
             continue
-        gmres = f"{r['linear_iterations'] / r['newton_iterations']:.1f}" if r["solver"] == "iterative" else "–"
+        gmres = (
+            f"{r['linear_iterations'] / r['newton_iterations']:.1f}"
+            if r["solver"] == "iterative"
+            else "–"
+        )
         base = serial.get((r["h"], r["requested"]))
         speedup = f"{base / r['snes_s']:.2f}" if base and r["ranks"] > 1 else "–"
-        lines.append(f"| {r['h']:g} | {r['dofs']:,} | {r['solver']} | {r['ranks']} | {r['newton_iterations']} | "
-                     f"{gmres} | {r['k']:.7f} | {r['snes_s']:.2f} | {speedup} | {r['solve_mb']:,.0f} | "
-                     f"{1e3 * r['solve_mb'] / r['dofs']:.2f} | {r['process_mb']:,.0f} |")
+        lines.append(
+            f"| {r['h']:g} | {r['dofs']:,} | {r['solver']} | {r['ranks']} | {r['newton_iterations']} | "
+            f"{gmres} | {r['k']:.7f} | {r['snes_s']:.2f} | {speedup} | {r['solve_mb']:,.0f} | "
+            f"{1e3 * r['solve_mb'] / r['dofs']:.2f} | {r['process_mb']:,.0f} |"
+        )
     return "\n".join(lines)
 
 

@@ -10,11 +10,23 @@ import argparse
 import csv
 from pathlib import Path
 
-from hypoflow.case import STUDY_CASES, CaseParameters, solve_case
-from hypoflow.errors import ConvergenceError
+from hypoflow.fe.case import STUDY_CASES, CaseParameters, solve_case
+from hypoflow.support.errors import ConvergenceError
 
-COLUMNS = ["case", "medium", "h", "h_core", "dofs", "reduction_coefficient", "lag_deg_per_cycle",
-           "newton_iterations", "wall_s", "ellipticity_lost_fraction", "steadiness_max", "steadiness_median"]
+COLUMNS = [
+    "case",
+    "medium",
+    "h",
+    "h_core",
+    "dofs",
+    "reduction_coefficient",
+    "lag_deg_per_cycle",
+    "newton_iterations",
+    "wall_s",
+    "ellipticity_lost_fraction",
+    "steadiness_max",
+    "steadiness_median",
+]
 
 
 def main() -> None:
@@ -30,7 +42,9 @@ def main() -> None:
         a_over_b, r_over_b = STUDY_CASES[name]
         for medium in args.media:
             for h in args.h:
-                params = CaseParameters(a_over_b=a_over_b, r_over_b=r_over_b, medium=medium, h=h, h_core=h / 4)
+                params = CaseParameters(
+                    a_over_b=a_over_b, r_over_b=r_over_b, medium=medium, h=h, h_core=h / 4
+                )
                 try:
                     s = solve_case(params).summary
                 except ConvergenceError as exc:
@@ -46,8 +60,10 @@ def main() -> None:
     def fmt(v, spec):
         return "–" if v is None or isinstance(v, str) else format(v, spec)
 
-    lines = ["| case | medium | h / h_core | DOFs | k | lag °/cycle | Newton it. | wall s | ellipticity lost | steadiness max / median |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| case | medium | h / h_core | DOFs | k | lag °/cycle | Newton it. | wall s | ellipticity lost | steadiness max / median |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
         lines.append(
             f"| {r['case']} | {r['medium']} | {r['h']:g} / {r['h_core']:g} | {fmt(r['dofs'], 'd')} | "
@@ -55,7 +71,8 @@ def main() -> None:
             f"{r['newton_iterations']} | {fmt(r['wall_s'], '.1f')} | "
             f"{fmt(r['ellipticity_lost_fraction'] and 100 * r['ellipticity_lost_fraction'], '.1f')}"
             f"{'' if r['ellipticity_lost_fraction'] is None else ' %'} | "
-            f"{fmt(r['steadiness_max'], '.3g')} / {fmt(r['steadiness_median'], '.3g')} |")
+            f"{fmt(r['steadiness_max'], '.3g')} / {fmt(r['steadiness_median'], '.3g')} |"
+        )
     (args.out / "mesh_study.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

@@ -12,11 +12,11 @@ import time
 
 from mpi4py import MPI
 
-from hypoflow.errors import ConvergenceError
-from hypoflow.geometry import EllipseWithCore, build_mesh
-from hypoflow.media import Hypoplastic, Viscous
-from hypoflow.problem import CoreProblem
-from hypoflow.steady import solve_steady_state
+from hypoflow.fe.geometry import EllipseWithCore, build_mesh
+from hypoflow.fe.media import Hypoplastic, Viscous
+from hypoflow.fe.problem import CoreProblem
+from hypoflow.homogeneous.steady import solve_steady_state
+from hypoflow.support.errors import ConvergenceError
 
 
 def main() -> None:
@@ -32,8 +32,9 @@ def main() -> None:
         mesh, _, facets = build_mesh(g, comm)
         media = {
             "local": lambda: Hypoplastic.from_state(mesh, state, delta=1e-6 * d),
-            f"nonlocal l/b={args.l_over_b:g}": lambda: Hypoplastic.from_state(mesh, state, delta=1e-6 * d,
-                                                                             length=args.l_over_b),
+            f"nonlocal l/b={args.l_over_b:g}": lambda: Hypoplastic.from_state(
+                mesh, state, delta=1e-6 * d, length=args.l_over_b
+            ),
             "viscous": Viscous,
         }
         for name, make in media.items():
@@ -49,14 +50,20 @@ def main() -> None:
                 result = problem.solve()
             except ConvergenceError as exc:
                 if comm.rank == 0:
-                    print(f"h = {h:g}, {name:>18}: {problem.dofs:7d} DOFs: {str(exc)[:90]}", flush=True)
+                    print(
+                        f"h = {h:g}, {name:>18}: {problem.dofs:7d} DOFs: {str(exc)[:90]}",
+                        flush=True,
+                    )
                 continue
             wall = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
             if comm.rank == 0:
                 its = result.newton.iterations
-                print(f"h = {h:g}, {name:>18}: {problem.dofs:7d} DOFs, {comm.size} rank(s): {its} Newton "
-                      f"iterations, {wall:.2f} s, {wall / max(its, 1):.2f} s/iteration, k = "
-                      f"{result.reduction_coefficient:.6f}", flush=True)
+                print(
+                    f"h = {h:g}, {name:>18}: {problem.dofs:7d} DOFs, {comm.size} rank(s): {its} Newton "
+                    f"iterations, {wall:.2f} s, {wall / max(its, 1):.2f} s/iteration, k = "
+                    f"{result.reduction_coefficient:.6f}",
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

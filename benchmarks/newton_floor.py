@@ -25,10 +25,18 @@ import time
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from hypoflow.case import CaseParameters, solve_case
+from hypoflow.fe.case import CaseParameters, solve_case
 
-EVENTS = ("SNESSolve", "SNESJacobianEval", "SNESFunctionEval", "MatLUFactorSym", "MatLUFactorNum", "MatSolve",
-          "KSPSolve", "PCSetUp")
+EVENTS = (
+    "SNESSolve",
+    "SNESJacobianEval",
+    "SNESFunctionEval",
+    "MatLUFactorSym",
+    "MatLUFactorNum",
+    "MatSolve",
+    "KSPSolve",
+    "PCSetUp",
+)
 
 
 def _events() -> dict[str, dict[str, float]]:
@@ -36,7 +44,10 @@ def _events() -> dict[str, dict[str, float]]:
     out = {}
     for name in EVENTS:
         info = PETSc.Log.Event(name).getPerfInfo()
-        out[name] = {"count": int(info["count"]), "time": comm.allreduce(float(info["time"]), op=MPI.MAX)}
+        out[name] = {
+            "count": int(info["count"]),
+            "time": comm.allreduce(float(info["time"]), op=MPI.MAX),
+        }
     return out
 
 
@@ -62,7 +73,10 @@ def measure(h: float, l_over_b: float, variant: str = "") -> dict:
     case.problem.destroy()
     for key in options:  # the options database is the process's: the next variant starts clean
         PETSc.Options().delValue("hypoflow_" + key)
-    spent = {name: {key: after[name][key] - before[name][key] for key in ("count", "time")} for name in EVENTS}
+    spent = {
+        name: {key: after[name][key] - before[name][key] for key in ("count", "time")}
+        for name in EVENTS
+    }
     its = s["newton_iterations"]
     jacobian, numeric = spent["SNESJacobianEval"], spent["MatLUFactorNum"]
     # the Newton system's numeric factorisations: one per iteration from zero
@@ -70,18 +84,31 @@ def measure(h: float, l_over_b: float, variant: str = "") -> dict:
     floor = jacobian["time"] / max(jacobian["count"], 1) + per_numeric
     iteration = spent["SNESSolve"]["time"] / max(its, 1)
     without_symbolic = (spent["SNESSolve"]["time"] - spent["MatLUFactorSym"]["time"]) / max(its, 1)
-    return {"h": h, "mumps": variant, "dofs": s["dofs"], "ranks": comm.size, "newton_iterations": its,
-            "k": s["reduction_coefficient"], "wall_s": wall, "snes_s": spent["SNESSolve"]["time"],
-            "iteration_s": iteration, "floor_s": floor, "iteration_over_floor": iteration / floor,
-            "iteration_over_floor_without_symbolic": without_symbolic / floor, "mumps_mb": mumps_mb,
-            "events": spent}
+    return {
+        "h": h,
+        "mumps": variant,
+        "dofs": s["dofs"],
+        "ranks": comm.size,
+        "newton_iterations": its,
+        "k": s["reduction_coefficient"],
+        "wall_s": wall,
+        "snes_s": spent["SNESSolve"]["time"],
+        "iteration_s": iteration,
+        "floor_s": floor,
+        "iteration_over_floor": iteration / floor,
+        "iteration_over_floor_without_symbolic": without_symbolic / floor,
+        "mumps_mb": mumps_mb,
+        "events": spent,
+    }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--h", type=float, nargs="+", default=[0.041, 0.0205, 0.0105])
     parser.add_argument("--l-over-b", type=float, default=0.05)
-    parser.add_argument("--mumps", nargs="+", default=[""], help="variants of MUMPS' options, KEY=VALUE,...")
+    parser.add_argument(
+        "--mumps", nargs="+", default=[""], help="variants of MUMPS' options, KEY=VALUE,..."
+    )
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     PETSc.Log.begin()
@@ -91,18 +118,22 @@ def main() -> None:
     if args.json:
         print(json.dumps(rows, indent=1))
         return
-    print("| h | DOFs | ranks | MUMPS options | Newton | k | s/iteration | floor (Jacobian + numeric LU) | ratio "
-          "(without symbolic) | symbolic LU (count, s) | numeric LU (count, s) | residuals (count, s) "
-          "| triangular solves (count, s) | MUMPS MB | solve wall s |")
+    print(
+        "| h | DOFs | ranks | MUMPS options | Newton | k | s/iteration | floor (Jacobian + numeric LU) | ratio "
+        "(without symbolic) | symbolic LU (count, s) | numeric LU (count, s) | residuals (count, s) "
+        "| triangular solves (count, s) | MUMPS MB | solve wall s |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         e = r["events"]
         cell = lambda name: f"{e[name]['count']}, {e[name]['time']:.3f}"  # noqa: E731
-        print(f"| {r['h']:g} | {r['dofs']:,} | {r['ranks']} | {r['mumps'] or 'defaults'} | {r['newton_iterations']} | "
-              f"{r['k']:.7f} | {r['iteration_s']:.3f} | {r['floor_s']:.3f} | {r['iteration_over_floor']:.2f} "
-              f"({r['iteration_over_floor_without_symbolic']:.2f}) | {cell('MatLUFactorSym')} | "
-              f"{cell('MatLUFactorNum')} | {cell('SNESFunctionEval')} | {cell('MatSolve')} | {r['mumps_mb']:,.0f} | "
-              f"{r['wall_s']:.2f} |")
+        print(
+            f"| {r['h']:g} | {r['dofs']:,} | {r['ranks']} | {r['mumps'] or 'defaults'} | {r['newton_iterations']} | "
+            f"{r['k']:.7f} | {r['iteration_s']:.3f} | {r['floor_s']:.3f} | {r['iteration_over_floor']:.2f} "
+            f"({r['iteration_over_floor_without_symbolic']:.2f}) | {cell('MatLUFactorSym')} | "
+            f"{cell('MatLUFactorNum')} | {cell('SNESFunctionEval')} | {cell('MatSolve')} | {r['mumps_mb']:,.0f} | "
+            f"{r['wall_s']:.2f} |"
+        )
 
 
 if __name__ == "__main__":

@@ -18,9 +18,9 @@ import argparse
 import json
 from pathlib import Path
 
-from hypoflow.case import STUDY_CASES, CaseParameters, solve_case
-from hypoflow.convergence import extrapolated_fields
-from hypoflow.errors import ConvergenceError
+from hypoflow.fe.case import STUDY_CASES, CaseParameters, solve_case
+from hypoflow.studies.convergence import extrapolated_fields
+from hypoflow.support.errors import ConvergenceError
 
 
 def main() -> None:
@@ -32,11 +32,17 @@ def main() -> None:
     parser.add_argument("--law", default="khw95")
     parser.add_argument("--material", default=None)
     parser.add_argument("--out", type=Path, default=Path("results/regularised_study"))
-    parser.add_argument("--band-width", type=float, default=None, help="graded meshes: the band's width / b")
-    parser.add_argument("--h-band-over-h", type=float, default=None, help="graded meshes: h_band / h")
+    parser.add_argument(
+        "--band-width", type=float, default=None, help="graded meshes: the band's width / b"
+    )
+    parser.add_argument(
+        "--h-band-over-h", type=float, default=None, help="graded meshes: h_band / h"
+    )
     parser.add_argument("--solver", default="direct", choices=("direct", "iterative"))
     parser.add_argument("--max-cells", type=int, default=3_000_000)
-    parser.add_argument("--table", nargs="+", type=Path, help="only print the Markdown table of these study.json")
+    parser.add_argument(
+        "--table", nargs="+", type=Path, help="only print the Markdown table of these study.json"
+    )
     args = parser.parse_args()
     if (args.band_width is None) != (args.h_band_over_h is None):
         parser.error("--band-width and --h-band-over-h go together")
@@ -50,23 +56,58 @@ def main() -> None:
         for ell in args.l_over_b:
             runs = []
             for h in args.h:
-                band = {} if args.band_width is None else {"h_band": args.h_band_over_h * h,
-                                                           "band_width": args.band_width}
-                params = CaseParameters(a_over_b=a_over_b, r_over_b=r_over_b, h=h, h_core=h / 4, **band,
-                                        l_over_b=ell, initial=args.initial, law=args.law, material=args.material,
-                                        solver=args.solver, max_cells=args.max_cells)
+                band = (
+                    {}
+                    if args.band_width is None
+                    else {"h_band": args.h_band_over_h * h, "band_width": args.band_width}
+                )
+                params = CaseParameters(
+                    a_over_b=a_over_b,
+                    r_over_b=r_over_b,
+                    h=h,
+                    h_core=h / 4,
+                    **band,
+                    l_over_b=ell,
+                    initial=args.initial,
+                    law=args.law,
+                    material=args.material,
+                    solver=args.solver,
+                    max_cells=args.max_cells,
+                )
                 try:
                     solved = solve_case(params)
                     s = solved.summary
-                    runs.append({k: s[k] for k in ("h", "h_band", "band_width", "dofs", "reduction_coefficient",
-                                                   "newton_iterations", "linear_iterations", "solver", "wall_s",
-                                                   "steadiness_max", "steadiness_median", "ellipticity_lost_fraction")})
+                    runs.append(
+                        {
+                            k: s[k]
+                            for k in (
+                                "h",
+                                "h_band",
+                                "band_width",
+                                "dofs",
+                                "reduction_coefficient",
+                                "newton_iterations",
+                                "linear_iterations",
+                                "solver",
+                                "wall_s",
+                                "steadiness_max",
+                                "steadiness_median",
+                                "ellipticity_lost_fraction",
+                            )
+                        }
+                    )
                     solved.problem.destroy()
                 except ConvergenceError as exc:
                     runs.append({"h": h, "failed": str(exc)[:120]})
                 print(name, ell, runs[-1], flush=True)
-            record = {"case": name, "law": params.law, "material": params.material_name, "l_over_b": ell,
-                      "runs": runs, **extrapolated_fields(runs)}
+            record = {
+                "case": name,
+                "law": params.law,
+                "material": params.material_name,
+                "l_over_b": ell,
+                "runs": runs,
+                **extrapolated_fields(runs),
+            }
             records.append(record)
             print(json.dumps({k: v for k, v in record.items() if k != "runs"}), flush=True)
             (args.out / "study.json").write_text(json.dumps(records, indent=1))
@@ -76,14 +117,23 @@ def main() -> None:
 def table(records: list[dict]) -> str:
     """One row per case and ℓ: k on each mesh (h, or h/h_band on a graded mesh), the observed order
     and the extrapolated k."""
-    lines = ["| case | law | ℓ/b | k on h = … (DOFs, Newton it., s) | order | k extrapolated ± error | lag °/cycle |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| case | law | ℓ/b | k on h = … (DOFs, Newton it., s) | order | k extrapolated ± error | lag °/cycle |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for r in records:
         runs = "<br>".join(
-            f"{run['h']:g}" + (f"/{run['h_band']:g}" if run.get("h_band") else "") + ": "
-            + (f"{run['reduction_coefficient']:.7f} ({run['dofs']}, {run['newton_iterations']}, "
-               f"{run['wall_s']:.1f})" if "failed" not in run else "failed")
-            for run in r["runs"])
+            f"{run['h']:g}"
+            + (f"/{run['h_band']:g}" if run.get("h_band") else "")
+            + ": "
+            + (
+                f"{run['reduction_coefficient']:.7f} ({run['dofs']}, {run['newton_iterations']}, "
+                f"{run['wall_s']:.1f})"
+                if "failed" not in run
+                else "failed"
+            )
+            for run in r["runs"]
+        )
         if "k_extrapolated" in r:
             k, err = r["k_extrapolated"], r["k_error"]
             tail = f"{r['order']:.2f} | {k:.6f} ± {err:.1e} | {360 * (1 - k):+.3f}"

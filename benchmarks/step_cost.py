@@ -34,10 +34,10 @@ PETSc.Log.begin()  # before any PETSc work, so that every event is counted
 
 from mpi4py import MPI  # noqa: E402
 
-from hypoflow.case import CaseParameters  # noqa: E402
-from hypoflow.driver import LoadStepDriver  # noqa: E402
-from hypoflow.errors import HypoflowError  # noqa: E402
-from hypoflow.geometry import build_mesh  # noqa: E402
+from hypoflow.evolution.driver import LoadStepDriver  # noqa: E402
+from hypoflow.fe.case import CaseParameters  # noqa: E402
+from hypoflow.fe.geometry import build_mesh  # noqa: E402
+from hypoflow.support.errors import HypoflowError  # noqa: E402
 
 EVENTS = ("MatLUFactorNum", "MatLUFactorSym", "SNESFunctionEval", "SNESJacobianEval", "MatSolve")
 
@@ -53,19 +53,27 @@ def timed_step(driver: LoadStepDriver, comm: MPI.Comm) -> dict:
     after = counts()
     newton = driver.last.newton
     return dict(
-        k=record.reduction_coefficient, newton=record.newton_iterations, gmres=newton.linear_iterations,
-        cold=newton.cold, wall=comm.allreduce(wall, op=MPI.MAX), cpu=comm.allreduce(cpu, op=MPI.MAX),
+        k=record.reduction_coefficient,
+        newton=record.newton_iterations,
+        gmres=newton.linear_iterations,
+        cold=newton.cold,
+        wall=comm.allreduce(wall, op=MPI.MAX),
+        cpu=comm.allreduce(cpu, op=MPI.MAX),
         **{name: after[name] - before[name] for name in EVENTS},
     )
 
 
-def measure(h: float, steps: int, d: float, l_over_b: float, variants: list[str], comm: MPI.Comm) -> dict:
+def measure(
+    h: float, steps: int, d: float, l_over_b: float, variants: list[str], comm: MPI.Comm
+) -> dict:
     base = dict(h=h, d=d, l_over_b=l_over_b)
     mesh, _, facets = build_mesh(CaseParameters(**base).geometry(), comm)
     drivers = {}
     for variant in variants:
         scheme = "fresh" if variant.startswith("fresh") else "reuse"
-        drivers[variant] = LoadStepDriver(CaseParameters(**base, newton_scheme=scheme), mesh, facets, "paper")
+        drivers[variant] = LoadStepDriver(
+            CaseParameters(**base, newton_scheme=scheme), mesh, facets, "paper"
+        )
         if variant == "fresh+warm":
             drivers[variant].warm_start = True
     rows: dict[str, list[dict]] = {v: [] for v in variants}
@@ -93,19 +101,39 @@ def measure(h: float, steps: int, d: float, l_over_b: float, variants: list[str]
             symbolic_lu_per_step=statistics.fmean(x["MatLUFactorSym"] for x in r) if r else None,
             newton_per_step=statistics.fmean(x["newton"] for x in r) if r else None,
             gmres_per_step=statistics.fmean(x["gmres"] for x in r) if r else None,
-            residual_evals_per_step=statistics.fmean(x["SNESFunctionEval"] for x in r) if r else None,
+            residual_evals_per_step=statistics.fmean(x["SNESFunctionEval"] for x in r)
+            if r
+            else None,
             jacobians_per_step=statistics.fmean(x["SNESJacobianEval"] for x in r) if r else None,
-            warmup=warmup[variant], steps=r,
+            warmup=warmup[variant],
+            steps=r,
         )
-    k_difference = max((abs(a["k"] - b["k"]) for a, b in zip(rows["fresh"][:n], rows["reuse"][:n])),
-                       default=None) if {"fresh", "reuse"} <= set(variants) else None
-    return dict(h=h, dofs=dofs, ranks=comm.size, steps_measured=n, stopped=stopped, d=d, l_over_b=l_over_b,
-                max_k_difference_fresh_reuse=k_difference, schemes=summary)
+    k_difference = (
+        max(
+            (abs(a["k"] - b["k"]) for a, b in zip(rows["fresh"][:n], rows["reuse"][:n])),
+            default=None,
+        )
+        if {"fresh", "reuse"} <= set(variants)
+        else None
+    )
+    return dict(
+        h=h,
+        dofs=dofs,
+        ranks=comm.size,
+        steps_measured=n,
+        stopped=stopped,
+        d=d,
+        l_over_b=l_over_b,
+        max_k_difference_fresh_reuse=k_difference,
+        schemes=summary,
+    )
 
 
 def print_table(results: list[dict]) -> None:
-    print("| h | DOFs | ranks | scheme | s/step (mean, median) | cpu s/step | numeric LU/step | symbolic LU/step "
-          "| Newton it./step | GMRES it./step | fresh/this, s |")
+    print(
+        "| h | DOFs | ranks | scheme | s/step (mean, median) | cpu s/step | numeric LU/step | symbolic LU/step "
+        "| Newton it./step | GMRES it./step | fresh/this, s |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for res in results:
         fresh = res["schemes"].get("fresh", {}).get("s_per_step")
@@ -113,23 +141,31 @@ def print_table(results: list[dict]) -> None:
             if s["s_per_step"] is None:
                 continue
             ratio = f"{fresh / s['s_per_step']:.2f}" if fresh else "–"
-            print(f"| {res['h']:g} | {res['dofs']:,} | {res['ranks']} | {name} | {s['s_per_step']:.3f}, "
-                  f"{s['s_per_step_median']:.3f} | {s['cpu_s_per_step']:.3f} | {s['numeric_lu_per_step']:.2f} | "
-                  f"{s['symbolic_lu_per_step']:.2f} | {s['newton_per_step']:.2f} | {s['gmres_per_step']:.1f} | "
-                  f"{ratio} |")
+            print(
+                f"| {res['h']:g} | {res['dofs']:,} | {res['ranks']} | {name} | {s['s_per_step']:.3f}, "
+                f"{s['s_per_step_median']:.3f} | {s['cpu_s_per_step']:.3f} | {s['numeric_lu_per_step']:.2f} | "
+                f"{s['symbolic_lu_per_step']:.2f} | {s['newton_per_step']:.2f} | {s['gmres_per_step']:.1f} | "
+                f"{ratio} |"
+            )
     for res in results:
         note = f"; stopped early: {res['stopped']}" if res["stopped"] else ""
-        print(f"h = {res['h']:g}: {res['steps_measured']} steps measured after 1 warm-up step, max |k_fresh - "
-              f"k_reuse| = {res['max_k_difference_fresh_reuse']:.2e}{note}")
+        print(
+            f"h = {res['h']:g}: {res['steps_measured']} steps measured after 1 warm-up step, max |k_fresh - "
+            f"k_reuse| = {res['max_k_difference_fresh_reuse']:.2e}{note}"
+        )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--h", type=float, nargs="+", default=[0.1, 0.05])
-    parser.add_argument("--steps", type=int, default=12, help="measured steps after the warm-up step")
+    parser.add_argument(
+        "--steps", type=int, default=12, help="measured steps after the warm-up step"
+    )
     parser.add_argument("--d", type=float, default=0.01)
     parser.add_argument("--l-over-b", type=float, default=0.05)
-    parser.add_argument("--warm-fresh", action="store_true", help="also the fresh scheme with the warm start")
+    parser.add_argument(
+        "--warm-fresh", action="store_true", help="also the fresh scheme with the warm start"
+    )
     parser.add_argument("--json", type=Path, help="write the per-step numbers here")
     args = parser.parse_args()
     comm = MPI.COMM_WORLD

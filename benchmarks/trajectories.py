@@ -17,8 +17,8 @@ import dolfinx.geometry
 import numpy as np
 from mpi4py import MPI
 
-from hypoflow.case import CaseParameters, solve_case
-from hypoflow.trajectories import Tracers
+from hypoflow.evolution.trajectories import Tracers
+from hypoflow.fe.case import CaseParameters, solve_case
 
 
 def spread_points(count: int, a: float, b: float, r: float, seed: int = 20021106) -> np.ndarray:
@@ -27,7 +27,9 @@ def spread_points(count: int, a: float, b: float, r: float, seed: int = 20021106
     points = []
     while len(points) < count:
         x = rng.uniform([-a, -b], [a, b], size=(4 * count, 2))
-        keep = ((x[:, 0] / a) ** 2 + (x[:, 1] / b) ** 2 < 0.98) & (np.hypot(x[:, 0], x[:, 1]) > 1.02 * r)
+        keep = ((x[:, 0] / a) ** 2 + (x[:, 1] / b) ** 2 < 0.98) & (
+            np.hypot(x[:, 0], x[:, 1]) > 1.02 * r
+        )
         points.extend(x[keep])
     return np.array(points[:count])
 
@@ -40,15 +42,19 @@ def naive_steps(unit, d: float, points: np.ndarray, steps: int) -> float:
     start = time.perf_counter()
     for _ in range(steps):
         for i in range(len(x)):
-            p = x[i:i + 1]
-            cells = dolfinx.geometry.compute_colliding_cells(mesh, dolfinx.geometry.compute_collisions_points(tree, p), p)
+            p = x[i : i + 1]
+            cells = dolfinx.geometry.compute_colliding_cells(
+                mesh, dolfinx.geometry.compute_collisions_points(tree, p), p
+            )
             if len(cells.links(0)):
                 x[i, :2] += d * unit.eval(p, cells.links(0)[:1])
     return (time.perf_counter() - start) / steps
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--points", type=int, default=1000)
     parser.add_argument("--cycles", type=int, default=15)
     args = parser.parse_args()
@@ -61,7 +67,9 @@ def main() -> None:
     steps = int(round(args.cycles * problem.cycle_steps))
     points = spread_points(args.points, g.a, g.b, g.r)
     if comm.rank == 0:
-        print("| points | integrator | steps | ranks | wall s | µs per point-step | lost | put back |")
+        print(
+            "| points | integrator | steps | ranks | wall s | µs per point-step | lost | put back |"
+        )
         print("|---|---|---|---|---|---|---|---|")
     for integrator in ("euler", "rk4"):
         tracers = Tracers(unit, g, points, problem.d, problem.omega_value / problem.d, integrator)
@@ -70,9 +78,12 @@ def main() -> None:
         tracers.advance(steps)
         wall = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
         if comm.rank == 0:
-            print(f"| {args.points} | {integrator} | {steps} | {comm.size} | {wall:.1f} "
-                  f"| {1e6 * wall / (steps * args.points):.2f} | {tracers.counts.lost} "
-                  f"| {tracers.counts.put_back_on_boundary} |", flush=True)
+            print(
+                f"| {args.points} | {integrator} | {steps} | {comm.size} | {wall:.1f} "
+                f"| {1e6 * wall / (steps * args.points):.2f} | {tracers.counts.lost} "
+                f"| {tracers.counts.put_back_on_boundary} |",
+                flush=True,
+            )
     if comm.size == 1:
         few = points[:100]
         tracers = Tracers(unit, g, few, problem.d, problem.omega_value / problem.d, "euler")
@@ -80,8 +91,10 @@ def main() -> None:
         tracers.advance(200)
         vectorised = (time.perf_counter() - start) / 200
         naive = naive_steps(unit, problem.d, few, 20)
-        print(f"\n100 points, Euler, one step: vectorised {1e3 * vectorised:.3f} ms, naive per-point loop "
-              f"{1e3 * naive:.3f} ms: ratio {naive / vectorised:.1f}")
+        print(
+            f"\n100 points, Euler, one step: vectorised {1e3 * vectorised:.3f} ms, naive per-point loop "
+            f"{1e3 * naive:.3f} ms: ratio {naive / vectorised:.1f}"
+        )
     case.problem.destroy()
 
 

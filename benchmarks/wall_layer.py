@@ -19,11 +19,11 @@ import dolfinx
 import numpy as np
 import ufl
 
-from hypoflow.algebra import UFL
-from hypoflow.case import CaseParameters
-from hypoflow.driver import RunControls
-from hypoflow.plane import kinematics
-from hypoflow.run import run
+from hypoflow.evolution.driver import RunControls
+from hypoflow.fe.case import CaseParameters
+from hypoflow.homogeneous.plane import kinematics
+from hypoflow.laws.algebra import UFL
+from hypoflow.studies.run import run
 
 
 def main() -> None:
@@ -36,29 +36,40 @@ def main() -> None:
     args = parser.parse_args()
     p = CaseParameters(law=args.law, l_over_b=0.05, d=args.d)
     with tempfile.TemporaryDirectory() as tmp:
-        result = run(p, RunControls(steps=args.steps, checkpoint_every=args.steps, series_every=args.steps),
-                     Path(tmp) / "run", progress=False)
+        result = run(
+            p,
+            RunControls(steps=args.steps, checkpoint_every=args.steps, series_every=args.steps),
+            Path(tmp) / "run",
+            progress=False,
+        )
     driver = result.driver
     problem, medium = driver.problem, driver.problem.medium
     D, _ = kinematics(problem.grad_du, medium.d33(problem.grad_du, problem.extras), UFL)
     sigma = medium.sigma
-    fields = ufl.as_vector([D[0, 0], D[1, 1], D[0, 1], D[2, 2], sigma[0, 0], sigma[1, 1], sigma[0, 1], medium.e])
+    fields = ufl.as_vector(
+        [D[0, 0], D[1, 1], D[0, 1], D[2, 2], sigma[0, 0], sigma[1, 1], sigma[0, 1], medium.e]
+    )
     expression = dolfinx.fem.Expression(fields, driver.state.points)
     mesh = problem.mesh
     tree = dolfinx.geometry.bb_tree(mesh, mesh.topology.dim)
-    print(f"{args.law}, {result.summary['steps']} steps of d = {args.d:g}: k = {result.summary['reduction_coefficient']:.6f}")
+    print(
+        f"{args.law}, {result.summary['steps']} steps of d = {args.d:g}: k = {result.summary['reduction_coefficient']:.6f}"
+    )
     for angle in args.angles:
         c, s = np.cos(np.radians(angle)), np.sin(np.radians(angle))
         x = np.array([[args.r * c, args.r * s, 0.0]])
         cell = dolfinx.geometry.compute_colliding_cells(
-            mesh, dolfinx.geometry.compute_collisions_points(tree, x), x).links(0)[0]
+            mesh, dolfinx.geometry.compute_collisions_points(tree, x), x
+        ).links(0)[0]
         v = expression.eval(mesh, np.array([cell], dtype=np.int32)).reshape(-1, 8).mean(axis=0)
         R = np.array([[c, -s], [s, c]])
         D_polar = R.T @ np.array([[v[0], v[2]], [v[2], v[1]]]) @ R / p.d
         sigma_polar = R.T @ np.array([[v[4], v[6]], [v[6], v[5]]]) @ R * 1e3
-        print(f"  {angle:6.0f}°: D_rr {D_polar[0, 0]:+.3f} D_tt {D_polar[1, 1]:+.3f} D_rt {D_polar[0, 1]:+.3f} "
-              f"D33 {v[3] / p.d:+.3f} tr D {(v[0] + v[1] + v[3]) / p.d:+.3f} (per d/b) | sigma_rr {sigma_polar[0, 0]:.1f} "
-              f"sigma_tt {sigma_polar[1, 1]:.1f} sigma_rt {sigma_polar[0, 1]:.1f} kPa | e {v[7]:.3f}")
+        print(
+            f"  {angle:6.0f}°: D_rr {D_polar[0, 0]:+.3f} D_tt {D_polar[1, 1]:+.3f} D_rt {D_polar[0, 1]:+.3f} "
+            f"D33 {v[3] / p.d:+.3f} tr D {(v[0] + v[1] + v[3]) / p.d:+.3f} (per d/b) | sigma_rr {sigma_polar[0, 0]:.1f} "
+            f"sigma_tt {sigma_polar[1, 1]:.1f} sigma_rt {sigma_polar[0, 1]:.1f} kPa | e {v[7]:.3f}"
+        )
     driver.destroy()
 
 

@@ -9,7 +9,7 @@
 # %% [markdown]
 # # The load step around the free core, built from hypoflow's pieces
 #
-# `hypoflow solve` and `hypoflow.case.solve_case` assemble this problem for you.  Here it is put
+# `hypoflow solve` and `hypoflow.fe.case.solve_case` assemble this problem for you.  Here it is put
 # together in view, one piece at a time: the geometry and its mesh, the law about the steady
 # state, the real space of the core's rotation $\omega$, the residual in UFL and PETSc SNES.
 # The model is in `docs/model.md` (§2–§4 for what follows).
@@ -23,12 +23,12 @@ import ufl
 from mpi4py import MPI
 from scifem import create_real_functionspace
 
-from hypoflow.case import CaseParameters, solve_case
-from hypoflow.geometry import CORE, OUTER, EllipseWithCore, build_mesh, outer_tangent
-from hypoflow.media import Hypoplastic
-from hypoflow.problem import QUADRATURE_DEGREE, pace
-from hypoflow.solver import BlockedNonlinearProblem
-from hypoflow.steady import solve_steady_state
+from hypoflow.fe.case import CaseParameters, solve_case
+from hypoflow.fe.geometry import CORE, OUTER, EllipseWithCore, build_mesh, outer_tangent
+from hypoflow.fe.media import Hypoplastic
+from hypoflow.fe.problem import QUADRATURE_DEGREE, pace
+from hypoflow.fe.solver import BlockedNonlinearProblem
+from hypoflow.homogeneous.steady import solve_steady_state
 
 comm = MPI.COMM_WORLD
 
@@ -61,8 +61,10 @@ medium = Hypoplastic.from_state(mesh, state, delta=1e-6 * d, length=0.05 * geome
 # %%
 V = dolfinx.fem.functionspace(mesh, ("Lagrange", 2, (2,)))
 w = dolfinx.fem.Function(V, name="w")
-extras = [dolfinx.fem.Function(dolfinx.fem.functionspace(mesh, element), name=name)
-          for name, element in medium.extra_fields(mesh)]
+extras = [
+    dolfinx.fem.Function(dolfinx.fem.functionspace(mesh, element), name=name)
+    for name, element in medium.extra_fields(mesh)
+]
 R = create_real_functionspace(mesh)
 omega = dolfinx.fem.Function(R, name="omega")
 
@@ -95,9 +97,11 @@ v, mu = ufl.TestFunction(V), ufl.TestFunction(R)
 tests = [ufl.TestFunction(f.function_space) for f in extras]
 dx = ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": QUADRATURE_DEGREE})
 dsigma = medium.stress(ufl.grad(du), extras)
-F = [ufl.inner(dsigma, ufl.grad(v)) * dx,
-     *[r * dx for r in medium.extra_residuals(ufl.grad(du), extras, tests)],
-     ufl.inner(dsigma, ufl.grad(psi)) * mu * dx]
+F = [
+    ufl.inner(dsigma, ufl.grad(v)) * dx,
+    *[r * dx for r in medium.extra_residuals(ufl.grad(du), extras, tests)],
+    ufl.inner(dsigma, ufl.grad(psi)) * mu * dx,
+]
 
 # %% [markdown]
 # ## Newton by SNES
@@ -120,7 +124,9 @@ newton.destroy()
 # %%
 for f in (w, *extras, omega):
     f.x.array[:] = 0.0
-newton = BlockedNonlinearProblem(F, [w, *extras, omega], bcs=bcs, rtol=1e-10, linear_solver="iterative")
+newton = BlockedNonlinearProblem(
+    F, [w, *extras, omega], bcs=bcs, rtol=1e-10, linear_solver="iterative"
+)
 iterative = newton.solve()
 k_iterative = float(omega.x.array[0]) * geometry.perimeter / (2 * math.pi * d)
 newton.destroy()
@@ -140,8 +146,10 @@ du_field = case.problem.increment()
 case.problem.destroy()
 if comm.rank == 0:
     print(f"built here: k = {k:.8f} ({report.iterations} Newton iterations): {pace(360 * (1 - k))}")
-    print(f"iterative:  k = {k_iterative:.8f} ({iterative.iterations} Newton, {iterative.linear_iterations} GMRES "
-          "iterations)")
+    print(
+        f"iterative:  k = {k_iterative:.8f} ({iterative.iterations} Newton, {iterative.linear_iterations} GMRES "
+        "iterations)"
+    )
     print(f"solve_case: k = {k_driver:.8f}; difference {abs(k - k_driver):.1e}")
 assert abs(k - k_driver) < 1e-6
 
@@ -153,7 +161,9 @@ assert abs(k - k_driver) < 1e-6
 
 # %%
 n_owned = V.dofmap.index_map.size_local
-parts = comm.gather((V.tabulate_dof_coordinates()[:n_owned, :2], du_field.x.array.reshape(-1, 2)[:n_owned]))
+parts = comm.gather(
+    (V.tabulate_dof_coordinates()[:n_owned, :2], du_field.x.array.reshape(-1, 2)[:n_owned])
+)
 if comm.rank == 0:
     import matplotlib
 

@@ -31,12 +31,15 @@ import matplotlib.pyplot as plt
 import numpy as np
 from mpi4py import MPI
 
-from hypoflow.case import CaseParameters, solve_case
-from hypoflow.figures import draw_trajectories
-from hypoflow.study import follow_points
+from hypoflow.fe.case import CaseParameters, solve_case
+from hypoflow.output.figures import draw_trajectories
+from hypoflow.studies.study import follow_points
 
 rank = MPI.COMM_WORLD.rank
-media = {"sand, l/b = 0.05": dict(medium="hypoplastic", l_over_b=0.05), "liquid": dict(medium="viscous")}
+media = {
+    "sand, l/b = 0.05": dict(medium="hypoplastic", l_over_b=0.05),
+    "liquid": dict(medium="viscous"),
+}
 followed = {}
 for label, medium in media.items():
     case = solve_case(CaseParameters(a_over_b=1.1, r_over_b=0.21, h=0.1, **medium))
@@ -56,9 +59,11 @@ for label, (result, geometry) in followed.items():
     angles = np.degrees(np.unwrap(np.arctan2(end[:, 1], end[:, 0])))
     if rank == 0:
         k = result.summary["reduction_coefficient"]
-        print(f"{label:>17}: k = {k:.6f}; after 3 cycles the core is {math.degrees(result.core_angle[3]) - 3 * 360:+.2f}"
-              f" deg from a full turn; points at {angles.min():+.2f} .. {angles.max():+.2f} deg; "
-              f"{result.counts.lost} lost, {result.steps} steps in {result.trajectory_wall_s:.2f} s")
+        print(
+            f"{label:>17}: k = {k:.6f}; after 3 cycles the core is {math.degrees(result.core_angle[3]) - 3 * 360:+.2f}"
+            f" deg from a full turn; points at {angles.min():+.2f} .. {angles.max():+.2f} deg; "
+            f"{result.counts.lost} lost, {result.steps} steps in {result.trajectory_wall_s:.2f} s"
+        )
 
 # %% [markdown]
 # ## The paths
@@ -70,6 +75,8 @@ for label, (result, geometry) in followed.items():
 if rank == 0:
     fig, axes = plt.subplots(1, 2, figsize=(10.4, 4.6))
     for ax, (label, (result, geometry)) in zip(axes, followed.items()):
-        draw_trajectories(ax, result, geometry, f"{label}: k = {result.summary['reduction_coefficient']:.4f}")
+        draw_trajectories(
+            ax, result, geometry, f"{label}: k = {result.summary['reduction_coefficient']:.4f}"
+        )
     fig.tight_layout()
     fig.savefig("mass_transfer.png", dpi=100)

@@ -31,9 +31,9 @@
 # %%
 from mpi4py import MPI
 
-from hypoflow.case import CaseParameters, solve_case
-from hypoflow.output import plot_increment
-from hypoflow.problem import pace
+from hypoflow.fe.case import CaseParameters, solve_case
+from hypoflow.fe.problem import pace
+from hypoflow.output.case_files import plot_increment
 
 rank = MPI.COMM_WORLD.rank
 media = {
@@ -58,8 +58,10 @@ for label, medium in media.items():
 # %%
 if rank == 0:
     for medium, s in results.items():
-        print(f"{medium:>18}: k = {s['reduction_coefficient']:.6f}, {pace(s['lag_deg_per_cycle'])}, "
-              f"{s['newton_iterations']} Newton iterations, {s['dofs']} DOFs on {s['ranks']} rank(s)")
+        print(
+            f"{medium:>18}: k = {s['reduction_coefficient']:.6f}, {pace(s['lag_deg_per_cycle'])}, "
+            f"{s['newton_iterations']} Newton iterations, {s['dofs']} DOFs on {s['ranks']} rank(s)"
+        )
 
 # %% [markdown]
 # ## Is the step well posed?
@@ -76,5 +78,7 @@ if rank == 0:
 # %%
 if rank == 0:
     s = results["hypoplastic"]
-    print(f"local law: ellipticity lost in {100 * s['ellipticity_lost_fraction']:.1f} % of the area; "
-          f"steadiness max {s['steadiness_max']:.3g}, median {s['steadiness_median']:.3g}")
+    print(
+        f"local law: ellipticity lost in {100 * s['ellipticity_lost_fraction']:.1f} % of the area; "
+        f"steadiness max {s['steadiness_max']:.3g}, median {s['steadiness_median']:.3g}"
+    )

@@ -22,11 +22,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 from mpi4py import MPI
 
-from hypoflow.algebra import NUMPY
-from hypoflow.case import CaseParameters, solve_case
-from hypoflow.element import element_test
+from hypoflow.fe.case import CaseParameters, solve_case
+from hypoflow.homogeneous.element import element_test
+from hypoflow.homogeneous.steady import solve_steady_state
 from hypoflow.laws import load_law
-from hypoflow.steady import solve_steady_state
+from hypoflow.laws.algebra import NUMPY
 
 sand = load_law("vw96", "karlsruhe")
 paper = load_law("khw95")  # Lavrikov's constants for the law of Kolymbas, Herle & von Wolffersdorff
@@ -59,8 +59,10 @@ tests = {e0: element_test(sand, "triaxial", e0, -0.100, 1.0) for e0 in (0.60, 0.
 for e0, result in tests.items():
     last = result.rows[-1]
     if root:
-        print(f"e0 = {e0}: at eps11 = {last['eps11']:.2f}, q/p = {last['q_kpa'] / last['p_kpa']:.4f} "
-              f"(M = {sand.critical_stress_ratio:.4f}), e/e_c = {last['e'] / last['e_c']:.4f}")
+        print(
+            f"e0 = {e0}: at eps11 = {last['eps11']:.2f}, q/p = {last['q_kpa'] / last['p_kpa']:.4f} "
+            f"(M = {sand.critical_stress_ratio:.4f}), e/e_c = {last['e'] / last['e_c']:.4f}"
+        )
 
 # %% [markdown]
 # ## The steady state of the Kepler flow, and one load step around the core
@@ -73,22 +75,30 @@ for e0, result in tests.items():
 for law in (paper, sand):
     state = solve_steady_state(1.1, -0.020, law=law).state
     if root:
-        print(f"{law.law} steady state: sigma11, sigma22, sigma12 = "
-              f"{state.sigma11_mpa / -0.02:.4f}, {state.sigma22_mpa / -0.02:.4f}, {state.sigma12_mpa / -0.02:.4f} "
-              f"sigma33, e = {state.void_ratio:.5f}")
+        print(
+            f"{law.law} steady state: sigma11, sigma22, sigma12 = "
+            f"{state.sigma11_mpa / -0.02:.4f}, {state.sigma22_mpa / -0.02:.4f}, {state.sigma12_mpa / -0.02:.4f} "
+            f"sigma33, e = {state.void_ratio:.5f}"
+        )
 for law in ("khw95", "vw96"):
     case = solve_case(CaseParameters(law=law, h=0.2, l_over_b=0.05))
     s = case.summary
     case.problem.destroy()
     if root:
-        print(f"{law}: k = {s['reduction_coefficient']:.6f} ({s['dofs']} DOFs); misalignment of the state with D "
-              f"{s['alignment_deg']['state']:.2f} deg, of the increment {s['alignment_deg']['increment']:.2f} deg")
+        print(
+            f"{law}: k = {s['reduction_coefficient']:.6f} ({s['dofs']} DOFs); misalignment of the state with D "
+            f"{s['alignment_deg']['state']:.2f} deg, of the increment {s['alignment_deg']['increment']:.2f} deg"
+        )
 
 # %%
 if root:
     fig, ax = plt.subplots(figsize=(6, 4))
     for e0, result in tests.items():
-        ax.plot(-result.column("eps11"), result.column("q_kpa") / result.column("p_kpa"), label=f"e0 = {e0}")
+        ax.plot(
+            -result.column("eps11"),
+            result.column("q_kpa") / result.column("p_kpa"),
+            label=f"e0 = {e0}",
+        )
     ax.axhline(sand.critical_stress_ratio, color="k", lw=0.8, ls="--", label="M")
     ax.set_xlabel("−ε11")
     ax.set_ylabel("q / p")

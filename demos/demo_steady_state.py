@@ -36,16 +36,23 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 from mpi4py import MPI
 
-from hypoflow.plane import HomogeneousState
-from hypoflow.steady import homogeneous_flow, paper_initial_state, solve_steady_state, steady_residual
+from hypoflow.homogeneous.plane import HomogeneousState
+from hypoflow.homogeneous.steady import (
+    homogeneous_flow,
+    paper_initial_state,
+    solve_steady_state,
+    steady_residual,
+)
 
 a_over_b = 1.1
 sigma33 = -0.020  # MPa: tension positive, so compression is negative
 
 steady = solve_steady_state(a_over_b, sigma33)
 s = steady.state
-print(f"steady state, a/b = {a_over_b}: residual {steady.residual:.1e} "
-      f"after {steady.newton_iterations} Newton iterations")
+print(
+    f"steady state, a/b = {a_over_b}: residual {steady.residual:.1e} "
+    f"after {steady.newton_iterations} Newton iterations"
+)
 for name in ("sigma11", "sigma22", "sigma12"):
     value = getattr(s, f"{name}_mpa")
     print(f"  {name} = {value * 1e3:8.3f} kPa = {value / sigma33:.4f} sigma33")
@@ -93,11 +100,17 @@ if MPI.COMM_WORLD.rank == 0:  # the computation is serial NumPy; under mpirun on
 
 # %%
 paper = paper_initial_state(sigma33)
-print(f"paper's Eq. (14) under this law: steady residual {steady_residual(paper, a_over_b):.2f} "
-      f"(ours {steady.residual:.1e})")
-print(f"min_n det A(n)/sigma33^2 = {steady.ellipticity_min_det:.1f} at n = "
-      f"{steady.ellipticity_normal_deg:.1f} deg from x1")
+print(
+    f"paper's Eq. (14) under this law: steady residual {steady_residual(paper, a_over_b):.2f} "
+    f"(ours {steady.residual:.1e})"
+)
+print(
+    f"min_n det A(n)/sigma33^2 = {steady.ellipticity_min_det:.1f} at n = "
+    f"{steady.ellipticity_normal_deg:.1f} deg from x1"
+)
 for ab in (1.01, 1.05, 1.1, 1.3):
     st = solve_steady_state(ab, sigma33)
-    print(f"a/b = {ab:4.2f}: e = {st.state.void_ratio:.5f}, min det A/sigma33^2 = {st.ellipticity_min_det:9.1f}")
+    print(
+        f"a/b = {ab:4.2f}: e = {st.state.void_ratio:.5f}, min det A/sigma33^2 = {st.ellipticity_min_det:9.1f}"
+    )
 assert steady.residual < 1e-12

@@ -1,18 +1,21 @@
 """hypoflow: a granular medium with a free rigid core under complex loading, in FEniCSx.
 
 Lavrikov (2002) with the hypoplastic law of Kolymbas, Herle and von Wolffersdorff (1995); the
-physics and its conventions are in ``docs/model.md``.
+physics and its conventions are in ``docs/model.md``.  The layers, each a subpackage, each
+importing only those listed before it:
 
-The law and its homogeneous states: :mod:`~hypoflow.algebra`, :mod:`~hypoflow.laws` (Eqs. 3–5 and docs/model.md §10),
-:mod:`~hypoflow.plane` (plane reduction, tangent), :mod:`~hypoflow.kepler`, :mod:`~hypoflow.steady`
-(Eq. 14).  The load step: :mod:`~hypoflow.geometry`, :mod:`~hypoflow.media`,
-:mod:`~hypoflow.problem`, :mod:`~hypoflow.solver`, :mod:`~hypoflow.case`.  Load steps in time:
-:mod:`~hypoflow.state`, :mod:`~hypoflow.frames`, :mod:`~hypoflow.driver`, :mod:`~hypoflow.checkpoint`,
-:mod:`~hypoflow.run`, :mod:`~hypoflow.series`.  The study: :mod:`~hypoflow.trajectories`,
-:mod:`~hypoflow.study`, :mod:`~hypoflow.paper`, :mod:`~hypoflow.sweep`.  Output and pictures:
-:mod:`~hypoflow.output`, :mod:`~hypoflow.figures`, :mod:`~hypoflow.render`.  A command users can
-trust: :mod:`~hypoflow.resultdir` (what may be replaced), :mod:`~hypoflow.collective` (errors every
-rank meets), :mod:`~hypoflow.interrupt` (Ctrl-C), :mod:`~hypoflow.strictjson`, :mod:`~hypoflow.cli`.
+* :mod:`hypoflow.support`: errors, collective error handling, Ctrl-C, strict JSON, result
+  directories;
+* :mod:`hypoflow.laws`: the constitutive laws (Eqs. 3–5, docs/model.md §10) over an algebra shared
+  by UFL and NumPy, their parameter sets, complex-step derivatives;
+* :mod:`hypoflow.homogeneous`: one material point (plane reduction, tangent, the Kepler loading,
+  the steady state of Eq. 14, element tests);
+* :mod:`hypoflow.fe`: the finite-element load step around the free core (Eqs. 8–10) and what a
+  solved step says;
+* :mod:`hypoflow.evolution`: load steps in time (Eq. 13), checkpoints, material points;
+* :mod:`hypoflow.output`: result files, renders and figures;
+* :mod:`hypoflow.studies`: runs, the paper's study, sweeps;
+* :mod:`hypoflow.cli`: the ``hypoflow`` command.
 """
 
 __version__ = "0.1.0"

@@ -1,5 +1,5 @@
 import sys
 
-from hypoflow.cli import main
+from hypoflow.cli.main import main
 
 sys.exit(main())

@@ -1,5 +1,5 @@
 """Write the meshes of the study cases (docs/model.md §6) for ParaView, from the one geometry definition
-in :mod:`hypoflow.geometry`.
+in :mod:`hypoflow.fe.geometry`.
 
     ./in-env python3 meshes/write_meshes.py --h 0.05 --out results/meshes
     ./in-env mpirun -n 2 python3 meshes/write_meshes.py          # built on rank 0, distributed
@@ -13,14 +13,16 @@ from pathlib import Path
 import dolfinx.io
 from mpi4py import MPI
 
-from hypoflow.case import STUDY_CASES
-from hypoflow.geometry import EllipseWithCore, build_mesh
+from hypoflow.fe.case import STUDY_CASES
+from hypoflow.fe.geometry import EllipseWithCore, build_mesh
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--h", type=float, default=0.1, help="bulk element size / b (default 0.1)")
-    parser.add_argument("--h-core", type=float, default=None, help="size on the core / b (default h/4)")
+    parser.add_argument(
+        "--h-core", type=float, default=None, help="size on the core / b (default h/4)"
+    )
     parser.add_argument("--out", type=Path, default=Path("results/meshes"))
     args = parser.parse_args()
     comm = MPI.COMM_WORLD

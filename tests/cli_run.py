@@ -9,18 +9,29 @@ import sys
 from pathlib import Path
 
 
-def hypoflow(*args: str, cwd=None, mpi: int = 0, timeout: float = 600) -> subprocess.CompletedProcess:
+def hypoflow(
+    *args: str, cwd=None, mpi: int = 0, timeout: float = 600
+) -> subprocess.CompletedProcess:
     """``python -m hypoflow ARGS`` (under ``mpirun -n MPI`` if given); a hang fails the test."""
     prefix = ["mpirun", "-n", str(mpi)] if mpi else []
-    return subprocess.run([*prefix, sys.executable, "-m", "hypoflow", *args], capture_output=True, text=True,
-                          cwd=cwd, timeout=timeout)
+    return subprocess.run(
+        [*prefix, sys.executable, "-m", "hypoflow", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=timeout,
+    )
 
 
 def two_ranks(script: str, *args: str) -> dict:
     """``mpirun -n 2 python tests/SCRIPT ARGS``: its last line of stdout, a JSON report (the
     scripts of the serial = parallel tests print one); a failure shows the ranks' stderr."""
-    done = subprocess.run(["mpirun", "-n", "2", sys.executable, str(Path(__file__).with_name(script)), *args],
-                          capture_output=True, text=True, timeout=600)
+    done = subprocess.run(
+        ["mpirun", "-n", "2", sys.executable, str(Path(__file__).with_name(script)), *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert done.returncode == 0, done.stderr[-3000:]
     report = json.loads(done.stdout.strip().splitlines()[-1])
     assert report["ranks"] == 2

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from hypoflow.homogeneous.plane import HomogeneousState
 from hypoflow.laws import KHW95, default_law
-from hypoflow.plane import HomogeneousState
 
 
 @pytest.fixture(scope="session")

@@ -5,11 +5,11 @@ import json
 
 from mpi4py import MPI
 
-from hypoflow.alignment import alignment_summary
-from hypoflow.geometry import EllipseWithCore, build_mesh
-from hypoflow.media import Hypoplastic, Viscous
-from hypoflow.problem import CoreProblem
-from hypoflow.steady import solve_steady_state
+from hypoflow.fe.alignment import alignment_summary
+from hypoflow.fe.geometry import EllipseWithCore, build_mesh
+from hypoflow.fe.media import Hypoplastic, Viscous
+from hypoflow.fe.problem import CoreProblem
+from hypoflow.homogeneous.steady import solve_steady_state
 
 
 def alignment_means() -> dict[str, dict[str, float]]:
@@ -21,8 +21,12 @@ def alignment_means() -> dict[str, dict[str, float]]:
         problem = CoreProblem(mesh, facets, g, medium, d=0.01)
         problem.solve()
         summary = alignment_summary(problem)
-        means[medium.name] = {**summary["alignment_deg"],
-                              **{f"{k}_defined_fraction": v for k, v in summary["alignment_defined_fraction"].items()}}
+        means[medium.name] = {
+            **summary["alignment_deg"],
+            **{
+                f"{k}_defined_fraction": v for k, v in summary["alignment_defined_fraction"].items()
+            },
+        }
         problem.destroy()
     return means
 

@@ -5,10 +5,10 @@ import json
 
 from mpi4py import MPI
 
-from hypoflow.geometry import EllipseWithCore, build_mesh
-from hypoflow.media import Hypoplastic, Viscous
-from hypoflow.problem import CoreProblem
-from hypoflow.steady import solve_steady_state
+from hypoflow.fe.geometry import EllipseWithCore, build_mesh
+from hypoflow.fe.media import Hypoplastic, Viscous
+from hypoflow.fe.problem import CoreProblem
+from hypoflow.homogeneous.steady import solve_steady_state
 
 
 def case_a_k() -> dict[str, float]:
@@ -16,7 +16,9 @@ def case_a_k() -> dict[str, float]:
     mesh, _, facets = build_mesh(g)
     state = solve_steady_state(1.1, -0.020).state
     media = [Viscous(), Hypoplastic.from_state(mesh, state, delta=1e-8)]
-    k = {m.name: CoreProblem(mesh, facets, g, m, d=0.01).solve().reduction_coefficient for m in media}
+    k = {
+        m.name: CoreProblem(mesh, facets, g, m, d=0.01).solve().reduction_coefficient for m in media
+    }
     regularised = Hypoplastic.from_state(mesh, state, delta=1e-8, length=0.05)
     for solver in ("direct", "iterative"):
         problem = CoreProblem(mesh, facets, g, regularised, d=0.01, linear_solver=solver)

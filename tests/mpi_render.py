@@ -7,10 +7,10 @@ from pathlib import Path
 
 from mpi4py import MPI
 
-from hypoflow import render
-from hypoflow.case import CaseParameters, solve_case
-from hypoflow.driver import RunControls
-from hypoflow.run import run
+from hypoflow.evolution.driver import RunControls
+from hypoflow.fe.case import CaseParameters, solve_case
+from hypoflow.output.case_files import render
+from hypoflow.studies.run import run
 
 
 def main(directory: Path) -> None:
@@ -19,8 +19,13 @@ def main(directory: Path) -> None:
     (directory / "case").mkdir(parents=True, exist_ok=True)
     paths = render.render_case(case, directory / "case")
     case.problem.destroy()
-    result = run(CaseParameters(h=0.25, h_core=0.08), RunControls(steps=1), directory / "run", comm=comm,
-                 progress=False)
+    result = run(
+        CaseParameters(h=0.25, h_core=0.08),
+        RunControls(steps=1),
+        directory / "run",
+        comm=comm,
+        progress=False,
+    )
     paths += render.render_run_state(result.driver, result.out)
     result.driver.destroy()
     xvfb = render._xvfb.pid if render._xvfb is not None else None

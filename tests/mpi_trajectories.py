@@ -8,8 +8,8 @@ import json
 import numpy as np
 from mpi4py import MPI
 
-from hypoflow.case import CaseParameters, solve_case
-from hypoflow.study import follow_points
+from hypoflow.fe.case import CaseParameters, solve_case
+from hypoflow.studies.study import follow_points
 
 
 def trajectories() -> dict:

@@ -1,4 +1,4 @@
-"""Coaxiality of stress and stretching (hypoflow.alignment, issue 12 §4): the angle function on
+"""Coaxiality of stress and stretching (hypoflow.fe.alignment, issue 12 §4): the angle function on
 constructed tensors, the liquid's exact coaxiality, the homogeneous steady state in closed form,
 and a hypoplastic case around the core."""
 
@@ -9,15 +9,21 @@ import math
 import dolfinx
 import numpy as np
 import pytest
-from cli_run import two_ranks
 import ufl
+from cli_run import two_ranks
 
-from hypoflow.alignment import (ALIGNMENT_THRESHOLD, alignment_map, alignment_summary, deviator_norm,
-                                misalignment_deg, principal_angle_deg)
-from hypoflow.geometry import EllipseWithCore, build_mesh
-from hypoflow.media import Hypoplastic, Viscous
-from hypoflow.problem import CoreProblem
-from hypoflow.steady import solve_steady_state
+from hypoflow.fe.alignment import (
+    ALIGNMENT_THRESHOLD,
+    alignment_map,
+    alignment_summary,
+    deviator_norm,
+    misalignment_deg,
+    principal_angle_deg,
+)
+from hypoflow.fe.geometry import EllipseWithCore, build_mesh
+from hypoflow.fe.media import Hypoplastic, Viscous
+from hypoflow.fe.problem import CoreProblem
+from hypoflow.homogeneous.steady import solve_steady_state
 
 
 def rotation(deg: float) -> np.ndarray:
@@ -41,9 +47,20 @@ def test_principal_angle_of_a_rotated_tensor(deg) -> None:
     assert deviator_norm(A[0, 0], A[1, 1], A[0, 1]) == pytest.approx(0.02 / math.sqrt(2), rel=1e-12)
 
 
-@pytest.mark.parametrize(("first", "second", "expected"), [
-    (30.0, 30.0, 0.0), (40.0, 10.0, 30.0), (10.0, 40.0, 30.0), (100.0, 0.0, 80.0), (90.0, 0.0, 90.0),
-    (180.0, 0.0, 0.0), (-80.0, 80.0, 20.0), (0.0, 135.0, 45.0), (5.0, 95.0, 90.0)])
+@pytest.mark.parametrize(
+    ("first", "second", "expected"),
+    [
+        (30.0, 30.0, 0.0),
+        (40.0, 10.0, 30.0),
+        (10.0, 40.0, 30.0),
+        (100.0, 0.0, 80.0),
+        (90.0, 0.0, 90.0),
+        (180.0, 0.0, 0.0),
+        (-80.0, 80.0, 20.0),
+        (0.0, 135.0, 45.0),
+        (5.0, 95.0, 90.0),
+    ],
+)
 def test_misalignment_folds_at_90(first, second, expected) -> None:
     """The difference of the major axes modulo 180°, folded to [0, 90]."""
     A, B = tensor(first, 2.0, -1.0), tensor(second, 0.3, 0.1)
@@ -96,8 +113,15 @@ def test_homogeneous_steady_state() -> None:
     mesh, _, facets = build_mesh(g)
     state = solve_steady_state(1.1, -0.020).state
     d = 0.01
-    problem = CoreProblem(mesh, facets, g, Hypoplastic.from_state(mesh, state, delta=1e-6 * d), d=d,
-                          loading="kepler", rtol=1e-14)
+    problem = CoreProblem(
+        mesh,
+        facets,
+        g,
+        Hypoplastic.from_state(mesh, state, delta=1e-6 * d),
+        d=d,
+        loading="kepler",
+        rtol=1e-14,
+    )
     problem.solve()
     m = alignment_map(problem)
     # the Kepler flow's D12 = (c/2)(b/a − a/b) < 0: its major axis at −45°
@@ -136,7 +160,9 @@ def test_hypoplastic_case_is_misaligned(case_a_coarse) -> None:
     assert m.area_mean_deg["stress"] == pytest.approx(m.area_mean_deg["state"], rel=0.5)
 
     # the threshold only removes points: the fraction falls as it rises, all points count at 0
-    fractions = [alignment_map(problem, threshold=t).defined_fraction["increment"] for t in (0.0, 1e-2, 0.3)]
+    fractions = [
+        alignment_map(problem, threshold=t).defined_fraction["increment"] for t in (0.0, 1e-2, 0.3)
+    ]
     assert fractions[0] == pytest.approx(1.0, abs=1e-12)
     assert fractions[0] >= fractions[1] > fractions[2]
     assert fractions[1] == m.defined_fraction["increment"] and m.threshold == ALIGNMENT_THRESHOLD
@@ -147,7 +173,9 @@ def test_hypoplastic_case_is_misaligned(case_a_coarse) -> None:
     dx = ufl.dx(domain=mesh)
     area = mesh.comm.allreduce(dolfinx.fem.assemble_scalar(dolfinx.fem.form(1.0 * dx)))
     for name in ("state", "increment"):
-        integral = mesh.comm.allreduce(dolfinx.fem.assemble_scalar(dolfinx.fem.form(everywhere.maps[name] * dx)))
+        integral = mesh.comm.allreduce(
+            dolfinx.fem.assemble_scalar(dolfinx.fem.form(everywhere.maps[name] * dx))
+        )
         assert everywhere.area_mean_deg[name] == pytest.approx(integral / area, rel=1e-10)
 
     summary = alignment_summary(problem)

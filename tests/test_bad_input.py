@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from cli_run import assert_one_line_error, error_lines, hypoflow, listing
 
-from hypoflow.resultdir import MARKER
+from hypoflow.support.resultdir import MARKER
 
 OUT_REQUIRED = {"run", "paper", "sweep"}
 
@@ -27,7 +27,10 @@ BAD_INPUT = [
     (["steady", "--sigma33-kpa", "5"], "--sigma33-kpa"),
     (["steady", "--sigma33-kpa", "-1e300"], "--sigma33-kpa must be in [-100000, -0.01]"),
     (["steady", "--integrate-from", "30,16,4,0.6"], "--integrate-from: stress trace"),
-    (["steady", "--integrate-from", "-20,-20,0,0.95"], "--integrate-from: void ratio 0.95 is too loose"),
+    (
+        ["steady", "--integrate-from", "-20,-20,0,0.95"],
+        "--integrate-from: void ratio 0.95 is too loose",
+    ),
     (["steady", "--integrate-from", "-20,-20,0,-0.1"], "--integrate-from: void ratio must be > 0"),
     (["steady", "--integrate-from", "1,2"], "--integrate-from"),
     (["steady", "--strain", "0", "--integrate-from", "-20,-20,0,0.7"], "--strain"),
@@ -44,7 +47,10 @@ BAD_INPUT = [
     (["solve", "--sigma33-kpa", "-1e300"], "--sigma33-kpa"),
     (["solve", "--medium", "sand"], "--medium"),
     (["solve", "--l-over-b", "1.5"], "--l-over-b"),
-    (["solve", "--medium", "viscous", "--l-over-b", "0.1"], "--l-over-b applies to the hypoplastic medium"),
+    (
+        ["solve", "--medium", "viscous", "--l-over-b", "0.1"],
+        "--l-over-b applies to the hypoplastic medium",
+    ),
     (["solve", "--newton-rtol", "0"], "--newton-rtol and --newton-atol"),
     (["solve", "--max-cells", "0"], "--max-cells"),
     (["solve", "-hypoflow_snes_type", "bogus"], "-hypoflow_snes_type bogus"),
@@ -52,7 +58,10 @@ BAD_INPUT = [
     (["solve", "-hypoflow_pc_type", "nope"], "-hypoflow_pc_type nope"),
     (["solve", "-snes_monitor"], "unrecognized arguments"),
     (["solve", "--out", "mydata"], "--out 'mydata' exists and is not a hypoflow result"),
-    (["solve", "--out", "mydata", "--overwrite"], "--out 'mydata' exists and is not a hypoflow result"),
+    (
+        ["solve", "--out", "mydata", "--overwrite"],
+        "--out 'mydata' exists and is not a hypoflow result",
+    ),
     (["solve", "--out", "afile.txt"], "is a file, not a directory"),
     (["solve", "--out", "afile.txt/x"], "is a file, not a directory"),
     (["solve", "--out", "earlier"], "add --overwrite"),
@@ -71,7 +80,10 @@ BAD_INPUT = [
     (["run", "--steps", "2", "--out", "earlier"], "add --overwrite"),
     # paper
     (["paper", "--media", ""], "argument --media: expected comma-separated values without blanks"),
-    (["paper", "--media", "viscous,"], "argument --media: expected comma-separated values without blanks"),
+    (
+        ["paper", "--media", "viscous,"],
+        "argument --media: expected comma-separated values without blanks",
+    ),
     (["sweep", "--a-over-b", "1.1,,1.2", "--r-over-b", "0.2"], "argument --a-over-b"),
     (["paper", "--media", "sand"], "--media must be among"),
     (["paper", "--media", "viscous,viscous"], "--media lists a medium twice"),
@@ -85,23 +97,54 @@ BAD_INPUT = [
     (["sweep", "--a-over-b", "1.1", "--r-over-b", "0.2", "--h", "0"], "--h must"),
     (["sweep", "--a-over-b", "1.1", "--r-over-b", "0.2,0.95"], "r/b = 0.95"),
     (["sweep", "--a-over-b", "x", "--r-over-b", "0.2"], "--a-over-b"),
-    (["sweep", "--a-over-b", "1.1", "--r-over-b", "0.2", "--ranks-per-case", "3"], "--ranks-per-case"),
-    (["sweep", "--a-over-b", "1.1", "--r-over-b", "0.2", "-hypoflow_ksp_type", "nokrylov"], "-hypoflow_ksp_type"),
+    (
+        ["sweep", "--a-over-b", "1.1", "--r-over-b", "0.2", "--ranks-per-case", "3"],
+        "--ranks-per-case",
+    ),
+    (
+        ["sweep", "--a-over-b", "1.1", "--r-over-b", "0.2", "-hypoflow_ksp_type", "nokrylov"],
+        "-hypoflow_ksp_type",
+    ),
     # the law and its material (docs/model.md §10)
     (["steady", "--law", "mohr"], "--law"),
-    (["steady", "--law", "vw96", "--material", "lavrikov2002"], "--material 'lavrikov2002' is for law khw95"),
+    (
+        ["steady", "--law", "vw96", "--material", "lavrikov2002"],
+        "--material 'lavrikov2002' is for law khw95",
+    ),
     (["steady", "--material", "missing.toml"], "--material file 'missing.toml' does not exist"),
     (["steady", "--material", "afile.txt"], "--material must be one of"),
     (["solve", "--material", "nosuch"], "--material must be one of"),
     (["solve", "--law", "vw96", "--initial", "paper"], "--initial 'paper' is Eq. (14)"),
     (["solve", "--law", "vw96", "--initial", "isotropic"], "--void-ratio0 is required"),
-    (["solve", "--law", "vw96", "--initial", "isotropic", "--void-ratio0", "0.3"], "--void-ratio0 must be in (e_d, e_i)"),
+    (
+        ["solve", "--law", "vw96", "--initial", "isotropic", "--void-ratio0", "0.3"],
+        "--void-ratio0 must be in (e_d, e_i)",
+    ),
     (["solve", "--initial", "isotropic", "--void-ratio0", "0"], "--void-ratio0 must be > 0"),
     (["solve", "--void-ratio0", "0.7"], "--void-ratio0 applies to initial 'isotropic' only"),
     (["solve", "--medium", "viscous", "--law", "vw96"], "--law"),
-    (["run", "--steps", "1", "--law", "vw96", "--initial", "isotropic", "--void-ratio0", "0.99"], "--void-ratio0 must be in"),
-    (["paper", "--law", "vw96", "--material", "lavrikov2002"], "--material 'lavrikov2002' is for law khw95"),
-    (["sweep", "--a-over-b", "1.1", "--r-over-b", "0.2", "--law", "vw96", "--material", "toyoura.toml"], "--material file"),
+    (
+        ["run", "--steps", "1", "--law", "vw96", "--initial", "isotropic", "--void-ratio0", "0.99"],
+        "--void-ratio0 must be in",
+    ),
+    (
+        ["paper", "--law", "vw96", "--material", "lavrikov2002"],
+        "--material 'lavrikov2002' is for law khw95",
+    ),
+    (
+        [
+            "sweep",
+            "--a-over-b",
+            "1.1",
+            "--r-over-b",
+            "0.2",
+            "--law",
+            "vw96",
+            "--material",
+            "toyoura.toml",
+        ],
+        "--material file",
+    ),
     # the command itself
     ([], "COMMAND"),
     (["unknown"], "invalid choice"),
@@ -125,7 +168,9 @@ def area(tmp_path: Path) -> Path:
     return area
 
 
-@pytest.mark.parametrize(("args", "name"), BAD_INPUT, ids=[" ".join(a) or "(none)" for a, _ in BAD_INPUT])
+@pytest.mark.parametrize(
+    ("args", "name"), BAD_INPUT, ids=[" ".join(a) or "(none)" for a, _ in BAD_INPUT]
+)
 def test_bad_input(args: list[str], name: str, area: Path) -> None:
     if args and args[0] in OUT_REQUIRED and "--out" not in args:
         args = [*args, "--out", "new"]
@@ -136,7 +181,9 @@ def test_bad_input(args: list[str], name: str, area: Path) -> None:
 
 def test_json_error_is_not_on_stdout(area: Path) -> None:
     """With --json a refusal still prints nothing on stdout: stdout is for the one document."""
-    assert_one_line_error(hypoflow("solve", "--h", "0", "--json", cwd=area, timeout=120), "--h must")
+    assert_one_line_error(
+        hypoflow("solve", "--h", "0", "--json", cwd=area, timeout=120), "--h must"
+    )
 
 
 def test_at_least_thirty_probes() -> None:
@@ -146,19 +193,41 @@ def test_at_least_thirty_probes() -> None:
 # Under mpirun an error on rank 0 alone used to leave rank 1 in a barrier: each of these must end,
 # on every rank, with hypoflow's one line (mpirun adds its own banner about the exit status).
 MPI_BAD_INPUT = [
-    (["solve", "--medium", "viscous", "--h", "0.3", "--out", "afile.txt"], "is a file, not a directory"),
+    (
+        ["solve", "--medium", "viscous", "--h", "0.3", "--out", "afile.txt"],
+        "is a file, not a directory",
+    ),
     (["solve", "--medium", "viscous", "--h", "0.3", "--out", "mydata"], "not a hypoflow result"),
-    (["run", "--medium", "viscous", "--h", "0.3", "--steps", "1", "--out", "afile.txt"], "is a file"),
+    (
+        ["run", "--medium", "viscous", "--h", "0.3", "--steps", "1", "--out", "afile.txt"],
+        "is a file",
+    ),
     (["run", "--h", "0.3", "--steps", "1", "--out", "unfinished"], "--restart"),
-    (["sweep", "--a-over-b", "1.1", "--r-over-b", "0.2", "--medium", "viscous", "--h", "0.3", "--out",
-      "afile.txt"], "is a file"),
+    (
+        [
+            "sweep",
+            "--a-over-b",
+            "1.1",
+            "--r-over-b",
+            "0.2",
+            "--medium",
+            "viscous",
+            "--h",
+            "0.3",
+            "--out",
+            "afile.txt",
+        ],
+        "is a file",
+    ),
     (["paper", "--media", "viscous", "--h", "0.3", "--out", "earlier"], "add --overwrite"),
     (["solve", "--h", "0.3", "-hypoflow_snes_type", "bogus"], "-hypoflow_snes_type bogus"),
 ]
 
 
 @pytest.mark.mpi
-@pytest.mark.parametrize(("args", "name"), MPI_BAD_INPUT, ids=[" ".join(a[:1] + a[-2:]) for a, _ in MPI_BAD_INPUT])
+@pytest.mark.parametrize(
+    ("args", "name"), MPI_BAD_INPUT, ids=[" ".join(a[:1] + a[-2:]) for a, _ in MPI_BAD_INPUT]
+)
 def test_bad_input_under_mpirun_ends(args: list[str], name: str, area: Path) -> None:
     before = listing(area)
     run = hypoflow(*args, cwd=area, mpi=2, timeout=120)

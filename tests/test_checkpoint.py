@@ -16,11 +16,11 @@ import pytest
 from cli_run import hypoflow as run_hypoflow
 from mpi4py import MPI
 
-from hypoflow.case import CaseParameters
-from hypoflow.checkpoint import CheckpointStore
-from hypoflow.driver import RunControls
-from hypoflow.errors import InputError
-from hypoflow.run import run
+from hypoflow.evolution.checkpoint import CheckpointStore
+from hypoflow.evolution.driver import RunControls
+from hypoflow.fe.case import CaseParameters
+from hypoflow.studies.run import run
+from hypoflow.support.errors import InputError
 
 RUN_CASE = ["--h", "0.2"]  # as tests/test_cli.py
 TIMEOUT = 120  # s: a restart that hangs fails the test instead of the suite
@@ -34,7 +34,9 @@ def hypoflow(*args: str, mpi: int | None = None):
 def three_steps(tmp_path_factory) -> Path:
     """A finished run of 3 steps with checkpoints 0, 1, 2, 3."""
     out = tmp_path_factory.mktemp("checkpoints") / "run"
-    first = hypoflow("run", *RUN_CASE, "--steps", "3", "--checkpoint-every", "1", "--out", str(out), "--json")
+    first = hypoflow(
+        "run", *RUN_CASE, "--steps", "3", "--checkpoint-every", "1", "--out", str(out), "--json"
+    )
     assert first.returncode == 0, first.stderr
     return out
 
@@ -70,10 +72,19 @@ def truncate(path: Path, size: int = 1024) -> None:
 def test_manifest_records_every_file(three_steps) -> None:
     manifest = json.loads((three_steps / "checkpoints" / "manifest.json").read_text())
     assert manifest["checkpoints"] == [0, 1, 2, 3]
-    assert set(manifest["files"]) == {"mesh.bp", "step_000000", "step_000001", "step_000002", "step_000003"}
+    assert set(manifest["files"]) == {
+        "mesh.bp",
+        "step_000000",
+        "step_000001",
+        "step_000002",
+        "step_000003",
+    }
     for name, records in manifest["files"].items():
-        on_disk = {p.relative_to(three_steps / "checkpoints" / name).as_posix()
-                   for p in (three_steps / "checkpoints" / name).rglob("*") if p.is_file()}
+        on_disk = {
+            p.relative_to(three_steps / "checkpoints" / name).as_posix()
+            for p in (three_steps / "checkpoints" / name).rglob("*")
+            if p.is_file()
+        }
         assert set(records) == on_disk
         assert "data.0" in records or "state.bp/data.0" in records
 
@@ -83,8 +94,10 @@ def test_truncated_state_names_file_and_usable_step(damaged) -> None:
     recorded = data.stat().st_size
     truncate(data)
     line = restart_error(damaged)
-    assert (f"checkpoint step 3 in {damaged}/checkpoints is damaged (state.bp/data.0 has 1024 bytes, "
-            f"{recorded} recorded); step 2 is intact: restart from it with --restart-step 2") in line
+    assert (
+        f"checkpoint step 3 in {damaged}/checkpoints is damaged (state.bp/data.0 has 1024 bytes, "
+        f"{recorded} recorded); step 2 is intact: restart from it with --restart-step 2"
+    ) in line
 
 
 def test_corrupted_bytes_same_size_are_found(damaged) -> None:
@@ -93,7 +106,9 @@ def test_corrupted_bytes_same_size_are_found(damaged) -> None:
     raw[len(raw) // 2] ^= 0xFF
     data.write_bytes(bytes(raw))
     line = restart_error(damaged)
-    assert "state.bp/data.0 differs from its recorded checksum" in line and "--restart-step 2" in line
+    assert (
+        "state.bp/data.0 differs from its recorded checksum" in line and "--restart-step 2" in line
+    )
 
 
 def test_newest_two_damaged_names_the_intact_one(damaged) -> None:
@@ -101,7 +116,10 @@ def test_newest_two_damaged_names_the_intact_one(damaged) -> None:
         truncate(damaged / "checkpoints" / f"step_00000{step}" / "state.bp" / "data.0")
     (damaged / "checkpoints" / "step_000002" / "log.json").unlink()
     line = restart_error(damaged)
-    assert "checkpoint step 3" in line and "step 1 is intact: restart from it with --restart-step 1" in line
+    assert (
+        "checkpoint step 3" in line
+        and "step 1 is intact: restart from it with --restart-step 1" in line
+    )
 
 
 @pytest.mark.mpi
@@ -139,16 +157,27 @@ TEXT_DAMAGE = {
 MANIFEST_DAMAGE = {
     "no checkpoints": (lambda m: _edit(m, checkpoints=None), "is damaged (no key 'checkpoints')"),
     "no parameters": (lambda m: _edit(m, parameters=None), "is damaged (no key 'parameters')"),
-    "no frame": (lambda m: _edit(m, parameters={"case": m["parameters"]["case"]}), "'frame' (a string)"),
-    "case not a dict": (lambda m: _edit(m, parameters={"case": [], "frame": "paper"}), "'case' (an object)"),
+    "no frame": (
+        lambda m: _edit(m, parameters={"case": m["parameters"]["case"]}),
+        "'frame' (a string)",
+    ),
+    "case not a dict": (
+        lambda m: _edit(m, parameters={"case": [], "frame": "paper"}),
+        "'case' (an object)",
+    ),
     "ranks a string": (lambda m: _edit(m, ranks="1"), "'ranks' must be an integer >= 1 (got '1')"),
     "ranks zero": (lambda m: _edit(m, ranks=0), "'ranks' must be an integer >= 1 (got 0)"),
     "steps not a list": (lambda m: _edit(m, checkpoints="0,1"), "'checkpoints' must be a list"),
     "steps not ints": (lambda m: _edit(m, checkpoints=[0, 1.5]), "'checkpoints' must be a list"),
-    "steps unordered": (lambda m: _edit(m, checkpoints=[0, 2, 1, 3]), "'checkpoints' must be increasing"),
+    "steps unordered": (
+        lambda m: _edit(m, checkpoints=[0, 2, 1, 3]),
+        "'checkpoints' must be increasing",
+    ),
     "files wrong": (lambda m: _edit(m, files={"mesh.bp": {"data.0": "big"}}), "'files' must map"),
-    "no step": (lambda m: _edit(m, checkpoints=[0, 1, 2, 3, 9]),
-                "checkpoint step 9 in {run}/checkpoints is damaged (step_000009 does not exist); step 3 is intact"),
+    "no step": (
+        lambda m: _edit(m, checkpoints=[0, 1, 2, 3, 9]),
+        "checkpoint step 9 in {run}/checkpoints is damaged (step_000009 does not exist); step 3 is intact",
+    ),
     "empty": (lambda m: _edit(m, checkpoints=[]), "has no complete checkpoint"),
 }
 
@@ -175,7 +204,9 @@ def test_old_checkpoints_unverified_but_readable(damaged, tmp_path) -> None:
     manifest = json.loads(path.read_text())
     del manifest["files"]
     path.write_text(json.dumps(manifest))
-    result = hypoflow("run", "--steps", "4", "--restart", str(damaged), "--out", str(tmp_path / "more"), "--json")
+    result = hypoflow(
+        "run", "--steps", "4", "--restart", str(damaged), "--out", str(tmp_path / "more"), "--json"
+    )
     assert result.returncode == 0, result.stderr
     assert json.loads(result.stdout)["steps"] == 4
     (damaged / "checkpoints" / "step_000003" / "state.bp" / "data.0").unlink()
@@ -224,7 +255,9 @@ def read_series(path: Path) -> list[dict]:
         for name in io.AvailableVariables():
             var = io.InquireVariable(name)
             dtype = types[var.Type()]
-            if var.ShapeID() == b.ShapeID.LocalArray or (var.SingleValue() and var.ShapeID() == b.ShapeID.GlobalArray):
+            if var.ShapeID() == b.ShapeID.LocalArray or (
+                var.SingleValue() and var.ShapeID() == b.ShapeID.GlobalArray
+            ):
                 parts = []
                 for i, info in enumerate(reader.BlocksInfo(name, reader.CurrentStep())):
                     var.SetBlockSelection(i)
@@ -255,8 +288,13 @@ def assert_same_series(a: Path, b: Path) -> None:
     for x, y in zip(first[1:], second[1:]):
         assert x.keys() == y.keys()
         for name in x:
-            np.testing.assert_allclose(np.asarray(y[name]), np.asarray(x[name]), rtol=1e-12, atol=1e-15,
-                                       err_msg=f"{b}: step {x['step']}, {name}")
+            np.testing.assert_allclose(
+                np.asarray(y[name]),
+                np.asarray(x[name]),
+                rtol=1e-12,
+                atol=1e-15,
+                err_msg=f"{b}: step {x['step']}, {name}",
+            )
 
 
 @pytest.mark.parametrize("frame", ["paper", "lagrangian"])
@@ -266,10 +304,20 @@ def test_series_after_restart_equal_uninterrupted(tmp_path, frame) -> None:
     frame the geometry of every step is that of the step."""
     p = CaseParameters(h=0.2, l_over_b=0.05)
     controls = lambda steps: RunControls(steps=steps, frame=frame, checkpoint_every=2)  # noqa: E731
-    for name, steps, restart in (("whole", 4, None), ("half", 2, None), ("other", 4, "half"),
-                                 ("half", 4, "half")):
-        result = run(p, controls(steps), tmp_path / name, restart=None if restart is None else tmp_path / restart,
-                     progress=False, overwrite=name == restart)
+    for name, steps, restart in (
+        ("whole", 4, None),
+        ("half", 2, None),
+        ("other", 4, "half"),
+        ("half", 4, "half"),
+    ):
+        result = run(
+            p,
+            controls(steps),
+            tmp_path / name,
+            restart=None if restart is None else tmp_path / restart,
+            progress=False,
+            overwrite=name == restart,
+        )
         result.driver.destroy()
     # in place: a run directory whose series went beyond its newest checkpoint (steps 0..4,
     # checkpoint 2), as a run that failed after step 4 leaves it
@@ -285,7 +333,9 @@ def test_series_after_restart_equal_uninterrupted(tmp_path, frame) -> None:
     assert [s["step"] for s in whole[1:]] == [[0.0], [1.0], [2.0], [3.0], [4.0]]
     for name in ("half", "other", "failed"):
         assert sorted(f.name for f in (tmp_path / name).iterdir() if f.suffix == ".bp") == [
-            "displacement.bp", "state.bp"]
+            "displacement.bp",
+            "state.bp",
+        ]
         for series in ("displacement.bp", "state.bp"):
             assert_same_series(tmp_path / "whole" / series, tmp_path / name / series)
     geometry = [np.asarray(s["geometry"]) for s in whole[1:]]
@@ -300,22 +350,37 @@ def test_damaged_earlier_series_is_a_warning_not_a_hang(damaged, tmp_path) -> No
     """A truncated displacement.bp of the run restarted from: the new series starts at the
     checkpoint (one warning line); state.bp, intact, is complete."""
     truncate(damaged / "displacement.bp" / "data.0")
-    result = hypoflow("run", "--steps", "4", "--restart", str(damaged), "--out", str(tmp_path / "more"), "--json")
+    result = hypoflow(
+        "run", "--steps", "4", "--restart", str(damaged), "--out", str(tmp_path / "more"), "--json"
+    )
     assert result.returncode == 0, result.stderr
     (line,) = result.stderr.splitlines()
-    assert line.startswith("hypoflow: warning: the earlier series") and "data.0 has 1024 bytes" in line
+    assert (
+        line.startswith("hypoflow: warning: the earlier series") and "data.0 has 1024 bytes" in line
+    )
     assert "holds steps 3 on only" in line
     assert series_steps(tmp_path / "more" / "displacement.bp") == [3.0, 4.0]
     assert series_steps(tmp_path / "more" / "state.bp") == [0.0, 1.0, 2.0, 3.0, 4.0]
-    assert not [f for f in (tmp_path / "more").iterdir() if ".segment" in f.name or ".merging" in f.name]
+    assert not [
+        f for f in (tmp_path / "more").iterdir() if ".segment" in f.name or ".merging" in f.name
+    ]
 
 
 @pytest.mark.mpi
 def test_series_after_restart_on_two_ranks(three_steps, tmp_path) -> None:
     """A serial run continued under mpirun -n 2: the series has every step, the earlier ones as
     written (one block), the new one in two blocks."""
-    result = hypoflow("run", "--steps", "4", "--restart", str(three_steps), "--out", str(tmp_path / "more"),
-                      "--json", mpi=2)
+    result = hypoflow(
+        "run",
+        "--steps",
+        "4",
+        "--restart",
+        str(three_steps),
+        "--out",
+        str(tmp_path / "more"),
+        "--json",
+        mpi=2,
+    )
     assert result.returncode == 0, result.stderr
     for name in ("displacement.bp", "state.bp"):
         earlier, merged = read_series(three_steps / name), read_series(tmp_path / "more" / name)
@@ -328,8 +393,18 @@ def test_restart_step_flag(damaged, tmp_path) -> None:
     """``hypoflow run --restart OUT --restart-step 2`` past a damaged step 3."""
     truncate(damaged / "checkpoints" / "step_000003" / "state.bp" / "data.0")
     more = tmp_path / "more"
-    result = hypoflow("run", "--steps", "4", "--restart", str(damaged), "--restart-step", "2", "--out", str(more),
-                      "--json")
+    result = hypoflow(
+        "run",
+        "--steps",
+        "4",
+        "--restart",
+        str(damaged),
+        "--restart-step",
+        "2",
+        "--out",
+        str(more),
+        "--json",
+    )
     assert result.returncode == 0, result.stderr
     assert json.loads(result.stdout)["steps"] == 4
     assert json.loads((more / "checkpoints" / "manifest.json").read_text())["checkpoints"] == [2, 4]
@@ -347,10 +422,10 @@ def test_series_after_a_killed_restart(tmp_path, monkeypatch) -> None:
     half.driver.destroy()
     out, partial = tmp_path / "run", tmp_path / "run.partial"
     (tmp_path / "half").rename(partial)
-    import hypoflow.series
+    import hypoflow.output.series
 
     with monkeypatch.context() as m:  # killed: steps 2..5 stay in the segment, unmerged
-        m.setattr(hypoflow.series.TimeSeries, "_merge", lambda self, name: None)
+        m.setattr(hypoflow.output.series.TimeSeries, "_merge", lambda self, name: None)
         killed = run(p, controls(5), out, restart=partial, progress=False)
         killed.driver.destroy()
     out.rename(partial)
@@ -363,4 +438,7 @@ def test_series_after_a_killed_restart(tmp_path, monkeypatch) -> None:
     again.driver.destroy()
     for series in ("displacement.bp", "state.bp"):
         assert_same_series(tmp_path / "whole" / series, out / series)
-    assert sorted(f.name for f in out.iterdir() if f.suffix == ".bp") == ["displacement.bp", "state.bp"]
+    assert sorted(f.name for f in out.iterdir() if f.suffix == ".bp") == [
+        "displacement.bp",
+        "state.bp",
+    ]

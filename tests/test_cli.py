@@ -10,15 +10,23 @@ import pytest
 from cli_run import assert_one_line_error, error_lines, hypoflow
 from run_state import sorted_final_state
 
-from hypoflow.steady import solve_steady_state
+from hypoflow.homogeneous.steady import solve_steady_state
 
 
 def test_steady_json_matches_library() -> None:
     run = hypoflow("steady", "--a-over-b", "1.1", "--sigma33-kpa", "-20", "--json")
     assert run.returncode == 0, run.stderr
     result = json.loads(run.stdout)
-    for key in ("sigma11_kpa", "sigma22_kpa", "sigma12_kpa", "sigma33_kpa", "void_ratio", "a_over_b",
-                "residual", "ellipticity_min_det"):
+    for key in (
+        "sigma11_kpa",
+        "sigma22_kpa",
+        "sigma12_kpa",
+        "sigma33_kpa",
+        "void_ratio",
+        "a_over_b",
+        "residual",
+        "ellipticity_min_det",
+    ):
         assert key in result
     library = solve_steady_state(1.1, -0.020).as_dict()
     assert result["sigma12_kpa"] == pytest.approx(library["sigma12_kpa"], rel=1e-12)
@@ -32,9 +40,21 @@ def test_steady_integrate_from_reaches_state() -> None:
     assert json.loads(run.stdout)["integrated_distance"] < 1e-8
 
 
-SOLVE_KEYS = ("reduction_coefficient", "lag_deg_per_cycle", "omega", "d", "perimeter", "newton_iterations",
-              "converged", "steadiness_max", "steadiness_median", "ellipticity_lost_fraction", "dofs", "ranks",
-              "wall_s")
+SOLVE_KEYS = (
+    "reduction_coefficient",
+    "lag_deg_per_cycle",
+    "omega",
+    "d",
+    "perimeter",
+    "newton_iterations",
+    "converged",
+    "steadiness_max",
+    "steadiness_median",
+    "ellipticity_lost_fraction",
+    "dofs",
+    "ranks",
+    "wall_s",
+)
 
 
 def test_solve_json_and_files(tmp_path) -> None:
@@ -47,18 +67,38 @@ def test_solve_json_and_files(tmp_path) -> None:
     assert result["converged"] and result["ranks"] == 1
     # k = ω P / (2π d), lag = 360 (1 − k)
     assert result["reduction_coefficient"] == pytest.approx(
-        result["omega"] * result["perimeter"] / (2 * 3.141592653589793 * result["d"]), rel=1e-12)
-    assert result["lag_deg_per_cycle"] == pytest.approx(360 * (1 - result["reduction_coefficient"]), rel=1e-12)
+        result["omega"] * result["perimeter"] / (2 * 3.141592653589793 * result["d"]), rel=1e-12
+    )
+    assert result["lag_deg_per_cycle"] == pytest.approx(
+        360 * (1 - result["reduction_coefficient"]), rel=1e-12
+    )
     assert 0.0 <= result["ellipticity_lost_fraction"] <= 1.0
-    assert {p.name for p in out.iterdir()} >= {"du.bp", "dsigma.bp", "ellipticity.xdmf", "alignment.xdmf", "du.png", "summary.json"}
+    assert {p.name for p in out.iterdir()} >= {
+        "du.bp",
+        "dsigma.bp",
+        "ellipticity.xdmf",
+        "alignment.xdmf",
+        "du.png",
+        "summary.json",
+    }
     assert json.loads((out / "summary.json").read_text())["omega"] == result["omega"]
     assert not (tmp_path / "case_a.partial").exists()
 
 
 def test_solve_newton_failure_one_line_no_files(tmp_path) -> None:
     """Two Newton iterations are not enough: one line naming the residual history, nothing written."""
-    run = hypoflow("solve", "--h", "0.15", "--h-core", "0.04", "-hypoflow_snes_max_it", "2", "--out",
-                   str(tmp_path / "out"), cwd=tmp_path)
+    run = hypoflow(
+        "solve",
+        "--h",
+        "0.15",
+        "--h-core",
+        "0.04",
+        "-hypoflow_snes_max_it",
+        "2",
+        "--out",
+        str(tmp_path / "out"),
+        cwd=tmp_path,
+    )
     assert_one_line_error(run, "Newton did not converge")
     assert list(tmp_path.iterdir()) == []
 
@@ -69,7 +109,9 @@ def test_solve_local_law_warns(tmp_path) -> None:
     assert run.returncode == 0, run.stderr
     result = json.loads(run.stdout)
     (line,) = run.stderr.splitlines()
-    assert line.startswith("hypoflow solve: warning: the local law") and "depends on the mesh" in line
+    assert (
+        line.startswith("hypoflow solve: warning: the local law") and "depends on the mesh" in line
+    )
     assert f"{100 * result['ellipticity_lost_fraction']:.1f} %" in line
 
 
@@ -90,8 +132,8 @@ def test_version() -> None:
 
 
 def test_cli_cell_cap_is_the_library_default() -> None:
-    from hypoflow.case import DEFAULT_MAX_CELLS
-    from hypoflow.cli import CASE_DEFAULTS
+    from hypoflow.cli.main import CASE_DEFAULTS
+    from hypoflow.fe.case import DEFAULT_MAX_CELLS
 
     assert CASE_DEFAULTS["max_cells"] == DEFAULT_MAX_CELLS
 
@@ -109,45 +151,97 @@ RUN_CASE = ["--h", "0.2"]  # case A, the nonlocal medium (run's default l/b = 0.
 
 def test_run_json_files_and_restart(tmp_path) -> None:
     out = tmp_path / "run"
-    first = hypoflow("run", *RUN_CASE, "--steps", "2", "--checkpoint-every", "1", "--out", str(out), "--json")
+    first = hypoflow(
+        "run", *RUN_CASE, "--steps", "2", "--checkpoint-every", "1", "--out", str(out), "--json"
+    )
     assert first.returncode == 0, first.stderr
     assert first.stderr == ""  # no progress bar with --json
     result = json.loads(first.stdout)
     for key in (*SOLVE_KEYS, "steps", "steadiness_history", "frame", "stopped"):
         assert key in result, key
-    assert result["steps"] == 2 and len(result["steadiness_history"]) == 2 and result["l_over_b"] == 0.05
-    assert {p.name for p in out.iterdir()} == {".hypoflow-result", "checkpoints", "displacement.bp", "state.bp",
-                                               "steps.csv", "steps.json", "steadiness.png", "summary.json",
-                                               "void_ratio.png", "trace_sigma.png", "core_angle.png"}
-    assert json.loads((out / "checkpoints" / "manifest.json").read_text())["checkpoints"] == [0, 1, 2]
+    assert (
+        result["steps"] == 2
+        and len(result["steadiness_history"]) == 2
+        and result["l_over_b"] == 0.05
+    )
+    assert {p.name for p in out.iterdir()} == {
+        ".hypoflow-result",
+        "checkpoints",
+        "displacement.bp",
+        "state.bp",
+        "steps.csv",
+        "steps.json",
+        "steadiness.png",
+        "summary.json",
+        "void_ratio.png",
+        "trace_sigma.png",
+        "core_angle.png",
+    }
+    assert json.loads((out / "checkpoints" / "manifest.json").read_text())["checkpoints"] == [
+        0,
+        1,
+        2,
+    ]
     assert len((out / "steps.csv").read_text().splitlines()) == 3
     # --steps is the total: the restart does steps 3 and 4, into the same directory
-    more = hypoflow("run", "--steps", "4", "--restart", str(out), "--out", str(out), "--overwrite", "--json")
+    more = hypoflow(
+        "run", "--steps", "4", "--restart", str(out), "--out", str(out), "--overwrite", "--json"
+    )
     assert more.returncode == 0, more.stderr
     continued = json.loads(more.stdout)
-    assert continued["steps"] == 4 and continued["steadiness_history"][:2] == result["steadiness_history"]
+    assert (
+        continued["steps"] == 4
+        and continued["steadiness_history"][:2] == result["steadiness_history"]
+    )
     assert json.loads((out / "checkpoints" / "manifest.json").read_text())["checkpoints"] == [2, 4]
 
 
 def test_run_stops_when_steady(tmp_path) -> None:
-    run = hypoflow("run", "--r-over-b", "none", "--loading", "kepler", "--h", "0.25", "--steps", "5",
-                   "--steady-tol", "1e-4", "--out", str(tmp_path / "kepler"), "--json")
+    run = hypoflow(
+        "run",
+        "--r-over-b",
+        "none",
+        "--loading",
+        "kepler",
+        "--h",
+        "0.25",
+        "--steps",
+        "5",
+        "--steady-tol",
+        "1e-4",
+        "--out",
+        str(tmp_path / "kepler"),
+        "--json",
+    )
     assert run.returncode == 0, run.stderr
     result = json.loads(run.stdout)
     assert result["stopped"] == "steady" and result["steps"] == 1
     # no core: no ω, k, lag or core angle (not the 0 and 360° they would compute to)
-    assert all(result[key] is None for key in ("omega", "reduction_coefficient", "lag_deg_per_cycle", "core",
-                                               "core_angle_relative_deg", "reduction_coefficient_history"))
+    assert all(
+        result[key] is None
+        for key in (
+            "omega",
+            "reduction_coefficient",
+            "lag_deg_per_cycle",
+            "core",
+            "core_angle_relative_deg",
+            "reduction_coefficient_history",
+        )
+    )
 
 
 def test_run_restart_must_match_checkpoint(tmp_path) -> None:
     out = tmp_path / "a"
     assert hypoflow("run", *RUN_CASE, "--steps", "1", "--out", str(out), "--json").returncode == 0
-    for args, name in ((["--steps", "3", "--a-over-b", "1.3"], "--a-over-b = 1.3 differs"),
-                       (["--steps", "3", "--frame", "lagrangian"], "frame = 'lagrangian' differs"),
-                       (["--steps", "1"], "steps must be > 1")):
+    for args, name in (
+        (["--steps", "3", "--a-over-b", "1.3"], "--a-over-b = 1.3 differs"),
+        (["--steps", "3", "--frame", "lagrangian"], "frame = 'lagrangian' differs"),
+        (["--steps", "1"], "steps must be > 1"),
+    ):
         run = hypoflow("run", *args, "--restart", str(out), "--out", str(tmp_path / "b"))
-        assert run.returncode == 2 and len(run.stderr.splitlines()) == 1 and name in run.stderr, run.stderr
+        assert run.returncode == 2 and len(run.stderr.splitlines()) == 1 and name in run.stderr, (
+            run.stderr
+        )
         assert not (tmp_path / "b").exists() and not (tmp_path / "b.partial").exists()
 
 
@@ -157,7 +251,10 @@ def test_run_inadmissible_state_keeps_checkpoint(tmp_path) -> None:
     run = hypoflow("run", *RUN_CASE, "--d", "0.05", "--steps", "3", "--out", str(out))
     assert run.returncode == 2
     (line,) = run.stderr.splitlines()[-1:]
-    assert "step 1: the state left the admissible range: tr sigma = +" in line and "(x1, x2) = (" in line
+    assert (
+        "step 1: the state left the admissible range: tr sigma = +" in line
+        and "(x1, x2) = (" in line
+    )
     assert "last good checkpoint: step 0" in line and "Traceback" not in run.stderr
     x1, x2 = (float(v) for v in line.split("(x1, x2) = (")[1].split(")")[0].split(","))
     assert math.hypot(x1, x2) < 0.3  # beside the core (r = 0.21)
@@ -173,20 +270,53 @@ def test_run_newton_failure_keeps_checkpoint(tmp_path) -> None:
     """The local law (l/b = 0): the second step's Newton does not converge; step 1 is kept and is
     the state a one-step run reaches."""
     out = tmp_path / "run"
-    run = hypoflow("run", *RUN_CASE, "--l-over-b", "0", "--steps", "3", "--checkpoint-every", "1", "--out", str(out))
+    run = hypoflow(
+        "run",
+        *RUN_CASE,
+        "--l-over-b",
+        "0",
+        "--steps",
+        "3",
+        "--checkpoint-every",
+        "1",
+        "--out",
+        str(out),
+    )
     assert run.returncode == 2
     line = run.stderr.splitlines()[-1]
     assert "step 2: Newton did not converge" in line and "last good checkpoint: step 1" in line
     assert not out.exists()
-    one = hypoflow("run", *RUN_CASE, "--l-over-b", "0", "--steps", "1", "--out", str(tmp_path / "one"), "--json")
+    one = hypoflow(
+        "run",
+        *RUN_CASE,
+        "--l-over-b",
+        "0",
+        "--steps",
+        "1",
+        "--out",
+        str(tmp_path / "one"),
+        "--json",
+    )
     assert one.returncode == 0, one.stderr
-    assert np.array_equal(sorted_final_state(tmp_path / "run.partial"), sorted_final_state(tmp_path / "one"))
+    assert np.array_equal(
+        sorted_final_state(tmp_path / "run.partial"), sorted_final_state(tmp_path / "one")
+    )
 
 
 @pytest.mark.mpi
 def test_run_error_under_mpi_is_one_line(tmp_path) -> None:
-    run = hypoflow("run", *RUN_CASE, "--d", "0.05", "--steps", "2", "--out", str(tmp_path / "run"), mpi=2,
-                   timeout=300)
+    run = hypoflow(
+        "run",
+        *RUN_CASE,
+        "--d",
+        "0.05",
+        "--steps",
+        "2",
+        "--out",
+        str(tmp_path / "run"),
+        mpi=2,
+        timeout=300,
+    )
     assert run.returncode != 0
     errors = error_lines(run)
     assert len(errors) == 1 and errors[0].startswith("hypoflow run: error: step 1")
@@ -196,12 +326,16 @@ def test_json_is_one_strict_document_whatever_petsc_prints() -> None:
     """A PETSc monitor writes to stdout; with --json it goes to stderr and stdout parses."""
     run = hypoflow("solve", "--medium", "viscous", "--h", "0.3", "--json", "-hypoflow_snes_monitor")
     assert run.returncode == 0, run.stderr
-    result = json.loads(run.stdout, parse_constant=lambda name: pytest.fail(f"non-strict JSON: {name}"))
+    result = json.loads(
+        run.stdout, parse_constant=lambda name: pytest.fail(f"non-strict JSON: {name}")
+    )
     assert result["converged"] and "SNES Function norm" in run.stderr
 
 
 def test_strict_json_writes_null_for_non_finite_numbers() -> None:
-    from hypoflow import strictjson
+    from hypoflow.support import strictjson
 
-    text = strictjson.dumps({"k": float("nan"), "rows": [np.float64(1.5), float("inf")], "n": np.int64(3)})
+    text = strictjson.dumps(
+        {"k": float("nan"), "rows": [np.float64(1.5), float("inf")], "n": np.int64(3)}
+    )
     assert json.loads(text) == {"k": None, "rows": [1.5, None], "n": 3}

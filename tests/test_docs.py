@@ -15,7 +15,11 @@ PAGES = [TOP / "README.md", *sorted((TOP / "docs").glob("*.md")), TOP / "meshes"
 @pytest.mark.parametrize("page", PAGES, ids=[str(p.relative_to(TOP)) for p in PAGES])
 def test_no_control_characters(page: Path) -> None:
     text = page.read_text(encoding="utf-8")
-    bad = [(n, line) for n, line in enumerate(text.split("\n"), 1) if re.search(r"[\x00-\x08\x0b-\x1f\x7f]", line)]
+    bad = [
+        (n, line)
+        for n, line in enumerate(text.split("\n"), 1)
+        if re.search(r"[\x00-\x08\x0b-\x1f\x7f]", line)
+    ]
     assert not bad, bad[:3]
 
 

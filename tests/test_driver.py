@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 from cli_run import two_ranks
 from mpi4py import MPI
-
-from hypoflow.case import CaseParameters, solve_case
-from hypoflow.driver import LoadStepDriver, RunControls
-from hypoflow.errors import InputError
-from hypoflow.geometry import build_mesh
-from hypoflow.run import run
 from run_state import sorted_final_state
+
+from hypoflow.evolution.driver import LoadStepDriver, RunControls
+from hypoflow.fe.case import CaseParameters, solve_case
+from hypoflow.fe.geometry import build_mesh
+from hypoflow.studies.run import run
+from hypoflow.support.errors import InputError
 
 KEPLER = CaseParameters(a_over_b=1.1, r_over_b=None, h=0.25, loading="kepler", newton_rtol=1e-13)
 
@@ -38,7 +38,9 @@ def test_homogeneous_kepler_flow_stays_steady(frame) -> None:
     driver = driver_for(KEPLER, frame)
     sigma0 = driver.state.sigma.x.array.copy()
     e0 = driver.state.void_ratio.x.array.copy()
-    outer_before = driver.mesh.geometry.x[driver.motion._outer, :2].copy() if driver.motion else None
+    outer_before = (
+        driver.mesh.geometry.x[driver.motion._outer, :2].copy() if driver.motion else None
+    )
     for _ in range(20):
         record = driver.step()
     sigma33 = abs(KEPLER.sigma33_kpa) * 1e-3
@@ -50,8 +52,10 @@ def test_homogeneous_kepler_flow_stays_steady(frame) -> None:
         # point's parametric angle by exactly atan(d/b) per step
         g = KEPLER.geometry()
         after = driver.mesh.geometry.x[driver.motion._outer, :2]
-        turned = np.angle((after[:, 0] / g.a + 1j * after[:, 1] / g.b)
-                          / (outer_before[:, 0] / g.a + 1j * outer_before[:, 1] / g.b))
+        turned = np.angle(
+            (after[:, 0] / g.a + 1j * after[:, 1] / g.b)
+            / (outer_before[:, 0] / g.a + 1j * outer_before[:, 1] / g.b)
+        )
         assert np.allclose(turned, 20 * math.atan(KEPLER.d / g.b), atol=1e-12)
         assert np.allclose((after[:, 0] / g.a) ** 2 + (after[:, 1] / g.b) ** 2, 1.0, atol=1e-14)
     driver.destroy()
@@ -64,7 +68,9 @@ def test_first_step_is_the_single_solve() -> None:
     driver = driver_for(p, "paper")
     record = driver.step()
     single = solve_case(p)
-    assert record.reduction_coefficient == pytest.approx(single.summary["reduction_coefficient"], rel=1e-10)
+    assert record.reduction_coefficient == pytest.approx(
+        single.summary["reduction_coefficient"], rel=1e-10
+    )
     assert record.newton_iterations == single.summary["newton_iterations"]
     assert record.steadiness_max == pytest.approx(single.summary["steadiness_max"], rel=1e-8)
     single.problem.destroy()
@@ -85,7 +91,9 @@ def test_plane_stress_holds_at_every_point(l_over_b, steps) -> None:
         assert record.sigma33_drift <= 1e-8
     values = driver.state.sigma.x.array.reshape(-1, 4)[:, 3]
     assert np.abs(values - sigma33).max() <= 1e-8 * abs(sigma33)
-    assert np.abs(driver.state.void_ratio.x.array - e0).max() > 1e-4  # the medium dilates near the core
+    assert (
+        np.abs(driver.state.void_ratio.x.array - e0).max() > 1e-4
+    )  # the medium dilates near the core
     driver.destroy()
 
 
@@ -95,7 +103,9 @@ def test_forms_are_compiled_once(monkeypatch) -> None:
     driver.step()
     calls = []
     original = dolfinx.jit.ffcx_jit
-    monkeypatch.setattr(dolfinx.jit, "ffcx_jit", lambda *a, **k: calls.append(1) or original(*a, **k))
+    monkeypatch.setattr(
+        dolfinx.jit, "ffcx_jit", lambda *a, **k: calls.append(1) or original(*a, **k)
+    )
     for _ in range(2):
         driver.step()
     assert calls == []
@@ -125,21 +135,37 @@ def test_viscous_liquid_runs_and_repeats() -> None:
 
 def read_log(out: Path) -> list[dict]:
     """The step log without the timings."""
-    return [{k: v for k, v in r.items() if k != "wall_s"} for r in json.loads((out / "steps.json").read_text())]
+    return [
+        {k: v for k, v in r.items() if k != "wall_s"}
+        for r in json.loads((out / "steps.json").read_text())
+    ]
 
 
 def test_restart_reproduces_uninterrupted_run(tmp_path) -> None:
     """4 steps at once = 2 steps, restart, 2 more: bit for bit in serial, in both frames."""
     p = CaseParameters(h=0.2, l_over_b=0.05)
     for frame in ("paper", "lagrangian"):
-        whole = run(p, RunControls(steps=4, frame=frame, checkpoint_every=2), tmp_path / f"whole_{frame}",
-                    progress=False)
+        whole = run(
+            p,
+            RunControls(steps=4, frame=frame, checkpoint_every=2),
+            tmp_path / f"whole_{frame}",
+            progress=False,
+        )
         whole.driver.destroy()
-        half = run(p, RunControls(steps=2, frame=frame, checkpoint_every=2), tmp_path / f"half_{frame}",
-                   progress=False)
+        half = run(
+            p,
+            RunControls(steps=2, frame=frame, checkpoint_every=2),
+            tmp_path / f"half_{frame}",
+            progress=False,
+        )
         half.driver.destroy()
-        rest = run(p, RunControls(steps=4, frame=frame, checkpoint_every=2), tmp_path / f"rest_{frame}",
-                   restart=tmp_path / f"half_{frame}", progress=False)
+        rest = run(
+            p,
+            RunControls(steps=4, frame=frame, checkpoint_every=2),
+            tmp_path / f"rest_{frame}",
+            restart=tmp_path / f"half_{frame}",
+            progress=False,
+        )
         rest.driver.destroy()
         assert read_log(tmp_path / f"rest_{frame}") == read_log(tmp_path / f"whole_{frame}")
         a = sorted_final_state(tmp_path / f"whole_{frame}")
@@ -161,14 +187,23 @@ def test_restart_under_two_ranks(tmp_path) -> None:
 
 def read_log_k(tmp_path: Path, frame: str) -> list[float]:
     p = CaseParameters(h=0.2, l_over_b=0.05)
-    result = run(p, RunControls(steps=4, frame=frame, checkpoint_every=2), tmp_path / "serial", progress=False)
+    result = run(
+        p,
+        RunControls(steps=4, frame=frame, checkpoint_every=2),
+        tmp_path / "serial",
+        progress=False,
+    )
     result.driver.destroy()
     return [r["reduction_coefficient"] for r in result.records]
 
 
 def test_run_controls_checked() -> None:
-    for kwargs, name in (({"steps": 0}, "steps"), ({"frame": "eulerian"}, "frame"),
-                         ({"checkpoint_every": 0}, "checkpoint_every"), ({"steady_tol": -1.0}, "steady_tol")):
+    for kwargs, name in (
+        ({"steps": 0}, "steps"),
+        ({"frame": "eulerian"}, "frame"),
+        ({"checkpoint_every": 0}, "checkpoint_every"),
+        ({"steady_tol": -1.0}, "steady_tol"),
+    ):
         with pytest.raises(InputError, match=name):
             RunControls(**kwargs)
 
@@ -178,7 +213,10 @@ def lu_factorisations() -> tuple[int, int]:
     from petsc4py import PETSc
 
     PETSc.Log.begin()  # idempotent; counts from the first call on
-    return tuple(PETSc.Log.Event(name).getPerfInfo()["count"] for name in ("MatLUFactorNum", "MatLUFactorSym"))
+    return tuple(
+        PETSc.Log.Event(name).getPerfInfo()["count"]
+        for name in ("MatLUFactorNum", "MatLUFactorSym")
+    )
 
 
 def test_reuse_scheme_is_the_fresh_one_at_fewer_factorisations() -> None:
@@ -199,11 +237,21 @@ def test_reuse_scheme_is_the_fresh_one_at_fewer_factorisations() -> None:
         for _ in range(4):
             numeric_before = lu_factorisations()[0]
             record = driver.step()
-            steps.append((record.reduction_coefficient, record.newton_iterations, lu_factorisations()[0] - numeric_before,
-                          driver.last.newton.cold))
-        runs[scheme] = dict(steps=steps, symbolic=lu_factorisations()[1] - symbolic_before,
-                            sigma=driver.state.sigma.x.array.copy(), e=driver.state.void_ratio.x.array.copy(),
-                            u=driver.u.x.array.copy())
+            steps.append(
+                (
+                    record.reduction_coefficient,
+                    record.newton_iterations,
+                    lu_factorisations()[0] - numeric_before,
+                    driver.last.newton.cold,
+                )
+            )
+        runs[scheme] = dict(
+            steps=steps,
+            symbolic=lu_factorisations()[1] - symbolic_before,
+            sigma=driver.state.sigma.x.array.copy(),
+            e=driver.state.void_ratio.x.array.copy(),
+            u=driver.u.x.array.copy(),
+        )
         driver.destroy()
     fresh, reuse = runs["fresh"], runs["reuse"]
     # the same steps: k, and the state the steps leave
@@ -222,7 +270,9 @@ def test_reuse_scheme_is_the_fresh_one_at_fewer_factorisations() -> None:
     assert cold and numeric == its == fresh["steps"][0][1]
     warm = reuse["steps"][1:]
     assert not any(cold for *_, cold in warm)
-    assert all(its <= fresh_its for (_, its, *_), (_, fresh_its, *_) in zip(warm, fresh["steps"][1:]))
+    assert all(
+        its <= fresh_its for (_, its, *_), (_, fresh_its, *_) in zip(warm, fresh["steps"][1:])
+    )
     assert sum(numeric for _, _, numeric, _ in warm) <= len(warm)
     assert sum(numeric for _, _, numeric, _ in fresh["steps"][1:]) >= 3 * len(warm)
 
@@ -241,6 +291,8 @@ def test_failed_warm_start_is_redone_from_zero() -> None:
 
 
 def test_newton_scheme_checked() -> None:
-    with pytest.raises(InputError, match=r"newton_scheme must be one of reuse, fresh \(got 'lagged'\)") as error:
+    with pytest.raises(
+        InputError, match=r"newton_scheme must be one of reuse, fresh \(got 'lagged'\)"
+    ) as error:
         CaseParameters(newton_scheme="lagged")
     assert error.value.parameter == "newton_scheme"

@@ -1,4 +1,4 @@
-"""Element tests (hypoflow/element.py, `hypoflow element`): properties of the laws and of the driver,
+"""Element tests (hypoflow/homogeneous/element.py, `hypoflow element`): properties of the laws and of the driver,
 not curves.  The numbers quoted are those measured when the tests were written (docs/element_tests.md)."""
 
 from __future__ import annotations
@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 from cli_run import assert_one_line_error, hypoflow, listing
 
-from hypoflow.algebra import NUMPY
-from hypoflow.element import NEWTON_TOL, element_test
-from hypoflow.element_figures import CYCLIC_FIGURE, FIGURES
-from hypoflow.errors import InputError
+from hypoflow.homogeneous.element import NEWTON_TOL, element_test
 from hypoflow.laws import load_intergranular, load_law, material_names
+from hypoflow.laws.algebra import NUMPY
+from hypoflow.output.element_figures import CYCLIC_FIGURE, FIGURES
+from hypoflow.support.errors import InputError
 
 SIGMA0 = -0.1  # MPa
 STRESSES = ("sig11_kpa", "sig22_kpa", "sig33_kpa", "sig12_kpa")
@@ -32,8 +32,13 @@ def _stresses(result) -> np.ndarray:
 
 def _matsuoka_nakai(row: dict) -> float:
     """``I1 I2 / I3`` of the principal stresses (compressive positive)."""
-    sigma = np.array([[row["sig11_kpa"], row["sig12_kpa"], 0], [row["sig12_kpa"], row["sig22_kpa"], 0],
-                      [0, 0, row["sig33_kpa"]]])
+    sigma = np.array(
+        [
+            [row["sig11_kpa"], row["sig12_kpa"], 0],
+            [row["sig12_kpa"], row["sig22_kpa"], 0],
+            [0, 0, row["sig33_kpa"]],
+        ]
+    )
     s = -np.linalg.eigvalsh(sigma)
     return s.sum() * (s[0] * s[1] + s[1] * s[2] + s[0] * s[2]) / s.prod()
 
@@ -50,8 +55,11 @@ def test_triaxial_reaches_the_critical_state(karlsruhe, e0: float) -> None:
     density = r.column("e") / r.column("e_c") - 1
     assert abs(ratio[-1]) < 1e-3 and abs(density[-1]) < 1e-3, (ratio[-1], density[-1])
     # approached, not crossed by chance: from the side of its start, and closer than halfway
-    assert np.sign(density[-1]) == np.sign(density[0]) == (1 if e0 > karlsruhe.reference_void_ratio(3 * SIGMA0)
-                                                             else -1)
+    assert (
+        np.sign(density[-1])
+        == np.sign(density[0])
+        == (1 if e0 > karlsruhe.reference_void_ratio(3 * SIGMA0) else -1)
+    )
     assert abs(density[-1]) < abs(density[6]) / 5 and abs(ratio[-1]) < abs(ratio[6])
 
 
@@ -99,8 +107,13 @@ def test_isochoric_shear_keeps_volume_and_tends_to_the_critical_state(karlsruhe)
     last, before = r.rows[-1], r.rows[-2]
     assert _matsuoka_nakai(last) / target == pytest.approx(1.0, abs=1e-4)
     assert last["e"] / last["e_c"] == pytest.approx(1.0, abs=1e-3)
-    assert np.max(np.abs(_stresses(r)[-1] - _stresses(r)[-2])) < 1e-3 * last["p_kpa"], (last, before)
-    assert last["p_kpa"] > 5 * abs(SIGMA0) * 1e3  # dense: the pressure had to rise, it did not start there
+    assert np.max(np.abs(_stresses(r)[-1] - _stresses(r)[-2])) < 1e-3 * last["p_kpa"], (
+        last,
+        before,
+    )
+    assert (
+        last["p_kpa"] > 5 * abs(SIGMA0) * 1e3
+    )  # dense: the pressure had to rise, it did not start there
 
 
 def test_oedometer_lateral_strains_are_zero(karlsruhe) -> None:
@@ -139,7 +152,10 @@ def test_tolerance_controls_the_steps_and_the_error(karlsruhe) -> None:
     """Halving tol changes the table by less than a few tol (measured at tol 1e-6, ε11 = −0.3: 1.7e-6
     of the largest stress, 7e-7 in e: the global error of some 90 steps each within rtol), and
     takes more steps; a loose tol changes it by much more."""
-    runs = {tol: element_test(karlsruhe, "triaxial", 0.6, SIGMA0, 0.3, tol=tol) for tol in (1e-6, 5e-7, 1e-3)}
+    runs = {
+        tol: element_test(karlsruhe, "triaxial", 0.6, SIGMA0, 0.3, tol=tol)
+        for tol in (1e-6, 5e-7, 1e-3)
+    }
     base, half, loose = runs[1e-6], runs[5e-7], runs[1e-3]
     scale = np.max(np.abs(_stresses(base)))
     assert np.max(np.abs(_stresses(half) - _stresses(base))) / scale < 3e-6
@@ -156,7 +172,9 @@ def test_khw_law_runs_through_the_same_driver(test: str) -> None:
     r = element_test(law, test, 0.7, SIGMA0, strain, samples=11)
     table = np.array([list(row.values()) for row in r.rows])
     assert np.all(np.isfinite(table)) and "e_c" not in r.rows[0]
-    assert r.column("p_kpa")[-1] > abs(SIGMA0) * 1e3  # every one of these tests compresses or dilates it
+    assert (
+        r.column("p_kpa")[-1] > abs(SIGMA0) * 1e3
+    )  # every one of these tests compresses or dilates it
     if test != "isotropic":
         assert r.column("q_kpa")[-1] > 0.1 * r.column("p_kpa")[-1]
     if test == "triaxial":
@@ -167,10 +185,14 @@ def test_khw_law_runs_through_the_same_driver(test: str) -> None:
 
 def test_leaving_the_domain_names_the_strain_reached(karlsruhe) -> None:
     """Loose of e_c0 at constant volume the pressure falls to nothing (static liquefaction)."""
-    with pytest.raises(InputError, match=r"leaves the domain of vw96 \(karlsruhe\) at gamma = 0\.\d+ of the 10") as info:
+    with pytest.raises(
+        InputError, match=r"leaves the domain of vw96 \(karlsruhe\) at gamma = 0\.\d+ of the 10"
+    ) as info:
         element_test(karlsruhe, "isochoric-shear", 0.9, SIGMA0, 10.0)
     assert info.value.parameter == "strain"
-    with pytest.raises(InputError, match=r"mean stress passes 100000 kPa at -eps11 = 0\.\d+ of the 0.5"):
+    with pytest.raises(
+        InputError, match=r"mean stress passes 100000 kPa at -eps11 = 0\.\d+ of the 0.5"
+    ):
         element_test(karlsruhe, "oedometer", 0.7, SIGMA0, 0.5)
 
 
@@ -189,8 +211,11 @@ def test_cyclic_path_turns_at_the_amplitude(karlsruhe) -> None:
     gamma = 2 * r.column("eps12")
     assert len(r.rows) == 3 * 40 + 1
     turns = [0.0, X, -X, X, -X, X, -X, 0.0]
-    expected = np.interp(np.linspace(0, 12 * X, len(r.rows)), np.linspace(0, 12 * X, 13),
-                         [0.0, X, 0.0, -X, 0.0, X, 0.0, -X, 0.0, X, 0.0, -X, 0.0])
+    expected = np.interp(
+        np.linspace(0, 12 * X, len(r.rows)),
+        np.linspace(0, 12 * X, 13),
+        [0.0, X, 0.0, -X, 0.0, X, 0.0, -X, 0.0, X, 0.0, -X, 0.0],
+    )
     assert gamma == pytest.approx(expected, abs=1e-15)
     assert gamma[10::20] == pytest.approx(turns[1:-1], abs=1e-15)
     assert r.cycles == 3 and r.summary()["cycles"] == 3 and "h_norm_over_R" not in r.rows[0]
@@ -202,7 +227,9 @@ def test_small_strain_shear_stiffness_is_m_R_times_the_law(karlsruhe, igs) -> No
     MPa with: ratio 5.00003 over the first γ = 1e-7, a secant of a stress path that bends)."""
     kwargs = dict(samples=11)
     plain = element_test(karlsruhe, "isochoric-shear", 0.7, SIGMA0, 1e-6, **kwargs)
-    with_igs = element_test(karlsruhe, "isochoric-shear", 0.7, SIGMA0, 1e-6, intergranular=igs, **kwargs)
+    with_igs = element_test(
+        karlsruhe, "isochoric-shear", 0.7, SIGMA0, 1e-6, intergranular=igs, **kwargs
+    )
     G = [r.column("sig12_kpa")[1] / (2 * r.column("eps12")[1]) for r in (plain, with_igs)]
     assert G[1] / G[0] == pytest.approx(igs.m_R, rel=1e-4), G
     assert with_igs.rows[1]["h_norm_over_R"] < 1e-2  # still at the start of the elastic range
@@ -215,15 +242,18 @@ def test_monotonic_loading_from_a_mobilised_h_is_the_law(karlsruhe, igs) -> None
     isotropic test."""
     for test in ("oedometer", "isotropic"):
         plain = element_test(karlsruhe, test, 0.7, SIGMA0, 0.02, samples=11)
-        loading = element_test(karlsruhe, test, 0.7, SIGMA0, 0.02, samples=11, intergranular=igs, h0="loading")
+        loading = element_test(
+            karlsruhe, test, 0.7, SIGMA0, 0.02, samples=11, intergranular=igs, h0="loading"
+        )
         zero = element_test(karlsruhe, test, 0.7, SIGMA0, 0.02, samples=11, intergranular=igs)
         scale = np.max(np.abs(_stresses(plain)))
         assert np.max(np.abs(_stresses(loading) - _stresses(plain))) < 1e-12 * scale
         assert np.max(np.abs(_stresses(zero) - _stresses(plain))) > 0.1 * scale
         assert np.all(loading.column("h_norm_over_R") == pytest.approx(1.0, abs=1e-12))
         if test == "isotropic":  # h0 = isotropic is mobilised along −I, the direction of this test
-            consolidated = element_test(karlsruhe, test, 0.7, SIGMA0, 0.02, samples=11, intergranular=igs,
-                                        h0="isotropic")
+            consolidated = element_test(
+                karlsruhe, test, 0.7, SIGMA0, 0.02, samples=11, intergranular=igs, h0="isotropic"
+            )
             assert np.max(np.abs(_stresses(consolidated) - _stresses(plain))) < 1e-12 * scale
 
 
@@ -232,8 +262,10 @@ def test_intergranular_strain_reduces_the_ratcheting(karlsruhe, igs) -> None:
     intergranular strain p falls 46.0 kPa in the first cycle and to 10.4 kPa after three (to 0.003
     kPa after seven); with it 18.6 kPa in the first cycle (ratio 0.40) and 41.0 kPa after three
     (2.8 kPa after ten).  ρ ≤ 1 in every row (the largest 0.99898)."""
-    runs = [element_test(karlsruhe, "isochoric-shear", 0.70, SIGMA0, 1e-3, cycles=10, intergranular=g)
-            for g in (None, igs)]
+    runs = [
+        element_test(karlsruhe, "isochoric-shear", 0.70, SIGMA0, 1e-3, cycles=10, intergranular=g)
+        for g in (None, igs)
+    ]
     plain, with_igs = (r.column("p_kpa")[::40] for r in runs)
     first = (with_igs[0] - with_igs[1]) / (plain[0] - plain[1])
     assert 0 < first < 0.5, first
@@ -247,13 +279,40 @@ def test_intergranular_strain_reduces_the_ratcheting(karlsruhe, igs) -> None:
 
 def test_cli_end_to_end(tmp_path) -> None:
     out = tmp_path / "tx"
-    run = hypoflow("element", "--test", "triaxial", "--e0", "0.6", "--strain", "0.2", "--samples", "21", "--json",
-                   "--out", str(out), cwd=tmp_path, timeout=120)
+    run = hypoflow(
+        "element",
+        "--test",
+        "triaxial",
+        "--e0",
+        "0.6",
+        "--strain",
+        "0.2",
+        "--samples",
+        "21",
+        "--json",
+        "--out",
+        str(out),
+        cwd=tmp_path,
+        timeout=120,
+    )
     assert run.returncode == 0, run.stderr
     assert run.stderr == ""
     document = json.loads(run.stdout)
-    columns = ["eps11", "eps22", "eps33", "eps12", "sig11_kpa", "sig22_kpa", "sig33_kpa", "sig12_kpa", "e",
-               "p_kpa", "q_kpa", "phi_mob_deg", "e_c"]
+    columns = [
+        "eps11",
+        "eps22",
+        "eps33",
+        "eps12",
+        "sig11_kpa",
+        "sig22_kpa",
+        "sig33_kpa",
+        "sig12_kpa",
+        "e",
+        "p_kpa",
+        "q_kpa",
+        "phi_mob_deg",
+        "e_c",
+    ]
     assert set(columns) <= set(document["columns"]) and len(document["rows"]) == 21
     assert document["law"] == "vw96" and document["material"] == "karlsruhe"  # the defaults
     assert document["steps"] > 0 and document["evaluations"] >= document["steps"]
@@ -274,7 +333,10 @@ BAD_ELEMENT_INPUT = [
     (["--test", "shear"], "argument --test: invalid choice"),
     (["--strain", "0"], "--strain must be in [1e-08, 3] for the triaxial test"),
     (["--strain", "-0.1"], "--strain must be in [1e-08, 3]"),
-    (["--strain", "1e-300"], "--strain must be in [1e-08, 3]"),  # LSODA's first step would underflow
+    (
+        ["--strain", "1e-300"],
+        "--strain must be in [1e-08, 3]",
+    ),  # LSODA's first step would underflow
     (["--strain", "nan"], "--strain must be"),
     (["--sigma0-kpa", "100"], "--sigma0-kpa must be in [-100000, -0.1]"),
     (["--tol", "0"], "--tol must be in [1e-12, 0.01]"),
@@ -289,30 +351,48 @@ BAD_ELEMENT_INPUT = [
     # the path, not the start, leaves the domain: refused after the work, still nothing written
     (["--test", "isochoric-shear", "--e0", "0.9", "--strain", "10"], "at gamma = 0."),
     # the intergranular strain needs a material's table; a cyclic test an amplitude and not --strain
-    (["--law", "khw95", "--e0", "0.7", "--intergranular"],
-     "--intergranular needs a material with an '[intergranular]' table (material 'lavrikov2002' has none)"),
+    (
+        ["--law", "khw95", "--e0", "0.7", "--intergranular"],
+        "--intergranular needs a material with an '[intergranular]' table (material 'lavrikov2002' has none)",
+    ),
     (["--h0", "loading"], "--h0 is the initial intergranular strain: it needs --intergranular"),
     (["--cycles", "3", "--amplitude", "1e-3"], "--strain is the end of a monotonic test"),
     (["--strain", None, "--cycles", "3"], "--amplitude is required with --cycles"),
     (["--strain", None, "--amplitude", "1e-3"], "--amplitude is for a cyclic test"),
     (["--strain", None], "--strain is required"),
-    (["--strain", None, "--cycles", "0", "--amplitude", "1e-3"], "--cycles must be an integer in [1, 1000]"),
-    (["--strain", None, "--cycles", "2", "--amplitude", "4"], "--amplitude must be in [1e-08, 3] for the triaxial"),
+    (
+        ["--strain", None, "--cycles", "0", "--amplitude", "1e-3"],
+        "--cycles must be an integer in [1, 1000]",
+    ),
+    (
+        ["--strain", None, "--cycles", "2", "--amplitude", "4"],
+        "--amplitude must be in [1e-08, 3] for the triaxial",
+    ),
 ]
 
 
-@pytest.mark.parametrize(("extra", "message"), BAD_ELEMENT_INPUT,
-                         ids=[" ".join(str(x) for x in a) for a, _ in BAD_ELEMENT_INPUT])
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    BAD_ELEMENT_INPUT,
+    ids=[" ".join(str(x) for x in a) for a, _ in BAD_ELEMENT_INPUT],
+)
 def test_cli_bad_input(tmp_path, extra: list[str], message: str) -> None:
     args: dict[str, str | None] = {"--test": "triaxial", "--e0": "0.6", "--strain": "0.2"}
     flags = iter(extra)
     for flag in flags:
         args[flag] = None if flag == "--intergranular" else next(flags)
-    words = [x for flag, value in args.items() if value is not None or flag == "--intergranular"
-             for x in (flag, value) if x is not None]
+    words = [
+        x
+        for flag, value in args.items()
+        if value is not None or flag == "--intergranular"
+        for x in (flag, value)
+        if x is not None
+    ]
     before = listing(tmp_path)
     run = hypoflow("element", *words, "--out", "new", cwd=tmp_path, timeout=120)
-    assert message in assert_one_line_error(run, message.split()[0] if message.startswith("-") else "hypoflow")
+    assert message in assert_one_line_error(
+        run, message.split()[0] if message.startswith("-") else "hypoflow"
+    )
     assert listing(tmp_path) == before  # no OUT, no OUT.partial
 
 
@@ -320,13 +400,31 @@ def test_cli_cyclic_with_intergranular_strain(tmp_path) -> None:
     """Two cycles with the intergranular strain: ρ in the table, the constants in the summary,
     the loops in cyclic.png, and the pressure at the end of each cycle on stdout."""
     out = tmp_path / "cyc"
-    run = hypoflow("element", "--test", "isochoric-shear", "--e0", "0.7", "--cycles", "2", "--amplitude", "1e-3",
-                   "--intergranular", "--out", str(out), cwd=tmp_path, timeout=120)
+    run = hypoflow(
+        "element",
+        "--test",
+        "isochoric-shear",
+        "--e0",
+        "0.7",
+        "--cycles",
+        "2",
+        "--amplitude",
+        "1e-3",
+        "--intergranular",
+        "--out",
+        str(out),
+        cwd=tmp_path,
+        timeout=120,
+    )
     assert run.returncode == 0, run.stderr
     assert "R = 0.0001, m_R = 5, m_T = 2, beta_r = 0.5, chi = 6; h0 = zero" in run.stdout
     assert "p at the end of each cycle: 100, 81.45, 58.33 kPa" in run.stdout
     document = json.loads((out / "element.json").read_text())
-    assert document["cycles"] == 2 and document["h0"] == "zero" and document["intergranular"]["m_R"] == 5.0
+    assert (
+        document["cycles"] == 2
+        and document["h0"] == "zero"
+        and document["intergranular"]["m_R"] == 5.0
+    )
     assert document["columns"][-1] == "h_norm_over_R" and len(document["rows"]) == 81
     assert {CYCLIC_FIGURE, *FIGURES} <= {p.name for p in out.iterdir()}
 

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 import ufl
 
-from hypoflow.errors import InputError
-from hypoflow.geometry import CORE, OUTER, EllipseWithCore, build_mesh, ellipse_perimeter
+from hypoflow.fe.geometry import CORE, OUTER, EllipseWithCore, build_mesh, ellipse_perimeter
+from hypoflow.support.errors import InputError
 
 
 def _integral(mesh, form) -> float:
@@ -82,10 +82,19 @@ def test_band_around_core() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"a_over_b": 1.1, "r_over_b": 0.2, "h": 0.1, "h_band": 0.2, "band_width": 0.1}, r"h_band must be in \(0, h\]"),
-        ({"a_over_b": 1.1, "r_over_b": 0.2, "h": 0.1, "h_band": 0.01, "band_width": 0.9}, "band_width must be in"),
+        (
+            {"a_over_b": 1.1, "r_over_b": 0.2, "h": 0.1, "h_band": 0.2, "band_width": 0.1},
+            r"h_band must be in \(0, h\]",
+        ),
+        (
+            {"a_over_b": 1.1, "r_over_b": 0.2, "h": 0.1, "h_band": 0.01, "band_width": 0.9},
+            "band_width must be in",
+        ),
         ({"a_over_b": 1.1, "r_over_b": 0.2, "h": 0.1, "band_width": 0.1}, "needs h_band"),
-        ({"a_over_b": 1.1, "r_over_b": None, "h": 0.1, "h_band": 0.01, "band_width": 0.1}, "need a core"),
+        (
+            {"a_over_b": 1.1, "r_over_b": None, "h": 0.1, "h_band": 0.01, "band_width": 0.1},
+            "need a core",
+        ),
         ({"a_over_b": 0.9, "r_over_b": 0.2}, "a_over_b"),
         ({"a_over_b": 1.1, "r_over_b": 1.0}, "r_over_b"),
         ({"a_over_b": 1.1, "r_over_b": 0.2, "h": -1}, "h must"),
@@ -101,8 +110,12 @@ def test_bad_geometry(kwargs, match) -> None:
 
 def test_write_meshes_script(tmp_path) -> None:
     script = Path(__file__).parents[1] / "meshes" / "write_meshes.py"
-    run = subprocess.run([sys.executable, str(script), "--h", "0.2", "--out", str(tmp_path)],
-                         capture_output=True, text=True, timeout=300)
+    run = subprocess.run(
+        [sys.executable, str(script), "--h", "0.2", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert run.returncode == 0, run.stderr
     assert sorted(p.name for p in tmp_path.glob("*.xdmf")) == [f"case_{c}_h0.2.xdmf" for c in "ABC"]
 
@@ -110,7 +123,7 @@ def test_write_meshes_script(tmp_path) -> None:
 def test_band_from_internal_length() -> None:
     """A case's band: h_band = ℓ/2 when only the width is given, the width 20 ℓ (at most 0.4 b)
     when only the size is; neither needs ℓ when both are given."""
-    from hypoflow.case import CaseParameters
+    from hypoflow.fe.case import CaseParameters
 
     assert CaseParameters(h=0.05, l_over_b=0.01, band_width=0.1).band() == (0.005, 0.1)
     assert CaseParameters(h=0.05, l_over_b=0.01, h_band=0.004).band() == (0.004, pytest.approx(0.2))

@@ -11,12 +11,12 @@ import pytest
 import ufl
 from cli_run import assert_one_line_error, hypoflow
 
-from hypoflow.geometry import EllipseWithCore, build_mesh
-from hypoflow.interface import gamma0_ladder
-from hypoflow.media import Hypoplastic
-from hypoflow.plane import HomogeneousState
-from hypoflow.problem import CoreProblem
-from hypoflow.steady import solve_steady_state
+from hypoflow.fe.geometry import EllipseWithCore, build_mesh
+from hypoflow.fe.interface import gamma0_ladder
+from hypoflow.fe.media import Hypoplastic
+from hypoflow.fe.problem import CoreProblem
+from hypoflow.homogeneous.plane import HomogeneousState
+from hypoflow.homogeneous.steady import solve_steady_state
 
 D = 0.01
 
@@ -31,8 +31,14 @@ def case_a():
 
 def problem_on(case, **kwargs) -> CoreProblem:
     g, mesh, facets, state = case
-    return CoreProblem(mesh, facets, g, Hypoplastic.from_state(mesh, state, delta=1e-6 * D, length=0.05), d=D,
-                       **kwargs)
+    return CoreProblem(
+        mesh,
+        facets,
+        g,
+        Hypoplastic.from_state(mesh, state, delta=1e-6 * D, length=0.05),
+        d=D,
+        **kwargs,
+    )
 
 
 def test_sticking_wall_is_the_bonded_core(case_a) -> None:
@@ -42,7 +48,9 @@ def test_sticking_wall_is_the_bonded_core(case_a) -> None:
     bonded = problem_on(case_a).solve().reduction_coefficient
     deviation = {}
     for gamma0 in (100.0, 1000.0):
-        problem = problem_on(case_a, core="frictional", wall_friction_deg=80.0, nitsche_gamma0=gamma0)
+        problem = problem_on(
+            case_a, core="frictional", wall_friction_deg=80.0, nitsche_gamma0=gamma0
+        )
         k = problem.solve().reduction_coefficient
         report = problem.interface_report()
         assert report["open_fraction"] == 0.0 and report["slip_fraction"] == 0.0, report
@@ -61,7 +69,9 @@ def test_rigid_rotation_does_not_slip() -> None:
     mesh, _, facets = build_mesh(g)
     state = HomogeneousState(-0.020, -0.020, 0.0, -0.020, 0.7)
     medium = Hypoplastic.from_state(mesh, state, delta=1e-6 * D)
-    problem = CoreProblem(mesh, facets, g, medium, d=D, core="frictional", wall_friction_deg=5.0, rtol=1e-12)
+    problem = CoreProblem(
+        mesh, facets, g, medium, d=D, core="frictional", wall_friction_deg=5.0, rtol=1e-12
+    )
     k = problem.solve().reduction_coefficient
     report = problem.interface_report()
     assert k == pytest.approx(1.0, abs=1e-9)
@@ -112,7 +122,9 @@ def test_slipping_wall_converges_and_bounds_the_traction(slipping) -> None:
     assert 0.0 < report["wall_inadmissible_start_fraction"] < report["slip_fraction"], report
     assert report["slip_fraction"] + report["open_fraction"] <= 1.0 + 1e-12
     wall = problem.wall
-    excess = ufl.max_value(abs(wall.traction.tangential) - wall.friction * (-wall.traction.normal), 0.0)
+    excess = ufl.max_value(
+        abs(wall.traction.tangential) - wall.friction * (-wall.traction.normal), 0.0
+    )
     over = dolfinx.fem.assemble_scalar(dolfinx.fem.form(excess * wall.ds))
     assert problem.mesh.comm.allreduce(over) == 0.0
 
@@ -123,10 +135,20 @@ def test_zero_moment_on_the_core(slipping) -> None:
     problem, _ = slipping
     wall = problem.wall
     x = ufl.SpatialCoordinate(problem.mesh)
-    scale = problem.mesh.comm.allreduce(dolfinx.fem.assemble_scalar(dolfinx.fem.form(
-        ufl.sqrt(ufl.dot(x, x)) * ufl.sqrt(ufl.dot(wall.traction.vector, wall.traction.vector)) * wall.ds)))
-    same = problem.mesh.comm.allreduce(dolfinx.fem.assemble_scalar(dolfinx.fem.form(
-        ufl.dot(wall.traction.vector, wall.x_perp) * wall.ds)))
+    scale = problem.mesh.comm.allreduce(
+        dolfinx.fem.assemble_scalar(
+            dolfinx.fem.form(
+                ufl.sqrt(ufl.dot(x, x))
+                * ufl.sqrt(ufl.dot(wall.traction.vector, wall.traction.vector))
+                * wall.ds
+            )
+        )
+    )
+    same = problem.mesh.comm.allreduce(
+        dolfinx.fem.assemble_scalar(
+            dolfinx.fem.form(ufl.dot(wall.traction.vector, wall.x_perp) * wall.ds)
+        )
+    )
     assert abs(same) < 1e-12 * scale
     assert abs(problem.core_moment()) < 5e-3 * scale, (problem.core_moment(), scale)
 
@@ -136,12 +158,18 @@ def test_promote_carries_the_wall_traction(slipping) -> None:
     needs (∮ (t⁰ − T)·v ds = 0 for the rigid motions v of the core) and the opening stays ≥ 0."""
     problem, _ = slipping
     wall = problem.wall
-    T = wall.traction.vector  # a UFL expression of the unknowns: the end of the step before promotion
-    forms = [dolfinx.fem.form(ufl.dot(T, v) * wall.ds) for v in
-             (ufl.as_vector([1.0, 0.0]), ufl.as_vector([0.0, 1.0]), wall.x_perp)]
+    T = (
+        wall.traction.vector
+    )  # a UFL expression of the unknowns: the end of the step before promotion
+    forms = [
+        dolfinx.fem.form(ufl.dot(T, v) * wall.ds)
+        for v in (ufl.as_vector([1.0, 0.0]), ufl.as_vector([0.0, 1.0]), wall.x_perp)
+    ]
     before = [problem.mesh.comm.allreduce(dolfinx.fem.assemble_scalar(f)) for f in forms]
-    t0_forms = [dolfinx.fem.form(ufl.dot(wall.t0, v) * wall.ds) for v in
-                (ufl.as_vector([1.0, 0.0]), ufl.as_vector([0.0, 1.0]), wall.x_perp)]
+    t0_forms = [
+        dolfinx.fem.form(ufl.dot(wall.t0, v) * wall.ds)
+        for v in (ufl.as_vector([1.0, 0.0]), ufl.as_vector([0.0, 1.0]), wall.x_perp)
+    ]
     problem.promote_interface()
     after = [problem.mesh.comm.allreduce(dolfinx.fem.assemble_scalar(f)) for f in t0_forms]
     np.testing.assert_allclose(after, before, rtol=1e-10, atol=1e-14)
@@ -155,18 +183,32 @@ def test_gamma0_ladder() -> None:
 
 BAD = [
     (["--core", "frictional"], "--wall-friction-deg is required"),
-    (["--core", "frictional", "--wall-friction-deg", "0"], "--wall-friction-deg must be in (0, 90)"),
-    (["--core", "frictional", "--wall-friction-deg", "95"], "--wall-friction-deg must be in (0, 90)"),
+    (
+        ["--core", "frictional", "--wall-friction-deg", "0"],
+        "--wall-friction-deg must be in (0, 90)",
+    ),
+    (
+        ["--core", "frictional", "--wall-friction-deg", "95"],
+        "--wall-friction-deg must be in (0, 90)",
+    ),
     (["--wall-friction-deg", "30"], "--wall-friction-deg applies to the frictional core only"),
-    (["--core", "frictional", "--wall-friction-deg", "30", "--medium", "viscous"], "hypoplastic medium only"),
-    (["--core", "frictional", "--wall-friction-deg", "30", "--r-over-b", "none"], "needs --r-over-b"),
+    (
+        ["--core", "frictional", "--wall-friction-deg", "30", "--medium", "viscous"],
+        "hypoplastic medium only",
+    ),
+    (
+        ["--core", "frictional", "--wall-friction-deg", "30", "--r-over-b", "none"],
+        "needs --r-over-b",
+    ),
     (["--core", "sticky"], "--core"),
 ]
 
 
 @pytest.mark.parametrize(("args", "message"), BAD, ids=[" ".join(a) for a, _ in BAD])
 def test_bad_interface_input(args, message, tmp_path) -> None:
-    assert_one_line_error(hypoflow("solve", "--h", "0.3", *args, cwd=tmp_path, timeout=120), message)
+    assert_one_line_error(
+        hypoflow("solve", "--h", "0.3", *args, cwd=tmp_path, timeout=120), message
+    )
 
 
 def test_run_with_the_frictional_core_and_its_restart(tmp_path) -> None:
@@ -175,8 +217,18 @@ def test_run_with_the_frictional_core_and_its_restart(tmp_path) -> None:
     restart from step 1 reproduces steps 2–3 (the checkpoint holds the wall's traction and opening)."""
     common = ["--h", "0.3", "--core", "frictional", "--wall-friction-deg", "30", "--json"]
     single = json.loads(hypoflow("solve", *common, cwd=tmp_path, timeout=300).stdout)
-    whole = hypoflow("run", *common, "--steps", "3", "--checkpoint-every", "1", "--out", "whole", cwd=tmp_path,
-                     timeout=300)
+    whole = hypoflow(
+        "run",
+        *common,
+        "--steps",
+        "3",
+        "--checkpoint-every",
+        "1",
+        "--out",
+        "whole",
+        cwd=tmp_path,
+        timeout=300,
+    )
     assert whole.returncode == 0, whole.stderr
     s = json.loads(whole.stdout)
     k = s["reduction_coefficient_history"]
@@ -184,10 +236,27 @@ def test_run_with_the_frictional_core_and_its_restart(tmp_path) -> None:
     assert s["core"] == "frictional" and 0 < s["slip_fraction"] < 1 and s["sigma33_drift"] <= 1e-8
     # the summary's wall is the last step's, as the step log has it (not recomputed after promotion)
     log = json.loads((tmp_path / "whole" / "steps.json").read_text())
-    assert s["slip_fraction"] == log[-1]["slip_fraction"] and s["open_fraction"] == log[-1]["open_fraction"]
+    assert (
+        s["slip_fraction"] == log[-1]["slip_fraction"]
+        and s["open_fraction"] == log[-1]["open_fraction"]
+    )
     # the same checkpoint steps: a step after a checkpoint starts Newton from zero, as a restart does
-    again = hypoflow("run", "--steps", "3", "--checkpoint-every", "1", "--restart", "whole", "--restart-step", "1",
-                     "--out", "again", "--json", cwd=tmp_path, timeout=300)
+    again = hypoflow(
+        "run",
+        "--steps",
+        "3",
+        "--checkpoint-every",
+        "1",
+        "--restart",
+        "whole",
+        "--restart-step",
+        "1",
+        "--out",
+        "again",
+        "--json",
+        cwd=tmp_path,
+        timeout=300,
+    )
     assert again.returncode == 0, again.stderr
     assert json.loads(again.stdout)["reduction_coefficient_history"] == k
 
@@ -197,22 +266,43 @@ def test_serial_equals_two_ranks_frictional(tmp_path) -> None:
     """`hypoflow solve --json` of a slipping frictional core: the same k and wall fractions on
     one rank and under `mpirun -n 2`; the JSON carries the interface's keys."""
     args = ["solve", "--h", "0.25", "--core", "frictional", "--wall-friction-deg", "30", "--json"]
-    runs = [hypoflow(*args, cwd=tmp_path, timeout=300), hypoflow(*args, cwd=tmp_path, mpi=2, timeout=300)]
+    runs = [
+        hypoflow(*args, cwd=tmp_path, timeout=300),
+        hypoflow(*args, cwd=tmp_path, mpi=2, timeout=300),
+    ]
     for run in runs:
         assert run.returncode == 0, run.stderr[-2000:]
     serial, parallel = (json.loads(run.stdout) for run in runs)
     assert (serial["ranks"], parallel["ranks"]) == (1, 2)
     assert serial["core"] == "frictional" and serial["wall_friction_deg"] == 30.0
     assert 0.0 < serial["slip_fraction"] < 1.0 and serial["open_fraction"] == 0.0
-    assert parallel["reduction_coefficient"] == pytest.approx(serial["reduction_coefficient"], rel=1e-10)
+    assert parallel["reduction_coefficient"] == pytest.approx(
+        serial["reduction_coefficient"], rel=1e-10
+    )
     for key in ("slip_fraction", "open_fraction", "wall_inadmissible_start_fraction"):
         assert parallel[key] == pytest.approx(serial[key], abs=1e-12), key
 
 
 def test_sweep_rows_carry_the_interface(tmp_path) -> None:
     """A frictional sweep says so in every row, with the wall's fractions (a bonded one: None)."""
-    run = hypoflow("sweep", "--h", "0.3", "--a-over-b", "1.1", "--r-over-b", "0.21", "--core", "frictional",
-                   "--wall-friction-deg", "30", "--out", "sweep", "--json", cwd=tmp_path, timeout=300)
+    run = hypoflow(
+        "sweep",
+        "--h",
+        "0.3",
+        "--a-over-b",
+        "1.1",
+        "--r-over-b",
+        "0.21",
+        "--core",
+        "frictional",
+        "--wall-friction-deg",
+        "30",
+        "--out",
+        "sweep",
+        "--json",
+        cwd=tmp_path,
+        timeout=300,
+    )
     assert run.returncode == 0, run.stderr
     (row,) = json.loads((tmp_path / "sweep" / "sweep.json").read_text())
     assert row["core"] == "frictional" and row["wall_friction_deg"] == 30

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import scipy.integrate
 
-from hypoflow.algebra import NUMPY
-from hypoflow.errors import InputError
 from hypoflow.laws import Intergranular, load_intergranular, load_law
-from hypoflow.numerics import complex_step_jacobian
+from hypoflow.laws.algebra import NUMPY
+from hypoflow.laws.numerics import complex_step_jacobian
+from hypoflow.support.errors import InputError
 
 # the constants Niemunis & Herle (1997) give, and those of the packaged vW96 sands
 PAPER = {"R": 1e-4, "m_R": 5.0, "m_T": 2.0, "beta_r": 0.5, "chi": 6.0}
@@ -20,9 +20,11 @@ _SYM = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
 
 def _laws() -> dict[str, Intergranular]:
     vw96 = load_law("vw96", "karlsruhe")
-    return {"vw96": load_intergranular("karlsruhe", vw96),
-            # KHW has no packaged table: the option is generic, so the paper's constants on it
-            "khw95": Intergranular(load_law("khw95", None), **PAPER)}
+    return {
+        "vw96": load_intergranular("karlsruhe", vw96),
+        # KHW has no packaged table: the option is generic, so the paper's constants on it
+        "khw95": Intergranular(load_law("khw95", None), **PAPER),
+    }
 
 
 LAWS = _laws()
@@ -122,9 +124,13 @@ def test_objectivity_and_rate_independence(name: str) -> None:
             assert np.max(np.abs(h_rotated - Q @ h_rate @ Q.T)) < 1e-12 * np.max(np.abs(h_rate))
             for factor in (7.3, 1e-3):
                 faster = igs.objective_stress_rate(T, e, h, factor * D, NUMPY)
-                assert np.max(np.abs(faster - factor * rate)) < 1e-12 * factor * np.max(np.abs(rate))
+                assert np.max(np.abs(faster - factor * rate)) < 1e-12 * factor * np.max(
+                    np.abs(rate)
+                )
                 h_faster = igs.intergranular_strain_rate(h, factor * D, NUMPY)
-                assert np.max(np.abs(h_faster - factor * h_rate)) < 1e-12 * factor * np.max(np.abs(h_rate))
+                assert np.max(np.abs(h_faster - factor * h_rate)) < 1e-12 * factor * np.max(
+                    np.abs(h_rate)
+                )
 
 
 @pytest.mark.parametrize("name", list(LAWS))
@@ -148,24 +154,32 @@ def test_complex_step_tangent(name: str) -> None:
         d = sign * np.array([h[i, j] for i, j in _SYM]) / igs.R + 0.3 * rng.normal(size=6)
         value, jac = complex_step_jacobian(rate, d)
         step = 1e-6
-        central = np.column_stack([(rate(d + step * u) - rate(d - step * u)) / (2 * step) for u in np.eye(6)])
+        central = np.column_stack(
+            [(rate(d + step * u) - rate(d - step * u)) / (2 * step) for u in np.eye(6)]
+        )
         assert np.max(np.abs(jac - central)) < 1e-8 * np.max(np.abs(jac))
         assert np.max(np.abs(jac @ d - value)) < 1e-12 * np.max(np.abs(value))
         # and in h (‖h‖ = √(tr h²), no abs): the tangent of the stress and of the h rate in h
         D = np.zeros((3, 3))
         for k, (i, j) in enumerate(_SYM):
             D[i, j] = D[j, i] = d[k]
-        for of_h in (lambda x: igs.objective_stress_rate(T, e, x, D, NUMPY),
-                     lambda x: igs.intergranular_strain_rate(x, D, NUMPY)):
+        for of_h in (
+            lambda x: igs.objective_stress_rate(T, e, x, D, NUMPY),
+            lambda x: igs.intergranular_strain_rate(x, D, NUMPY),
+        ):
+
             def in_h(g: np.ndarray, of_h=of_h) -> np.ndarray:
                 x = np.zeros((3, 3), dtype=g.dtype)
                 for k, (i, j) in enumerate(_SYM):
                     x[i, j] = x[j, i] = g[k]
                 return of_h(x).ravel()
+
             g = np.array([h[i, j] for i, j in _SYM])
             _, jac_h = complex_step_jacobian(in_h, g)
             step = 1e-6 * igs.R
-            central = np.column_stack([(in_h(g + step * u) - in_h(g - step * u)) / (2 * step) for u in np.eye(6)])
+            central = np.column_stack(
+                [(in_h(g + step * u) - in_h(g - step * u)) / (2 * step) for u in np.eye(6)]
+            )
             assert np.max(np.abs(jac_h - central)) <= 1e-8 * np.max(np.abs(jac_h))
 
 
@@ -178,14 +192,16 @@ def test_the_elastic_range_is_kept_along_any_path() -> None:
     def rhs(D: np.ndarray):
         def f(_t: float, y: np.ndarray) -> np.ndarray:
             return igs.intergranular_strain_rate(y.reshape(3, 3), D, NUMPY).ravel()
+
         return f
 
     h, rho = np.zeros((3, 3)), [0.0]
     for _ in range(40):
         D = _unit(_symmetric(rng))
         length = rng.uniform(0.1, 3.0) * igs.R
-        sol = scipy.integrate.solve_ivp(rhs(D), (0.0, length), h.ravel(), rtol=1e-10, atol=1e-10 * igs.R,
-                                        dense_output=True)
+        sol = scipy.integrate.solve_ivp(
+            rhs(D), (0.0, length), h.ravel(), rtol=1e-10, atol=1e-10 * igs.R, dense_output=True
+        )
         for t in np.linspace(0.0, length, 21):
             x = sol.sol(t).reshape(3, 3)
             rho.append(np.sqrt(np.trace(x @ x)) / igs.R)
@@ -201,26 +217,52 @@ def test_packaged_tables_and_load_law_unchanged() -> None:
         assert load_intergranular(material, law).constants() == PAPER
         assert "R" not in law.constants()
     assert load_intergranular(None, load_law("vw96", None)).law.material == "karlsruhe"
-    with pytest.raises(InputError, match=r"intergranular needs a material with an '\[intergranular\]' table "
-                                         r"\(material 'lavrikov2002' has none\)") as info:
+    with pytest.raises(
+        InputError,
+        match=r"intergranular needs a material with an '\[intergranular\]' table "
+        r"\(material 'lavrikov2002' has none\)",
+    ) as info:
         load_intergranular("lavrikov2002", load_law("khw95", None))
     assert info.value.parameter == "intergranular"
 
 
-_KARLSRUHE = ("law = 'vw96'\nname = 'mine'\n[constants]\nphi_c_deg = 30.0\nh_s_mpa = 5800.0\nn = 0.28\n"
-              "e_d0 = 0.53\ne_c0 = 0.84\ne_i0 = 1.0\nalpha = 0.13\nbeta = 1.05\n")
+_KARLSRUHE = (
+    "law = 'vw96'\nname = 'mine'\n[constants]\nphi_c_deg = 30.0\nh_s_mpa = 5800.0\nn = 0.28\n"
+    "e_d0 = 0.53\ne_c0 = 0.84\ne_i0 = 1.0\nalpha = 0.13\nbeta = 1.05\n"
+)
 
 
-@pytest.mark.parametrize("table, message", [
-    ("R = 1e-4\nm_R = 5.0\nm_T = 2.0\nbeta_r = 0.5", "constant 'chi' is missing"),
-    ("R = 1e-4\nm_R = 5.0\nm_T = 2.0\nbeta_r = 0.5\nchi = 6.0\nbeta = 1.0", "unknown constant 'beta'"),
-    ("R = 0.0\nm_R = 5.0\nm_T = 2.0\nbeta_r = 0.5\nchi = 6.0", r"constant R must be in \(0, inf\)"),
-    ("R = 1e-4\nm_R = 5.0\nm_T = 0.9\nbeta_r = 0.5\nchi = 6.0", r"constant m_T must be in \[1, inf\)"),
-    ("R = 1e-4\nm_R = 2.0\nm_T = 3.0\nbeta_r = 0.5\nchi = 6.0", "ordered m_R >= m_T"),
-    ("R = 1e-4\nm_R = 5.0\nm_T = 2.0\nbeta_r = 0.0\nchi = 6.0", r"constant beta_r must be in \(0, inf\)"),
-    ("R = 1e-4\nm_R = 5.0\nm_T = 2.0\nbeta_r = 0.5\nchi = 1.0", r"constant chi must be in \(1, inf\)"),
-    ("R = 1e-4\nm_R = '5'\nm_T = 2.0\nbeta_r = 0.5\nchi = 6.0", "constant m_R must be a finite number"),
-])
+@pytest.mark.parametrize(
+    "table, message",
+    [
+        ("R = 1e-4\nm_R = 5.0\nm_T = 2.0\nbeta_r = 0.5", "constant 'chi' is missing"),
+        (
+            "R = 1e-4\nm_R = 5.0\nm_T = 2.0\nbeta_r = 0.5\nchi = 6.0\nbeta = 1.0",
+            "unknown constant 'beta'",
+        ),
+        (
+            "R = 0.0\nm_R = 5.0\nm_T = 2.0\nbeta_r = 0.5\nchi = 6.0",
+            r"constant R must be in \(0, inf\)",
+        ),
+        (
+            "R = 1e-4\nm_R = 5.0\nm_T = 0.9\nbeta_r = 0.5\nchi = 6.0",
+            r"constant m_T must be in \[1, inf\)",
+        ),
+        ("R = 1e-4\nm_R = 2.0\nm_T = 3.0\nbeta_r = 0.5\nchi = 6.0", "ordered m_R >= m_T"),
+        (
+            "R = 1e-4\nm_R = 5.0\nm_T = 2.0\nbeta_r = 0.0\nchi = 6.0",
+            r"constant beta_r must be in \(0, inf\)",
+        ),
+        (
+            "R = 1e-4\nm_R = 5.0\nm_T = 2.0\nbeta_r = 0.5\nchi = 1.0",
+            r"constant chi must be in \(1, inf\)",
+        ),
+        (
+            "R = 1e-4\nm_R = '5'\nm_T = 2.0\nbeta_r = 0.5\nchi = 6.0",
+            "constant m_R must be a finite number",
+        ),
+    ],
+)
 def test_intergranular_table_errors(tmp_path, table: str, message: str) -> None:
     path = tmp_path / "mine.toml"
     path.write_text(_KARLSRUHE + "[intergranular]\n" + table + "\n")
@@ -232,7 +274,9 @@ def test_intergranular_table_errors(tmp_path, table: str, message: str) -> None:
 
 def test_intergranular_table_of_a_users_file(tmp_path) -> None:
     path = tmp_path / "mine.toml"
-    path.write_text(_KARLSRUHE + "[intergranular]\nR = 2e-4\nm_R = 4\nm_T = 4\nbeta_r = 0.2\nchi = 2\n")
+    path.write_text(
+        _KARLSRUHE + "[intergranular]\nR = 2e-4\nm_R = 4\nm_T = 4\nbeta_r = 0.2\nchi = 2\n"
+    )
     igs = load_intergranular(str(path), load_law("vw96", str(path)))
     assert igs.constants() == {"R": 2e-4, "m_R": 4.0, "m_T": 4.0, "beta_r": 0.2, "chi": 2.0}
     with pytest.raises(InputError, match="is for law vw96, not khw95"):

@@ -1,4 +1,4 @@
-"""The linear solvers of the Newton systems (hypoflow/linear_solver.py, docs/model.md §4): the
+"""The linear solvers of the Newton systems (hypoflow/fe/linear_solver.py, docs/model.md §4): the
 iterative path gives the direct solver's step to Newton's tolerance; its Krylov iterations do not
 grow with the mesh; where it fails it falls back; what it cannot solve it refuses; the rotation's
 row and column of the matrix stay sparse."""
@@ -9,19 +9,20 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
-from hypoflow.case import CaseParameters, initial_state
-from hypoflow.errors import InputError
-from hypoflow.geometry import EllipseWithCore, build_mesh
-from hypoflow.media import Hypoplastic, Viscous
-from hypoflow.problem import CoreProblem
+from hypoflow.fe.case import CaseParameters, initial_state
+from hypoflow.fe.geometry import EllipseWithCore, build_mesh
+from hypoflow.fe.media import Hypoplastic, Viscous
+from hypoflow.fe.problem import CoreProblem
+from hypoflow.support.errors import InputError
 
 
 def regularised_problem(h: float, solver: str, length: float = 0.05, **kwargs) -> CoreProblem:
     """Case A about its steady state on a mesh of bulk size h."""
     p = CaseParameters(h=h, h_core=h / 4, l_over_b=length)
     mesh, _, facets = build_mesh(p.geometry())
-    medium = Hypoplastic.from_state(mesh, initial_state(p), delta=p.delta_over_d * p.d, length=length,
-                                    law=p.constitutive_law)
+    medium = Hypoplastic.from_state(
+        mesh, initial_state(p), delta=p.delta_over_d * p.d, length=length, law=p.constitutive_law
+    )
     return CoreProblem(mesh, facets, p.geometry(), medium, d=p.d, linear_solver=solver, **kwargs)
 
 
@@ -109,10 +110,12 @@ def test_user_options_reach_the_field_blocks() -> None:
     """-hypoflow_fieldsplit_w_* (here through CaseParameters' petsc_options, as the CLI passes
     them) replaces the default block solver, also after a problem that wrote the defaults; once
     the option is gone, the next problem has the default again."""
-    from hypoflow.case import make_problem
+    from hypoflow.fe.case import make_problem
 
     def w_block_type(options: dict) -> str:
-        p = CaseParameters(h=0.15, h_core=0.04, l_over_b=0.05, solver="iterative", petsc_options=options)
+        p = CaseParameters(
+            h=0.15, h_core=0.04, l_over_b=0.05, solver="iterative", petsc_options=options
+        )
         mesh, _, facets = build_mesh(p.geometry())
         problem = make_problem(p, mesh, facets, initial_state(p))
         problem.solve()
@@ -133,7 +136,7 @@ def test_iterative_run_follows_the_direct_run() -> None:
     iterative solver's k at every step is the direct solver's to Newton's tolerance."""
     from mpi4py import MPI
 
-    from hypoflow.driver import LoadStepDriver
+    from hypoflow.evolution.driver import LoadStepDriver
 
     ks = {}
     for solver in ("direct", "iterative"):

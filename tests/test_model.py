@@ -6,14 +6,20 @@ import math
 
 import numpy as np
 import pytest
+from scipy.optimize import brentq
 from scipy.spatial.transform import Rotation
 from ufl_eval import evaluate
 
-from hypoflow.algebra import NUMPY, UFL
+from hypoflow.homogeneous.plane import (
+    condensed_d33,
+    kinematics,
+    plane_stress_coefficients,
+    plane_stress_d33,
+    plane_stress_margin,
+    stress_increment,
+)
 from hypoflow.laws import incremental_stress, strain_rate_norm_squared, void_ratio_rate
-from hypoflow.plane import (condensed_d33, kinematics, plane_stress_coefficients, plane_stress_d33,
-                            plane_stress_margin, stress_increment)
-from scipy.optimize import brentq
+from hypoflow.laws.algebra import NUMPY, UFL
 
 
 def _random_rates(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -24,13 +30,17 @@ def _random_rates(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
 def test_back_stress_hand_values(params) -> None:
     # k by hand: (0.5/0.729)^0.1 = 0.962995, ln(1.73/1.54) = 0.116339, 0.149 / 0.112034 = 1.32995
     assert params.k_mpa == pytest.approx(1.32995, abs=1e-5)
-    assert params.back_stress(params.p0_mpa, params.e0, NUMPY) == pytest.approx(params.s0_mpa, rel=1e-14)
+    assert params.back_stress(params.p0_mpa, params.e0, NUMPY) == pytest.approx(
+        params.s0_mpa, rel=1e-14
+    )
     # (5) is built so that the back stress vanishes at the reference state (pr, er)
     assert abs(params.back_stress(params.pr_mpa, params.er, NUMPY)) < 1e-15
     # p = p0, e = 0.7: s = s0 + k ln(1.7/1.54) = -0.149 + 1.32995 * 0.098846 = -0.017539
     assert params.back_stress(params.p0_mpa, 0.7, NUMPY) == pytest.approx(-0.017539, abs=2e-6)
     # p = p0/4, e = e0: s = s0 (1/4)^0.6 = -0.149 * 0.435275 = -0.064856
-    assert params.back_stress(params.p0_mpa / 4, params.e0, NUMPY) == pytest.approx(-0.064856, abs=1e-6)
+    assert params.back_stress(params.p0_mpa / 4, params.e0, NUMPY) == pytest.approx(
+        -0.064856, abs=1e-6
+    )
 
 
 @pytest.mark.parametrize("delta", [0.0, 1e-3])
@@ -40,8 +50,12 @@ def test_objectivity(params, anisotropic_state, rng, delta) -> None:
     D, W = _random_rates(rng)
     reference = incremental_stress(sigma, 0.7, D, W, params, NUMPY, delta)
     for Q in Rotation.random(5, random_state=1).as_matrix():
-        rotated = incremental_stress(Q @ sigma @ Q.T, 0.7, Q @ D @ Q.T, Q @ W @ Q.T, params, NUMPY, delta)
-        np.testing.assert_allclose(rotated, Q @ reference @ Q.T, rtol=0, atol=1e-14 * np.abs(reference).max())
+        rotated = incremental_stress(
+            Q @ sigma @ Q.T, 0.7, Q @ D @ Q.T, Q @ W @ Q.T, params, NUMPY, delta
+        )
+        np.testing.assert_allclose(
+            rotated, Q @ reference @ Q.T, rtol=0, atol=1e-14 * np.abs(reference).max()
+        )
 
 
 def test_positive_homogeneity_of_degree_one(params, anisotropic_state, rng) -> None:
@@ -64,7 +78,9 @@ def test_ufl_and_numpy_paths_agree(params, anisotropic_state, rng, delta) -> Non
     D, W = _random_rates(rng)
     e = 0.71
     expected = incremental_stress(sigma, e, D, W, params, NUMPY, delta)
-    got = evaluate(lambda s, ee, d, w: incremental_stress(s, ee, d, w, params, UFL, delta), sigma, e, D, W)
+    got = evaluate(
+        lambda s, ee, d, w: incremental_stress(s, ee, d, w, params, UFL, delta), sigma, e, D, W
+    )
     np.testing.assert_allclose(got, expected, rtol=0, atol=1e-13 * np.abs(expected).max())
     # the void-ratio increment through both paths too
     de = evaluate(lambda ee, d: void_ratio_rate(ee, d, UFL), e, D)
@@ -92,7 +108,9 @@ def test_spin_convention_corotates_stress(params, anisotropic_state) -> None:
     rate = stress_increment(sigma, 0.7, L, 0.0, params, NUMPY)
     dt = 1e-6
     R = Rotation.from_rotvec([0.0, 0.0, omega * dt]).as_matrix()
-    np.testing.assert_allclose(rate, (R @ sigma @ R.T - sigma) / dt, atol=1e-7 * np.abs(sigma).max())
+    np.testing.assert_allclose(
+        rate, (R @ sigma @ R.T - sigma) / dt, atol=1e-7 * np.abs(sigma).max()
+    )
 
 
 def test_plane_stress_reduction(params, anisotropic_state, rng) -> None:
@@ -103,7 +121,9 @@ def test_plane_stress_reduction(params, anisotropic_state, rng) -> None:
         increment = stress_increment(anisotropic_state.tensor(), 0.68, L, d33, params, NUMPY)
         assert abs(increment[2, 2]) < 1e-15 * np.abs(increment).max() * 10
         # positively homogeneous, but not odd, in L
-        assert plane_stress_d33(anisotropic_state, 3.0 * L, params) == pytest.approx(3.0 * d33, rel=1e-12)
+        assert plane_stress_d33(anisotropic_state, 3.0 * L, params) == pytest.approx(
+            3.0 * d33, rel=1e-12
+        )
         assert not math.isclose(plane_stress_d33(anisotropic_state, -L, params), -d33, rel_tol=1e-3)
 
 
@@ -118,7 +138,9 @@ def test_condensed_d33_is_the_only_root(params, anisotropic_state, rng, delta) -
         alpha, beta, gamma = plane_stress_coefficients(sigma, e, L, params, NUMPY)
         d33, norm = rng.normal(size=2)
         direct = stress_increment(sigma, e, L, d33, params, NUMPY, delta, norm)[2, 2]
-        assert alpha + beta * d33 + gamma * norm == pytest.approx(direct, rel=1e-13, abs=1e-13 * abs(beta))
+        assert alpha + beta * d33 + gamma * norm == pytest.approx(
+            direct, rel=1e-13, abs=1e-13 * abs(beta)
+        )
 
         def s33(x: float) -> float:
             return stress_increment(sigma, e, L, x, params, NUMPY, delta)[2, 2]

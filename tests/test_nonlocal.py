@@ -7,15 +7,20 @@ import pytest
 import ufl
 from test_problem import l2
 
-from hypoflow.case import CaseParameters, solve_case
-from hypoflow.convergence import newton_orders, richardson
-from hypoflow.geometry import EllipseWithCore, build_mesh
-from hypoflow.media import Hypoplastic
-from hypoflow.algebra import UFL
+from hypoflow.fe.case import CaseParameters, solve_case
+from hypoflow.fe.geometry import EllipseWithCore, build_mesh
+from hypoflow.fe.media import Hypoplastic
+from hypoflow.fe.problem import CoreProblem
+from hypoflow.homogeneous.plane import (
+    condensed_tangent,
+    ellipticity_min_det,
+    kinematics,
+    nonlocal_unstable_wavelength,
+)
+from hypoflow.homogeneous.steady import kepler_direction, solve_steady_state
 from hypoflow.laws import strain_rate_norm
-from hypoflow.plane import condensed_tangent, ellipticity_min_det, kinematics, nonlocal_unstable_wavelength
-from hypoflow.problem import CoreProblem
-from hypoflow.steady import kepler_direction, solve_steady_state
+from hypoflow.laws.algebra import UFL
+from hypoflow.studies.convergence import newton_orders, richardson
 
 S33 = -0.020
 
@@ -25,17 +30,23 @@ def test_kepler_patch_nonlocal() -> None:
     g = EllipseWithCore(1.1, None, h=0.25)
     mesh, _, facets = build_mesh(g)
     d = 0.01
-    medium = Hypoplastic.from_state(mesh, solve_steady_state(1.1, S33).state, delta=1e-6 * d, length=0.1)
+    medium = Hypoplastic.from_state(
+        mesh, solve_steady_state(1.1, S33).state, delta=1e-6 * d, length=0.1
+    )
     problem = CoreProblem(mesh, facets, g, medium, d=d, loading="kepler", rtol=1e-14)
     problem.solve()
     x = ufl.SpatialCoordinate(mesh)
     exact = (d / g.b) * ufl.as_vector([-(g.a_over_b) * x[1], x[0] / g.a_over_b])
     assert l2(mesh, problem.du - exact) < 1e-10 * l2(mesh, exact)
     (lam,) = problem.extras
-    norm = strain_rate_norm(kinematics(ufl.grad(exact), 0.0, UFL)[0], UFL, medium.delta)  # Δε33 = 0 there
+    norm = strain_rate_norm(
+        kinematics(ufl.grad(exact), 0.0, UFL)[0], UFL, medium.delta
+    )  # Δε33 = 0 there
     assert l2(mesh, lam - norm) < 1e-10 * l2(mesh, norm)
     area = np.pi * g.a * g.b
-    assert l2(mesh, problem.medium.stress(problem.grad_du, problem.extras)) < 1e-8 * abs(S33) * d * np.sqrt(area)
+    assert l2(mesh, problem.medium.stress(problem.grad_du, problem.extras)) < 1e-8 * abs(
+        S33
+    ) * d * np.sqrt(area)
 
 
 def test_short_waves_are_elliptic(params) -> None:
@@ -51,7 +62,10 @@ def test_short_waves_are_elliptic(params) -> None:
     # at that wavelength det A just vanishes
     kappa_l = 2 * np.pi / wavelength
     w = 1 / (1 + kappa_l**2)
-    assert abs(ellipticity_min_det(condensed_tangent(state, L, params, norm_weight=w))[0]) < 1e-6 * S33**2
+    assert (
+        abs(ellipticity_min_det(condensed_tangent(state, L, params, norm_weight=w))[0])
+        < 1e-6 * S33**2
+    )
 
 
 def test_k_converges_for_fixed_length() -> None:
@@ -62,7 +76,9 @@ def test_k_converges_for_fixed_length() -> None:
     k = [r["reduction_coefficient"] for r in runs]
     print(f"l/b = 0.1, case A: k = {k}")
     extrapolated = richardson(hs, k)  # raises unless monotone and contracting
-    print(f"observed order {extrapolated.order:.2f}, k = {extrapolated.value:.7f} +- {extrapolated.error:.1e}")
+    print(
+        f"observed order {extrapolated.order:.2f}, k = {extrapolated.value:.7f} +- {extrapolated.error:.1e}"
+    )
     assert extrapolated.order > 1.0
     # and Newton is quadratic: some local order of the residual history reaches 1.8
     for r in runs:
@@ -76,8 +92,10 @@ def test_small_length_limit() -> None:
     the ill-posed local problem amplifies (README: 4e-4 at h = 0.15, 3e-3 at h = 0.07)."""
     base = dict(h=0.15, h_core=0.04)
     local = solve_case(CaseParameters(**base)).summary["reduction_coefficient"]
-    k = [solve_case(CaseParameters(**base, l_over_b=ell)).summary["reduction_coefficient"]
-         for ell in (1e-2, 1e-3, 1e-4, 1e-5)]
+    k = [
+        solve_case(CaseParameters(**base, l_over_b=ell)).summary["reduction_coefficient"]
+        for ell in (1e-2, 1e-3, 1e-4, 1e-5)
+    ]
     steps = np.abs(np.diff(k))
     print(f"k(l) for l/b = 1e-2 ... 1e-5: {k}; local law {local}")
     assert steps[2] < steps[1] < steps[0]
@@ -85,7 +103,7 @@ def test_small_length_limit() -> None:
 
 
 def test_length_needs_hypoplastic() -> None:
-    from hypoflow.errors import InputError
+    from hypoflow.support.errors import InputError
 
     with pytest.raises(InputError, match="l_over_b applies to the hypoplastic medium"):
         CaseParameters(medium="viscous", l_over_b=0.05)

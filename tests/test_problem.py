@@ -7,17 +7,19 @@ import numpy as np
 import pytest
 import ufl
 
-from hypoflow.geometry import EllipseWithCore, build_mesh
+from hypoflow.fe.geometry import EllipseWithCore, build_mesh
+from hypoflow.fe.media import Hypoplastic, Viscous
+from hypoflow.fe.problem import QUADRATURE_DEGREE, CoreProblem
+from hypoflow.homogeneous.steady import solve_steady_state
 from hypoflow.laws import load_law
-from hypoflow.media import Hypoplastic, Viscous
-from hypoflow.problem import QUADRATURE_DEGREE, CoreProblem
-from hypoflow.steady import solve_steady_state
 
 
 def hypoplastic_on(mesh, a_over_b: float, d: float, law: str = "khw95") -> Hypoplastic:
     """The medium of ``law`` about its own steady state."""
     law = load_law(law)
-    return Hypoplastic.from_state(mesh, solve_steady_state(a_over_b, -0.020, law=law).state, delta=1e-6 * d, law=law)
+    return Hypoplastic.from_state(
+        mesh, solve_steady_state(a_over_b, -0.020, law=law).state, delta=1e-6 * d, law=law
+    )
 
 
 def medium_on(mesh, name: str, a_over_b: float, d: float):
@@ -53,7 +55,9 @@ def test_kepler_patch(medium) -> None:
         area = np.pi * g.a * g.b
         # relative to |σ33| d/b; the law's terms are some hundred times that and cancel
         assert l2(mesh, stress) < 1e-8 * 0.020 * (d / g.b) * np.sqrt(area)
-        assert l2(mesh, problem.medium.d33(problem.grad_du, problem.extras)) < 1e-10 * d  # Δε33 = 0: no dilatancy at the steady state
+        assert (
+            l2(mesh, problem.medium.d33(problem.grad_du, problem.extras)) < 1e-10 * d
+        )  # Δε33 = 0: no dilatancy at the steady state
     assert result.newton.residuals[-1] < 1e-14 * result.newton.residuals[0]
     # quadratic at the end: each of the last residuals at most about the square of the one before
     r = np.array(result.newton.residuals) / result.newton.residuals[0]
@@ -102,19 +106,28 @@ def test_lift_and_load_independence(case_a_coarse, medium) -> None:
 def test_limit_circle_hypoplastic(case_a_coarse) -> None:
     """As a/b → 1 the loading tends to a rigid rotation and the core turns with it: the departure
     of k from 1 at a/b = 1.01 is below a tenth of that at a/b = 1.1 on the same mesh sizes."""
-    from hypoflow.case import CaseParameters, solve_case
+    from hypoflow.fe.case import CaseParameters, solve_case
 
-    k = {ab: solve_case(CaseParameters(a_over_b=ab, h=0.15, h_core=0.04)).summary["reduction_coefficient"]
-         for ab in (1.01, 1.1)}
+    k = {
+        ab: solve_case(CaseParameters(a_over_b=ab, h=0.15, h_core=0.04)).summary[
+            "reduction_coefficient"
+        ]
+        for ab in (1.01, 1.1)
+    }
     assert abs(k[1.01] - 1) < 0.1 * abs(k[1.1] - 1), k
 
 
 def test_viscous_limit_is_quadratic() -> None:
     """For the liquid 1 − k vanishes like (a/b − 1)²: halving a/b − 1 divides it by about 4."""
-    from hypoflow.case import CaseParameters, solve_case
+    from hypoflow.fe.case import CaseParameters, solve_case
 
-    lag = [1 - solve_case(CaseParameters(a_over_b=ab, medium="viscous", h=0.15, h_core=0.04)).summary[
-        "reduction_coefficient"] for ab in (1.01, 1.02, 1.04)]
+    lag = [
+        1
+        - solve_case(CaseParameters(a_over_b=ab, medium="viscous", h=0.15, h_core=0.04)).summary[
+            "reduction_coefficient"
+        ]
+        for ab in (1.01, 1.02, 1.04)
+    ]
     orders = np.log2(np.array(lag[1:]) / np.array(lag[:-1]))
     assert np.all(np.array(lag) > 0)
     np.testing.assert_allclose(orders, 2.0, atol=0.1)
@@ -123,10 +136,14 @@ def test_viscous_limit_is_quadratic() -> None:
 def test_viscous_k_converges_under_refinement() -> None:
     """Three meshes, each halving h and h_core: the differences of k contract at least by 4
     (P2 velocities, second-order geometry); the observed order is printed."""
-    from hypoflow.case import CaseParameters, solve_case
+    from hypoflow.fe.case import CaseParameters, solve_case
 
-    k = [solve_case(CaseParameters(medium="viscous", h=h, h_core=h / 4)).summary["reduction_coefficient"]
-         for h in (0.1, 0.05, 0.025)]
+    k = [
+        solve_case(CaseParameters(medium="viscous", h=h, h_core=h / 4)).summary[
+            "reduction_coefficient"
+        ]
+        for h in (0.1, 0.05, 0.025)
+    ]
     differences = np.abs(np.diff(k))
     order = np.log2(differences[0] / differences[1])
     print(f"viscous case A: k = {k}, observed order {order:.2f}")
@@ -136,10 +153,14 @@ def test_viscous_k_converges_under_refinement() -> None:
 
 def test_regularisation_does_not_change_k() -> None:
     """‖D‖ ≈ √(tr D² + δ²): k for δ = 1e-8, 1e-6 and 1e-4 times d agrees (docs/model.md §1)."""
-    from hypoflow.case import CaseParameters, solve_case
+    from hypoflow.fe.case import CaseParameters, solve_case
 
-    k = [solve_case(CaseParameters(h=0.15, h_core=0.04, delta_over_d=delta)).summary["reduction_coefficient"]
-         for delta in (1e-8, 1e-6, 1e-4)]
+    k = [
+        solve_case(CaseParameters(h=0.15, h_core=0.04, delta_over_d=delta)).summary[
+            "reduction_coefficient"
+        ]
+        for delta in (1e-8, 1e-6, 1e-4)
+    ]
     assert abs(k[0] - k[1]) < 1e-9
     assert abs(k[1] - k[2]) < 1e-6
 

@@ -1,4 +1,4 @@
-"""Pictures on the mesh (hypoflow.render) and the core-angle figure: files that open, of a
+"""Pictures on the mesh (hypoflow.output.render) and the core-angle figure: files that open, of a
 sensible size, not blank; the same under `mpirun -n 2`."""
 
 from __future__ import annotations
@@ -15,16 +15,18 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from hypoflow.case import CaseParameters, solve_case
-from hypoflow.driver import RunControls
-from hypoflow.figures import plot_core_angle
-from hypoflow.render import WINDOW_SIZE, render_case, render_run_state
-from hypoflow.run import run
+from hypoflow.evolution.driver import RunControls
+from hypoflow.fe.case import CaseParameters, solve_case
+from hypoflow.output.figures import plot_core_angle
+from hypoflow.output.render import WINDOW_SIZE, render_case, render_run_state
+from hypoflow.studies.run import run
 
 SMALL = dict(h=0.25, h_core=0.08)
 
 
-def assert_picture(path: Path, size: tuple[int, int] | None = WINDOW_SIZE, min_colours: int = 100) -> None:
+def assert_picture(
+    path: Path, size: tuple[int, int] | None = WINDOW_SIZE, min_colours: int = 100
+) -> None:
     """``path`` is a PNG of ``size`` (width, height) that is not blank."""
     import matplotlib.image
 
@@ -41,10 +43,13 @@ def assert_picture(path: Path, size: tuple[int, int] | None = WINDOW_SIZE, min_c
     assert colours > min_colours, f"{path.name}: only {colours} colours"
 
 
-@pytest.mark.parametrize("medium, l_over_b, names", [
-    ("viscous", 0.0, ["du_mesh.png", "strain_rate_norm.png"]),
-    ("hypoplastic", 0.05, ["du_mesh.png", "strain_rate_norm.png", "ellipticity.png"]),
-])
+@pytest.mark.parametrize(
+    "medium, l_over_b, names",
+    [
+        ("viscous", 0.0, ["du_mesh.png", "strain_rate_norm.png"]),
+        ("hypoplastic", 0.05, ["du_mesh.png", "strain_rate_norm.png", "ellipticity.png"]),
+    ],
+)
 def test_render_case(tmp_path: Path, medium: str, l_over_b: float, names: list[str]) -> None:
     case = solve_case(CaseParameters(medium=medium, l_over_b=l_over_b, **SMALL))
     try:
@@ -69,7 +74,12 @@ def test_render_run_state(tmp_path: Path) -> None:
 
 
 def test_render_run_state_viscous_has_none(tmp_path: Path) -> None:
-    result = run(CaseParameters(medium="viscous", **SMALL), RunControls(steps=1), tmp_path / "run", progress=False)
+    result = run(
+        CaseParameters(medium="viscous", **SMALL),
+        RunControls(steps=1),
+        tmp_path / "run",
+        progress=False,
+    )
     try:
         assert render_run_state(result.driver, result.out) == []
     finally:
@@ -81,13 +91,24 @@ def test_render_two_ranks(tmp_path: Path) -> None:
     """Collective, no hang; and the private Xvfb (no DISPLAY) ends with its process."""
     env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
     script = Path(__file__).with_name("mpi_render.py")
-    done = subprocess.run(["mpirun", "-n", "2", sys.executable, str(script), str(tmp_path)], capture_output=True,
-                          text=True, timeout=120, env=env)
+    done = subprocess.run(
+        ["mpirun", "-n", "2", sys.executable, str(script), str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
     assert done.returncode == 0, done.stderr[-3000:]
     report = json.loads(done.stdout.strip().splitlines()[-1])
     assert report["ranks"] == 2
     names = [Path(p).name for p in report["paths"]]
-    assert names == ["du_mesh.png", "strain_rate_norm.png", "ellipticity.png", "void_ratio.png", "trace_sigma.png"]
+    assert names == [
+        "du_mesh.png",
+        "strain_rate_norm.png",
+        "ellipticity.png",
+        "void_ratio.png",
+        "trace_sigma.png",
+    ]
     for p in report["paths"]:
         assert_picture(Path(p))
     assert report["xvfb"] is not None
@@ -102,8 +123,10 @@ def test_render_two_ranks(tmp_path: Path) -> None:
 
 def test_plot_core_angle(tmp_path: Path) -> None:
     """Relative angle of synthetic trajectories (frozen fields: 360 (k − 1) per cycle)."""
-    results = [(SimpleNamespace(core_angle={c: 2 * math.pi * k * c for c in range(1, 7)}), f"k = {k}")
-               for k in (0.995, 1.0, 1.004)]
+    results = [
+        (SimpleNamespace(core_angle={c: 2 * math.pi * k * c for c in range(1, 7)}), f"k = {k}")
+        for k in (0.995, 1.0, 1.004)
+    ]
     path = tmp_path / "core_angle.png"
     plot_core_angle(results, path)
     assert_picture(path, size=None, min_colours=20)
@@ -111,6 +134,6 @@ def test_plot_core_angle(tmp_path: Path) -> None:
 
 def test_stale_display_is_not_used() -> None:
     """A DISPLAY nobody serves is detected (a private Xvfb is started instead of VTK failing)."""
-    from hypoflow.render import _can_open
+    from hypoflow.output.render import _can_open
 
     assert not _can_open(":54321")

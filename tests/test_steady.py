@@ -7,11 +7,8 @@ import pytest
 import ufl
 from ufl_eval import evaluate
 
-from hypoflow.algebra import NUMPY, UFL
-from hypoflow.errors import InputError
-from hypoflow.numerics import complex_step_jacobian
-from hypoflow.plane import HomogeneousState, condensed_tangent, stress_increment
-from hypoflow.steady import (
+from hypoflow.homogeneous.plane import HomogeneousState, condensed_tangent, stress_increment
+from hypoflow.homogeneous.steady import (
     PAPER_STATE_RATIOS,
     homogeneous_flow,
     kepler_direction,
@@ -19,6 +16,9 @@ from hypoflow.steady import (
     solve_steady_state,
     steady_residual,
 )
+from hypoflow.laws.algebra import NUMPY, UFL
+from hypoflow.laws.numerics import complex_step_jacobian
+from hypoflow.support.errors import InputError
 
 S33 = -0.020  # MPa
 
@@ -78,7 +78,10 @@ def test_state_against_paper_eq14(steady) -> None:
     s = steady.state
     ratios = {k: getattr(s, f"{k}_mpa") / S33 for k in ("sigma11", "sigma22", "sigma12")}
     assert ratios["sigma12"] == pytest.approx(PAPER_STATE_RATIOS["sigma12"], abs=0.005)
-    larger, smaller = max(ratios["sigma11"], ratios["sigma22"]), min(ratios["sigma11"], ratios["sigma22"])
+    larger, smaller = (
+        max(ratios["sigma11"], ratios["sigma22"]),
+        min(ratios["sigma11"], ratios["sigma22"]),
+    )
     assert larger == pytest.approx(PAPER_STATE_RATIOS["sigma11"], abs=0.005)
     assert smaller == pytest.approx(PAPER_STATE_RATIOS["sigma22"], abs=0.01)
     assert ratios["sigma22"] > ratios["sigma11"]
@@ -87,7 +90,7 @@ def test_state_against_paper_eq14(steady) -> None:
 
 def test_opposite_spin_swaps_normal_stresses(steady, monkeypatch) -> None:
     """With W of the opposite sign (Lᵀ for L) σ11 and σ22 trade places exactly: the paper's order."""
-    import hypoflow.steady as module
+    import hypoflow.homogeneous.steady as module
 
     monkeypatch.setattr(module, "kepler_direction", lambda ab: kepler_direction(ab).T)
     flipped = module.solve_steady_state(1.1, S33).state
@@ -102,7 +105,8 @@ def test_tangent_paths_agree(steady, params) -> None:
     L = kepler_direction(1.1)
     d33 = 0.013
     _, jac = complex_step_jacobian(
-        lambda x: stress_increment(s.tensor(), s.void_ratio, x.reshape(2, 2), d33, params, NUMPY), L.ravel()
+        lambda x: stress_increment(s.tensor(), s.void_ratio, x.reshape(2, 2), d33, params, NUMPY),
+        L.ravel(),
     )
 
     def tangent(sigma, e, grad):

@@ -7,18 +7,24 @@ import json
 import pytest
 from cli_run import assert_one_line_error, hypoflow
 
-from hypoflow.sweep import sweep_rows
+from hypoflow.studies.sweep import sweep_rows
 
 SWEEP_BASE = {"medium": "viscous", "h": 0.2}
 
 
 def test_paper_table_and_figures(tmp_path) -> None:
     out = tmp_path / "paper"
-    run = hypoflow("paper", "--out", str(out), "--media", "viscous", "--points", "5", "--h", "0.2", "--json")
+    run = hypoflow(
+        "paper", "--out", str(out), "--media", "viscous", "--points", "5", "--h", "0.2", "--json"
+    )
     assert run.returncode == 0, run.stderr
     rows = json.loads(run.stdout)
-    assert [(r["case"], r["loading"]) for r in rows] == [("A", "constant-speed"), ("A", "kepler"),
-                                                         ("B", "constant-speed"), ("C", "constant-speed")]
+    assert [(r["case"], r["loading"]) for r in rows] == [
+        ("A", "constant-speed"),
+        ("A", "kepler"),
+        ("B", "constant-speed"),
+        ("C", "constant-speed"),
+    ]
     assert all(r["error"] is None and r["lost_euler"] == 0 and r["lost_rk4"] == 0 for r in rows)
     assert [r["cycles_rk4"] for r in rows] == [15, 15, 1, 6]
     # steps of a cycle: P/d for condition (8), 2π b/d for (1)
@@ -27,22 +33,36 @@ def test_paper_table_and_figures(tmp_path) -> None:
     # Euler's chords spiral outward; RK4 keeps the orbits
     assert rows[0]["radial_drift_rk4"] < 0.1 * rows[0]["radial_drift_euler"]
     names = {p.name for p in out.iterdir()}
-    assert {"results.json", "results.csv", "core_angle.png", "loading_A.png", "trajectories_A_viscous.png",
-            "trajectories_B_viscous.png", "trajectories_C_viscous.png", "fields_A_viscous"} <= names
+    assert {
+        "results.json",
+        "results.csv",
+        "core_angle.png",
+        "loading_A.png",
+        "trajectories_A_viscous.png",
+        "trajectories_B_viscous.png",
+        "trajectories_C_viscous.png",
+        "fields_A_viscous",
+    } <= names
     assert (out / "fields_A_viscous" / "du.png").exists()
 
 
 def test_paper_bad_media_one_line(tmp_path) -> None:
-    assert_one_line_error(hypoflow("paper", "--out", str(tmp_path / "p"), "--media", "sand"), "--media must be among")
+    assert_one_line_error(
+        hypoflow("paper", "--out", str(tmp_path / "p"), "--media", "sand"), "--media must be among"
+    )
     assert list(tmp_path.iterdir()) == []
 
 
 def test_paper_medium_labels() -> None:
-    from hypoflow.study import media_variants, medium_label, medium_tag
+    from hypoflow.studies.study import media_variants, medium_label, medium_tag
 
     choices = media_variants(["hypoplastic", "viscous"], [0.05, 0.0])
     assert choices == [("hypoplastic", 0.05), ("hypoplastic", 0.0), ("viscous", 0.0)]
-    assert [medium_label(c) for c in choices] == ["hypoplastic l/b = 0.05", "hypoplastic (local)", "viscous"]
+    assert [medium_label(c) for c in choices] == [
+        "hypoplastic l/b = 0.05",
+        "hypoplastic (local)",
+        "viscous",
+    ]
     assert [medium_tag(c) for c in choices] == ["hypoplastic-l0.05", "hypoplastic-local", "viscous"]
 
 
@@ -51,16 +71,37 @@ def test_sweep_split_communicator_equals_serial(tmp_path) -> None:
     """Two groups of one rank each give the serial table."""
     a, r = [1.05, 1.1], [0.21, 0.3]
     serial = sweep_rows(a, r, SWEEP_BASE)
-    run = hypoflow("sweep", "--a-over-b", "1.05,1.1", "--r-over-b", "0.21,0.3", "--medium", "viscous",
-                   "--h", "0.2", "--out", str(tmp_path / "sweep"), "--json", mpi=2)
+    run = hypoflow(
+        "sweep",
+        "--a-over-b",
+        "1.05,1.1",
+        "--r-over-b",
+        "0.21,0.3",
+        "--medium",
+        "viscous",
+        "--h",
+        "0.2",
+        "--out",
+        str(tmp_path / "sweep"),
+        "--json",
+        mpi=2,
+    )
     assert run.returncode == 0, run.stderr[-3000:]
     parallel = json.loads(run.stdout)
-    assert [(x["a_over_b"], x["r_over_b"]) for x in parallel] == [(x["a_over_b"], x["r_over_b"]) for x in serial]
+    assert [(x["a_over_b"], x["r_over_b"]) for x in parallel] == [
+        (x["a_over_b"], x["r_over_b"]) for x in serial
+    ]
     for p, s in zip(parallel, serial):
         assert p["error"] == s["error"]
         if s["error"] is None:
-            assert p["reduction_coefficient"] == pytest.approx(s["reduction_coefficient"], rel=1e-12)
+            assert p["reduction_coefficient"] == pytest.approx(
+                s["reduction_coefficient"], rel=1e-12
+            )
             assert p["ranks"] == 1
     assert all(x["error"] is None for x in serial)
-    assert {p.name for p in (tmp_path / "sweep").iterdir()} == {".hypoflow-result", "sweep.csv", "sweep.json",
-                                                                "sweep.png"}
+    assert {p.name for p in (tmp_path / "sweep").iterdir()} == {
+        ".hypoflow-result",
+        "sweep.csv",
+        "sweep.json",
+        "sweep.png",
+    }

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from cli_run import two_ranks
 
-from hypoflow.case import CaseParameters, solve_case
-from hypoflow.trajectories import Tracers
+from hypoflow.evolution.trajectories import Tracers
+from hypoflow.fe.case import CaseParameters, solve_case
 
 
 def unit_field(p: CaseParameters):
@@ -46,8 +46,13 @@ def test_euler_and_rk4_converge_to_the_same_trajectory(liquid_a) -> None:
     reference = positions_after(liquid_a, INTERIOR, P / 2560, 640, "rk4").positions()
     errors = {}
     for integrator in ("euler", "rk4"):
-        errors[integrator] = [np.abs(positions_after(liquid_a, INTERIOR, P / n, n // 4, integrator).positions()
-                                     - reference).max() for n in (80, 160, 320)]
+        errors[integrator] = [
+            np.abs(
+                positions_after(liquid_a, INTERIOR, P / n, n // 4, integrator).positions()
+                - reference
+            ).max()
+            for n in (80, 160, 320)
+        ]
     euler_orders = np.log2(np.array(errors["euler"][:-1]) / errors["euler"][1:])
     rk4_orders = np.log2(np.array(errors["rk4"][:-1]) / errors["rk4"][1:])
     assert np.all(np.abs(euler_orders - 1.0) < 0.1), euler_orders
@@ -77,8 +82,9 @@ def kepler_fields():
     fields = {}
     cases = []
     for loading in ("kepler", "constant-speed"):
-        unit, omega, geometry, case = unit_field(CaseParameters(r_over_b=None, h=0.2, medium="viscous",
-                                                                loading=loading))
+        unit, omega, geometry, case = unit_field(
+            CaseParameters(r_over_b=None, h=0.2, medium="viscous", loading=loading)
+        )
         fields[loading] = (unit, omega, geometry)
         cases.append(case)
     yield fields
@@ -92,9 +98,17 @@ def test_kepler_flow_closed_orbits_no_transfer(kepler_fields) -> None:
     condition (8) the orbits' periods differ and the separation grows cycle by cycle."""
     line = np.column_stack([np.linspace(0.3, 0.9, 7), np.zeros(7)])
     n = 628
-    kepler = Tracers(*kepler_fields["kepler"][:1], kepler_fields["kepler"][2], line, 2 * math.pi / n, 0.0, "rk4")
-    speed = Tracers(*kepler_fields["constant-speed"][:1], kepler_fields["constant-speed"][2], line,
-                    kepler_fields["constant-speed"][2].perimeter / n, 0.0, "rk4")
+    kepler = Tracers(
+        *kepler_fields["kepler"][:1], kepler_fields["kepler"][2], line, 2 * math.pi / n, 0.0, "rk4"
+    )
+    speed = Tracers(
+        *kepler_fields["constant-speed"][:1],
+        kepler_fields["constant-speed"][2],
+        line,
+        kepler_fields["constant-speed"][2].perimeter / n,
+        0.0,
+        "rk4",
+    )
     spread = {"kepler": [], "constant-speed": []}
     for _ in range(3):
         kepler.advance(n)
@@ -111,7 +125,9 @@ def test_kepler_flow_closed_orbits_no_transfer(kepler_fields) -> None:
 
 def test_points_outside_are_reported_not_dropped(liquid_a) -> None:
     unit, omega, geometry = liquid_a
-    points = np.array([[0.5, 0.0], [2.0, 0.0], [0.05, 0.0]])  # inside, outside the ellipse, in the core
+    points = np.array(
+        [[0.5, 0.0], [2.0, 0.0], [0.05, 0.0]]
+    )  # inside, outside the ellipse, in the core
     tracers = Tracers(unit, geometry, points, 0.01, omega, "euler")
     tracers.advance(10)
     on_core, lost = tracers.flags()
@@ -131,10 +147,14 @@ def test_trajectories_serial_equals_two_ranks(tmp_path) -> None:
 
     serial = trajectories()
     for integrator in ("euler", "rk4"):
-        difference = np.abs(np.array(parallel[integrator]) - np.array(serial[integrator])).max(axis=1)
+        difference = np.abs(np.array(parallel[integrator]) - np.array(serial[integrator])).max(
+            axis=1
+        )
         assert difference[:-1].max() < 1e-10
         # the point of the ellipse: RK4's stage points just outside the curved P2 boundary are
         # extrapolated from the closest local cell, which a partition can change (measured 7e-8)
         assert difference[-1] < (1e-10 if integrator == "euler" else 1e-6)
-        for key in ("captured_by_core", "lost") + (("put_back_on_boundary",) if integrator == "euler" else ()):
+        for key in ("captured_by_core", "lost") + (
+            ("put_back_on_boundary",) if integrator == "euler" else ()
+        ):
             assert parallel[f"{integrator}_counts"][key] == serial[f"{integrator}_counts"][key]

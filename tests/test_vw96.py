@@ -9,13 +9,17 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 from scipy.stats import special_ortho_group
-
-from hypoflow.algebra import NUMPY, UFL
-from hypoflow.errors import InputError
-from hypoflow.laws import VW96, incremental_stress, load_law, material_names
-from hypoflow.plane import HomogeneousState, kinematics, plane_stress_coefficients, plane_stress_root
-
 from ufl_eval import evaluate
+
+from hypoflow.homogeneous.plane import (
+    HomogeneousState,
+    kinematics,
+    plane_stress_coefficients,
+    plane_stress_root,
+)
+from hypoflow.laws import VW96, incremental_stress, load_law, material_names
+from hypoflow.laws.algebra import NUMPY, UFL
+from hypoflow.support.errors import InputError
 
 
 @pytest.fixture(scope="module", params=["karlsruhe", "toyoura", "hochstetten"])
@@ -38,11 +42,21 @@ def _mid_void_ratio(law: VW96, T: np.ndarray, where: float = 0.5) -> float:
 
 def test_packaged_materials() -> None:
     names = material_names()
-    assert {"karlsruhe", "toyoura", "hochstetten"} <= {n for n, law in names.items() if law == "vw96"}
+    assert {"karlsruhe", "toyoura", "hochstetten"} <= {
+        n for n, law in names.items() if law == "vw96"
+    }
     karlsruhe = load_law("vw96", "karlsruhe")
     # the parameter set of the issue, Herle & Gudehus (1999)
-    assert (karlsruhe.phi_c_deg, karlsruhe.h_s_mpa, karlsruhe.n, karlsruhe.e_d0, karlsruhe.e_c0, karlsruhe.e_i0,
-            karlsruhe.alpha, karlsruhe.beta) == (30.0, 5800.0, 0.28, 0.53, 0.84, 1.00, 0.13, 1.05)
+    assert (
+        karlsruhe.phi_c_deg,
+        karlsruhe.h_s_mpa,
+        karlsruhe.n,
+        karlsruhe.e_d0,
+        karlsruhe.e_c0,
+        karlsruhe.e_i0,
+        karlsruhe.alpha,
+        karlsruhe.beta,
+    ) == (30.0, 5800.0, 0.28, 0.53, 0.84, 1.00, 0.13, 1.05)
     assert "Herle" in karlsruhe.source
     assert load_law("vw96") == karlsruhe  # the law's default material
 
@@ -64,7 +78,10 @@ def test_rate_independence(sand, rng) -> None:
     e = _mid_void_ratio(sand, T)
     base = incremental_stress(T, e, D, W, sand, NUMPY)
     for lam in (1e-3, 0.5, 7.0):
-        assert np.abs(incremental_stress(T, e, lam * D, lam * W, sand, NUMPY) - lam * base).max() < 1e-12 * lam * np.abs(base).max()
+        assert (
+            np.abs(incremental_stress(T, e, lam * D, lam * W, sand, NUMPY) - lam * base).max()
+            < 1e-12 * lam * np.abs(base).max()
+        )
     reversed_ = incremental_stress(T, e, -D, -W, sand, NUMPY)
     assert np.abs(reversed_ + base).max() > 1e-3 * np.abs(base).max()
 
@@ -85,7 +102,9 @@ def test_isotropic_compression_stays_on_e_i(sand) -> None:
         T = -p_kpa * 1e-3 * np.eye(3)
         e_i = float(sand.limit_void_ratios(np.trace(T), NUMPY)[2])
         rate = sand.objective_stress_rate(T, e_i, D, NUMPY)
-        assert np.abs(rate - np.diag(np.diag(rate))).max() == 0 and np.ptp(np.diag(rate)) < 1e-12 * abs(rate[0, 0])
+        assert np.abs(rate - np.diag(np.diag(rate))).max() == 0 and np.ptp(
+            np.diag(rate)
+        ) < 1e-12 * abs(rate[0, 0])
         e_rate = (1 + e_i) * np.trace(D)
         h = 1e-30
         de_i_dtrace = np.imag(sand.limit_void_ratios(np.trace(T) + 1j * h, NUMPY)[2]) / h
@@ -117,7 +136,9 @@ def test_critical_state_is_matsuoka_nakai(sand, compression) -> None:
         dev = T / np.trace(T) - np.eye(3) / 3
         return sand.a * math.sqrt(np.trace(dev @ dev)) - sand.stress_function(dev, NUMPY)
 
-    assert brentq(surface, 0.1 * ratio, min(1.4 * ratio, 2.9 if compression else 1.4)) == pytest.approx(ratio, rel=1e-10)
+    assert brentq(
+        surface, 0.1 * ratio, min(1.4 * ratio, 2.9 if compression else 1.4)
+    ) == pytest.approx(ratio, rel=1e-10)
     T = _triaxial(ratio, compression)
     dev = T / np.trace(T) - np.eye(3) / 3
     D = -dev / math.sqrt(np.trace(dev @ dev))
@@ -131,7 +152,9 @@ def test_isotropic_stress_is_regular(sand) -> None:
     """At an isotropic stress tan ψ cos 3θ → 0 and F = 1; no NaN from the 0/0 of cos 3θ."""
     assert sand.stress_function(np.zeros((3, 3)), NUMPY) == 1.0
     T = -0.05 * np.eye(3)
-    assert np.isfinite(sand.objective_stress_rate(T, _mid_void_ratio(sand, T), np.diag([-1.0, 0.2, 0.3]), NUMPY)).all()
+    assert np.isfinite(
+        sand.objective_stress_rate(T, _mid_void_ratio(sand, T), np.diag([-1.0, 0.2, 0.3]), NUMPY)
+    ).all()
 
 
 def test_plane_stress_root(sand, rng) -> None:
@@ -150,7 +173,9 @@ def test_plane_stress_root(sand, rng) -> None:
 
     for d33 in (-3.0, 0.4, 2.5):
         D, _ = kinematics(L, d33, NUMPY)
-        assert s33(d33) == pytest.approx(alpha + beta * d33 + gamma * math.sqrt(np.trace(D @ D)), rel=1e-12)
+        assert s33(d33) == pytest.approx(
+            alpha + beta * d33 + gamma * math.sqrt(np.trace(D @ D)), rel=1e-12
+        )
     root = plane_stress_root(T, e, L, sand, NUMPY)
     assert root == pytest.approx(brentq(s33, -50, 50, xtol=1e-14), abs=1e-11)
 
@@ -168,17 +193,28 @@ def test_domain(sand) -> None:
     margin = sand.domain_margin(np.full(3, trace), np.array([0.99 * e_d, e_c, 1.01 * e_i]))
     assert margin[0] < 0 < margin[1] and margin[2] < 0
     with np.errstate(invalid="ignore"):
-        assert np.isnan(sand.objective_stress_rate(trace / 3 * np.eye(3), 0.99 * e_d, np.eye(3), NUMPY)).all()
+        assert np.isnan(
+            sand.objective_stress_rate(trace / 3 * np.eye(3), 0.99 * e_d, np.eye(3), NUMPY)
+        ).all()
 
 
-@pytest.mark.parametrize("text, message", [
-    ("law = 'vw96'\n[constants]\nphi_c_deg = 30.0", "constant 'h_s_mpa' of law vw96 is missing"),
-    ("law = 'vw96'\n[constants]\nphi_c = 30.0", "unknown constant 'phi_c'"),
-    ("law = 'mohr'\n[constants]\n", "law must be one of khw95, vw96"),
-    ("law = 'vw96'\n", "has no \\[constants\\] table"),
-    ("law = 'vw96'\n[constants\n", "is not valid TOML"),
-    ("law = 'vw96'\n[constants]\nphi_c_deg = 30.0\n[intergranullar]\nR = 1e-4", "unknown key 'intergranullar'"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        (
+            "law = 'vw96'\n[constants]\nphi_c_deg = 30.0",
+            "constant 'h_s_mpa' of law vw96 is missing",
+        ),
+        ("law = 'vw96'\n[constants]\nphi_c = 30.0", "unknown constant 'phi_c'"),
+        ("law = 'mohr'\n[constants]\n", "law must be one of khw95, vw96"),
+        ("law = 'vw96'\n", "has no \\[constants\\] table"),
+        ("law = 'vw96'\n[constants\n", "is not valid TOML"),
+        (
+            "law = 'vw96'\n[constants]\nphi_c_deg = 30.0\n[intergranullar]\nR = 1e-4",
+            "unknown key 'intergranullar'",
+        ),
+    ],
+)
 def test_material_file_errors(tmp_path, text, message) -> None:
     path = tmp_path / "sand.toml"
     path.write_text(text)
@@ -188,10 +224,22 @@ def test_material_file_errors(tmp_path, text, message) -> None:
 
 
 def _karlsruhe_file(tmp_path, **changes) -> str:
-    constants = dict(phi_c_deg=30.0, h_s_mpa=5800.0, n=0.28, e_d0=0.53, e_c0=0.84, e_i0=1.0, alpha=0.13, beta=1.05)
+    constants = dict(
+        phi_c_deg=30.0,
+        h_s_mpa=5800.0,
+        n=0.28,
+        e_d0=0.53,
+        e_c0=0.84,
+        e_i0=1.0,
+        alpha=0.13,
+        beta=1.05,
+    )
     constants.update(changes)
     path = tmp_path / "mine.toml"
-    path.write_text("law = 'vw96'\nname = 'mine'\n[constants]\n" + "".join(f"{k} = {v!r}\n" for k, v in constants.items()))
+    path.write_text(
+        "law = 'vw96'\nname = 'mine'\n[constants]\n"
+        + "".join(f"{k} = {v!r}\n" for k, v in constants.items())
+    )
     return str(path)
 
 
@@ -202,8 +250,10 @@ def test_material_file(tmp_path) -> None:
     assert mine.material == str(tmp_path / "mine.toml") and mine.constants()["h_s_mpa"] == 5800.0
     T = -0.1 * np.eye(3)
     D = np.diag([-1.0, 0.3, 0.2])
-    assert np.array_equal(mine.objective_stress_rate(T, 0.7, D, NUMPY),
-                          load_law("vw96", "karlsruhe").objective_stress_rate(T, 0.7, D, NUMPY))
+    assert np.array_equal(
+        mine.objective_stress_rate(T, 0.7, D, NUMPY),
+        load_law("vw96", "karlsruhe").objective_stress_rate(T, 0.7, D, NUMPY),
+    )
     with pytest.raises(InputError, match=r"constant n must be in \(0, 1\)"):
         load_law(material=_karlsruhe_file(tmp_path, n=1.2))
     with pytest.raises(InputError, match="e_d0 < e_c0 < e_i0"):
@@ -222,7 +272,7 @@ def test_material_file(tmp_path) -> None:
 def test_steady_state_vw96() -> None:
     """The Kepler steady state of vW96 (docs/model.md §5) solves the steady equations and sits
     inside the domain, below the critical void ratio (the flow is not isochoric shear alone)."""
-    from hypoflow.steady import homogeneous_flow, solve_steady_state, steady_residual
+    from hypoflow.homogeneous.steady import homogeneous_flow, solve_steady_state, steady_residual
 
     law = load_law("vw96", "karlsruhe")
     steady = solve_steady_state(1.1, -0.020, law=law)
@@ -235,13 +285,18 @@ def test_steady_state_vw96() -> None:
     # start reaches the same state (measured: |Δe| 5e-7 and 4e-7 after a strain of 10)
     for where in (0.05, 0.9):
         e0 = _mid_void_ratio(law, -0.02 * np.eye(3), where)
-        end = homogeneous_flow(HomogeneousState(-0.02, -0.02, 0.0, -0.02, e0), 1.1, 10.0, law, samples=2).states[-1]
-        assert abs(end.void_ratio - s.void_ratio) < 1e-5 and abs(end.sigma12_mpa - s.sigma12_mpa) < 1e-5 * 0.02
+        end = homogeneous_flow(
+            HomogeneousState(-0.02, -0.02, 0.0, -0.02, e0), 1.1, 10.0, law, samples=2
+        ).states[-1]
+        assert (
+            abs(end.void_ratio - s.void_ratio) < 1e-5
+            and abs(end.sigma12_mpa - s.sigma12_mpa) < 1e-5 * 0.02
+        )
 
 
 def test_the_law_follows_the_material() -> None:
     """Without --law the case's law is its material's; without either, the paper's KHW law."""
-    from hypoflow.case import CaseParameters
+    from hypoflow.fe.case import CaseParameters
 
     assert CaseParameters().law == "khw95"
     assert CaseParameters(material="toyoura").law == "vw96"

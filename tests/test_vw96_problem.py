@@ -8,8 +8,8 @@ import json
 import pytest
 from cli_run import assert_one_line_error, hypoflow
 
-from hypoflow.algebra import NUMPY
 from hypoflow.laws import load_law
+from hypoflow.laws.algebra import NUMPY
 from hypoflow.laws.materials import MATERIALS_DIR
 
 
@@ -20,9 +20,25 @@ def test_run_stops_at_the_law_domain(tmp_path) -> None:
     law = load_law("vw96", "karlsruhe")
     e_i = float(law.limit_void_ratios(-0.060, NUMPY)[2])
     out = tmp_path / "loose"
-    done = hypoflow("run", "--law", "vw96", "--h", "0.3", "--l-over-b", "0.05", "--initial",
-                    "isotropic", "--void-ratio0", f"{e_i - 0.004:.6f}", "--steps", "40", "--out", str(out),
-                    "--json", timeout=300)
+    done = hypoflow(
+        "run",
+        "--law",
+        "vw96",
+        "--h",
+        "0.3",
+        "--l-over-b",
+        "0.05",
+        "--initial",
+        "isotropic",
+        "--void-ratio0",
+        f"{e_i - 0.004:.6f}",
+        "--steps",
+        "40",
+        "--out",
+        str(out),
+        "--json",
+        timeout=300,
+    )
     assert done.returncode == 2, done.stderr[-2000:]
     assert "left the domain of the law (vw96: e_d(p) < e < e_i(p)): e = " in done.stderr
     assert "against e_i(p) = " in done.stderr
@@ -34,14 +50,32 @@ def test_run_stops_at_the_law_domain(tmp_path) -> None:
     e_d, _, e_i_there = law.limit_void_ratios(last["trace_kpa"] * 1e-3, NUMPY)
     assert e_d < last["void_ratio"] < e_i_there
     assert (tmp_path / "loose.partial" / "summary.json").is_file() and not out.exists()
-    assert 0 < summary["critical_ratio_min"] <= summary["critical_ratio_mean"] <= summary["critical_ratio_max"]
+    assert (
+        0
+        < summary["critical_ratio_min"]
+        <= summary["critical_ratio_mean"]
+        <= summary["critical_ratio_max"]
+    )
 
 
 @pytest.mark.parametrize("law", ["khw95", "vw96"])
 def test_run_reports_the_critical_ratio(tmp_path, law) -> None:
     """e/e_c(p) over the state for a law with a critical state; None for the KHW law."""
-    done = hypoflow("run", "--law", law, "--h", "0.3", "--l-over-b", "0.05", "--steps", "2", "--out",
-                    str(tmp_path / law), "--json", timeout=300)
+    done = hypoflow(
+        "run",
+        "--law",
+        law,
+        "--h",
+        "0.3",
+        "--l-over-b",
+        "0.05",
+        "--steps",
+        "2",
+        "--out",
+        str(tmp_path / law),
+        "--json",
+        timeout=300,
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     s = json.loads(done.stdout)
     assert s["law"] == law and s["material"] == {"khw95": "lavrikov2002", "vw96": "karlsruhe"}[law]
@@ -65,7 +99,9 @@ def test_run_serial_equals_two_ranks(tmp_path) -> None:
         summaries.append(json.loads(done.stdout))
     serial, parallel = summaries
     assert parallel["ranks"] == 2
-    assert parallel["reduction_coefficient"] == pytest.approx(serial["reduction_coefficient"], rel=1e-10)
+    assert parallel["reduction_coefficient"] == pytest.approx(
+        serial["reduction_coefficient"], rel=1e-10
+    )
     for key in ("critical_ratio_min", "critical_ratio_mean", "critical_ratio_max"):
         assert parallel[key] == pytest.approx(serial[key], rel=1e-10), key
 
@@ -79,18 +115,45 @@ def test_restart_keeps_the_material(tmp_path) -> None:
     sand.write_text(original)
     out = tmp_path / "run"
     common = ["--law", "vw96", "--h", "0.3", "--l-over-b", "0.05"]
-    done = hypoflow("run", *common, "--material", str(sand), "--steps", "2", "--checkpoint-every", "1",
-                    "--out", str(out), timeout=300)
+    done = hypoflow(
+        "run",
+        *common,
+        "--material",
+        str(sand),
+        "--steps",
+        "2",
+        "--checkpoint-every",
+        "1",
+        "--out",
+        str(out),
+        timeout=300,
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     sand.write_text(original.replace("phi_c_deg = 30.0", "phi_c_deg = 40.0"))
-    refused = hypoflow("run", "--restart", str(out), "--steps", "3", "--out", str(tmp_path / "more"), timeout=300)
+    refused = hypoflow(
+        "run", "--restart", str(out), "--steps", "3", "--out", str(tmp_path / "more"), timeout=300
+    )
     assert_one_line_error(refused, "--material")
     assert "phi_c_deg: 30.0 then, 40.0 now" in refused.stderr
     sand.write_text(original)
-    again = hypoflow("run", "--restart", str(out), "--steps", "3", "--out", str(tmp_path / "more"), timeout=300)
+    again = hypoflow(
+        "run", "--restart", str(out), "--steps", "3", "--out", str(tmp_path / "more"), timeout=300
+    )
     assert again.returncode == 0, again.stderr[-2000:]
     default = tmp_path / "default"
-    assert hypoflow("run", *common, "--steps", "1", "--out", str(default), timeout=300).returncode == 0
-    named = hypoflow("run", "--restart", str(default), "--material", "karlsruhe", "--steps", "2", "--out",
-                     str(tmp_path / "named"), timeout=300)
+    assert (
+        hypoflow("run", *common, "--steps", "1", "--out", str(default), timeout=300).returncode == 0
+    )
+    named = hypoflow(
+        "run",
+        "--restart",
+        str(default),
+        "--material",
+        "karlsruhe",
+        "--steps",
+        "2",
+        "--out",
+        str(tmp_path / "named"),
+        timeout=300,
+    )
     assert named.returncode == 0, named.stderr[-2000:]

@@ -9,13 +9,40 @@
   :func:`load_intergranular`.
 """
 
-from hypoflow.laws.base import (Law, deviator, incremental_stress, strain_rate_norm, strain_rate_norm_squared,
-                                void_ratio_rate)
+from hypoflow.laws.base import (
+    Law,
+    deviator,
+    incremental_stress,
+    strain_rate_norm,
+    strain_rate_norm_squared,
+    void_ratio_rate,
+)
 from hypoflow.laws.intergranular import Intergranular
 from hypoflow.laws.khw95 import KHW95
-from hypoflow.laws.materials import DEFAULT_MATERIAL, LAWS, default_law, load_intergranular, load_law, material_names
+from hypoflow.laws.materials import (
+    DEFAULT_MATERIAL,
+    LAWS,
+    default_law,
+    load_intergranular,
+    load_law,
+    material_names,
+)
 from hypoflow.laws.vw96 import VW96
 
-__all__ = ["DEFAULT_MATERIAL", "KHW95", "LAWS", "Intergranular", "Law", "VW96", "default_law", "deviator",
-           "incremental_stress", "load_intergranular", "load_law", "material_names", "strain_rate_norm",
-           "strain_rate_norm_squared", "void_ratio_rate"]
+__all__ = [
+    "DEFAULT_MATERIAL",
+    "KHW95",
+    "LAWS",
+    "Intergranular",
+    "Law",
+    "VW96",
+    "default_law",
+    "deviator",
+    "incremental_stress",
+    "load_intergranular",
+    "load_law",
+    "material_names",
+    "strain_rate_norm",
+    "strain_rate_norm_squared",
+    "void_ratio_rate",
+]

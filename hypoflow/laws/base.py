@@ -4,8 +4,8 @@ A law (:mod:`hypoflow.laws.khw95`, :mod:`hypoflow.laws.vw96`) is a frozen datacl
 constants with one method that matters, ``objective_stress_rate(T, e, D, alg, delta, norm)``: the
 Jaumann rate of the Cauchy stress.  Everything else that hypoflow computes about a law, the stress
 increment in the fixed frame, the plane reduction, the tangent, the acoustic tensor and the steady
-state, is built here and in :mod:`hypoflow.plane` and :mod:`hypoflow.steady` from that one
-method, for either :class:`~hypoflow.algebra.Algebra` (docs/model.md §1, §10).
+state, is built here and in :mod:`hypoflow.homogeneous.plane` and :mod:`hypoflow.homogeneous.steady` from that one
+method, for either :class:`~hypoflow.laws.algebra.Algebra` (docs/model.md §1, §10).
 
 Both laws are of the form ``T° = L(T, e) : D + N(T, e) ‖D‖``: linear in ``D`` apart from one
 term proportional to ``‖D‖``.  The plane-stress condensation (docs/model.md §2) relies on that,
@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from typing import Any, ClassVar, Protocol
 
-from hypoflow.algebra import Algebra
+from hypoflow.laws.algebra import Algebra
 
 __all__ = [
     "Law",
@@ -35,12 +35,13 @@ class Law(Protocol):
     domain: ClassVar[str]  # the law's domain in words, for messages
     material: str  # the name of the parameter set (a packaged name, or the path of the user's file)
 
-    def objective_stress_rate(self, T: Any, e: Any, D: Any, alg: Algebra, delta: float = 0.0,
-                              norm: Any = None) -> Any:
+    def objective_stress_rate(
+        self, T: Any, e: Any, D: Any, alg: Algebra, delta: float = 0.0, norm: Any = None
+    ) -> Any:
         """Jaumann stress rate ``T° = H(T, e; D)`` (3×3, MPa); ``norm`` replaces ``‖D‖`` when given."""
 
     def check_state(self, trace_mpa: float, void_ratio: float, name: str = "void_ratio") -> None:
-        """Raise :class:`~hypoflow.errors.InputError` (naming the parameter ``name``) outside the law's domain."""
+        """Raise :class:`~hypoflow.support.errors.InputError` (naming the parameter ``name``) outside the law's domain."""
 
     def domain_margin(self, trace_mpa: Any, void_ratio: Any) -> Any:
         """A dimensionless number > 0 inside the law's domain, ≤ 0 (or NaN) outside (NumPy arrays)."""
@@ -76,8 +77,9 @@ def strain_rate_norm(D: Any, alg: Algebra, delta: float = 0.0) -> Any:
     return alg.sqrt(strain_rate_norm_squared(D, alg, delta))
 
 
-def incremental_stress(T: Any, e: Any, D: Any, W: Any, law: Law, alg: Algebra, delta: float = 0.0,
-                       norm: Any = None) -> Any:
+def incremental_stress(
+    T: Any, e: Any, D: Any, W: Any, law: Law, alg: Algebra, delta: float = 0.0, norm: Any = None
+) -> Any:
     """Stress increment in the fixed frame, ``Δσ = H(σ, e; D) + W σ − σ W`` (Eqs. 3, 7).
 
     ``D`` and ``W`` are the symmetric and skew parts of the increment gradient (3×3), read as

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from hypoflow.algebra import Algebra
+from hypoflow.laws.algebra import Algebra
 from hypoflow.laws.base import Law
 
 __all__ = ["CONSTANTS", "Intergranular"]
@@ -114,10 +114,13 @@ class _AtIntergranularStrain:
     intergranular: Intergranular
     h: Any
 
-    def objective_stress_rate(self, T: Any, e: Any, D: Any, alg: Algebra, delta: float = 0.0,
-                              norm: Any = None) -> Any:
+    def objective_stress_rate(
+        self, T: Any, e: Any, D: Any, alg: Algebra, delta: float = 0.0, norm: Any = None
+    ) -> Any:
         # the response is piecewise linear in D, not L:D + N‖D‖: there is no ‖D‖ to regularise
         # or to replace
         if delta != 0.0 or norm is not None:
-            raise ValueError("the intergranular strain response has no ‖D‖ term: delta and norm do not apply")
+            raise ValueError(
+                "the intergranular strain response has no ‖D‖ term: delta and norm do not apply"
+            )
         return self.intergranular.objective_stress_rate(T, e, self.h, D, alg)

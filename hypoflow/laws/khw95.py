@@ -1,7 +1,7 @@
 """The hypoplastic law with internal variables (Kolymbas, Herle & von Wolffersdorff 1995).
 
 Model: ``docs/model.md`` §1, Eqs. (3)–(5) of Lavrikov (2002).  Tension is positive, stresses
-are in MPa, and the law takes an :class:`~hypoflow.algebra.Algebra` so that the one definition
+are in MPa, and the law takes an :class:`~hypoflow.laws.algebra.Algebra` so that the one definition
 serves UFL forms and NumPy evaluation alike.
 
 Decisions on the printed equations (docs/model.md §1):
@@ -18,9 +18,9 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Any, ClassVar
 
-from hypoflow.algebra import NUMPY, Algebra
-from hypoflow.errors import InputError
+from hypoflow.laws.algebra import NUMPY, Algebra
 from hypoflow.laws.base import deviator, strain_rate_norm
+from hypoflow.support.errors import InputError
 
 __all__ = ["KHW95"]
 
@@ -61,14 +61,17 @@ class KHW95:
         ``s = [s0 + k (p/p0)^β ln((1+e)/(1+e0))] (p/p0)^α``, ``p = tr T`` (MPa, negative).
         """
         ratio = p / self.p0_mpa
-        return (self.s0_mpa + self.k_mpa * ratio**self.beta * alg.ln((1 + e) / (1 + self.e0))) * ratio**self.alpha
+        return (
+            self.s0_mpa + self.k_mpa * ratio**self.beta * alg.ln((1 + e) / (1 + self.e0))
+        ) * ratio**self.alpha
 
     def trace_with_back_stress(self, trace: Any, e: Any, alg: Algebra) -> Any:
         """``tr(T + S) = tr T + 3 s``: the law divides by it (Eq. 3), so it must be negative."""
         return trace + 3 * self.back_stress(trace, e, alg)
 
-    def objective_stress_rate(self, T: Any, e: Any, D: Any, alg: Algebra, delta: float = 0.0,
-                              norm: Any = None) -> Any:
+    def objective_stress_rate(
+        self, T: Any, e: Any, D: Any, alg: Algebra, delta: float = 0.0, norm: Any = None
+    ) -> Any:
         """Jaumann stress rate ``T° = H(T, e; D)`` of Eq. (3), 3×3.
 
         ``T° = C1 tr(T+S) D + C2 [tr((T+S) D) / tr(T+S)] (T+S)
@@ -99,7 +102,9 @@ class KHW95:
         if not tr_ts < 0:
             raise InputError(
                 f"{label} {void_ratio:g} is too loose for a stress of trace {trace_mpa * 1e3:g} kPa: the law "
-                f"needs tr(σ + S) < 0, with its back stress S (got {tr_ts * 1e3:+g} kPa)", name)
+                f"needs tr(σ + S) < 0, with its back stress S (got {tr_ts * 1e3:+g} kPa)",
+                name,
+            )
 
     def domain_margin(self, trace_mpa: Any, void_ratio: Any) -> Any:
         """``−tr(T + S)/|tr T|``: the law divides by ``tr(T + S)`` (Eq. 3)."""

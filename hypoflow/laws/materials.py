@@ -22,19 +22,26 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
-from pathlib import Path
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
-from hypoflow.errors import InputError
 from hypoflow.laws.base import Law
 from hypoflow.laws.intergranular import CONSTANTS as INTERGRANULAR_CONSTANTS
 from hypoflow.laws.intergranular import Intergranular
 from hypoflow.laws.khw95 import KHW95
 from hypoflow.laws.vw96 import VW96
+from hypoflow.support.errors import InputError
 
-__all__ = ["DEFAULT_MATERIAL", "LAWS", "MATERIALS_DIR", "default_law", "load_intergranular", "load_law",
-           "material_names"]
+__all__ = [
+    "DEFAULT_MATERIAL",
+    "LAWS",
+    "MATERIALS_DIR",
+    "default_law",
+    "load_intergranular",
+    "load_law",
+    "material_names",
+]
 
 LAWS: dict[str, type] = {"khw95": KHW95, "vw96": VW96}
 
@@ -58,21 +65,34 @@ def _read(path: Path) -> dict[str, Any]:
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"material file {str(path)!r} cannot be read ({exc.__class__.__name__})", "material") from exc
+        raise InputError(
+            f"material file {str(path)!r} cannot be read ({exc.__class__.__name__})", "material"
+        ) from exc
     except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"material file {str(path)!r} is not valid TOML ({exc})", "material") from exc
+        raise InputError(
+            f"material file {str(path)!r} is not valid TOML ({exc})", "material"
+        ) from exc
     if data.get("law") not in LAWS:
-        raise InputError(f"material file {str(path)!r}: law must be one of {', '.join(LAWS)} "
-                         f"(got {data.get('law')!r})", "material")
+        raise InputError(
+            f"material file {str(path)!r}: law must be one of {', '.join(LAWS)} "
+            f"(got {data.get('law')!r})",
+            "material",
+        )
     if not isinstance(data.get("constants"), dict):
         raise InputError(f"material file {str(path)!r} has no [constants] table", "material")
     for key in ("name", "description", "source"):
         if key in data and not isinstance(data[key], str):
-            raise InputError(f"material file {str(path)!r}: {key} must be a string (got {data[key]!r})", "material")
+            raise InputError(
+                f"material file {str(path)!r}: {key} must be a string (got {data[key]!r})",
+                "material",
+            )
     unknown = sorted(set(data) - _TOP_LEVEL_KEYS)
     if unknown:  # a misspelt table would otherwise be ignored without a word
-        raise InputError(f"material file {str(path)!r}: unknown key {unknown[0]!r} (accepted: "
-                         f"{', '.join(sorted(_TOP_LEVEL_KEYS))})", "material")
+        raise InputError(
+            f"material file {str(path)!r}: unknown key {unknown[0]!r} (accepted: "
+            f"{', '.join(sorted(_TOP_LEVEL_KEYS))})",
+            "material",
+        )
     return data
 
 
@@ -88,43 +108,72 @@ def _positive(*names: str):
 _RANGES: dict[str, dict[str, tuple[float, float, bool]]] = {
     # h_s: the published sands lie between 100 MPa and 30 GPa; far outside, e_d, e_c, e_i are
     # degenerate (1e-6 MPa gives e_i ~ 1e-10 at 20 kPa)
-    "vw96": {"phi_c_deg": (0.0, 90.0, False), "n": (0.0, 1.0, False), "h_s_mpa": (1.0, 1e6, False),
-             **_positive("e_d0", "e_c0", "e_i0", "alpha", "beta")},
-    "khw95": {"pr_mpa": (-math.inf, 0.0, False), "p0_mpa": (-math.inf, 0.0, False),
-              **_positive("er", "e0")},
+    "vw96": {
+        "phi_c_deg": (0.0, 90.0, False),
+        "n": (0.0, 1.0, False),
+        "h_s_mpa": (1.0, 1e6, False),
+        **_positive("e_d0", "e_c0", "e_i0", "alpha", "beta"),
+    },
+    "khw95": {
+        "pr_mpa": (-math.inf, 0.0, False),
+        "p0_mpa": (-math.inf, 0.0, False),
+        **_positive("er", "e0"),
+    },
 }
 
 
-def _checked_table(table: dict[str, Any], names: Sequence[str], ranges: dict[str, tuple[float, float, bool]],
-                   where: str, of: str = "") -> dict[str, float]:
+def _checked_table(
+    table: dict[str, Any],
+    names: Sequence[str],
+    ranges: dict[str, tuple[float, float, bool]],
+    where: str,
+    of: str = "",
+) -> dict[str, float]:
     """The numbers of a table of constants: each of ``names`` required, no other key, finite, and
     within its range (low, high, closed at low) of ``ranges``; :class:`InputError` naming the first
     that is not."""
     unknown = sorted(set(table) - set(names))
     if unknown:
-        raise InputError(f"{where}: unknown constant {unknown[0]!r}{of} (accepted: {', '.join(names)})", "material")
+        raise InputError(
+            f"{where}: unknown constant {unknown[0]!r}{of} (accepted: {', '.join(names)})",
+            "material",
+        )
     missing = [name for name in names if name not in table]
     if missing:
         raise InputError(f"{where}: constant {missing[0]!r}{of} is missing", "material")
     values = {}
     for name in names:
         value = table[name]
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise InputError(f"{where}: constant {name} must be a finite number (got {value!r})", "material")
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float))
+            or not math.isfinite(value)
+        ):
+            raise InputError(
+                f"{where}: constant {name} must be a finite number (got {value!r})", "material"
+            )
         low, high, closed = ranges.get(name, (-math.inf, math.inf, False))
         if not (low <= value if closed else low < value) or not value < high:
-            raise InputError(f"{where}: constant {name} must be in {'[' if closed else '('}{low:g}, {high:g}) "
-                             f"(got {value!r})", "material")
+            raise InputError(
+                f"{where}: constant {name} must be in {'[' if closed else '('}{low:g}, {high:g}) "
+                f"(got {value!r})",
+                "material",
+            )
         values[name] = float(value)
     return values
 
 
 def _check_constants(law: str, constants: dict[str, Any], where: str) -> dict[str, float]:
-    required = [f.name for f in dataclasses.fields(LAWS[law]) if f.name not in ("material", "source")]
+    required = [
+        f.name for f in dataclasses.fields(LAWS[law]) if f.name not in ("material", "source")
+    ]
     values = _checked_table(constants, required, _RANGES[law], where, f" of law {law}")
     if law == "vw96" and not values["e_d0"] < values["e_c0"] < values["e_i0"]:
-        raise InputError(f"{where}: the limit void ratios must be ordered e_d0 < e_c0 < e_i0 (got "
-                         f"{values['e_d0']:g}, {values['e_c0']:g}, {values['e_i0']:g})", "material")
+        raise InputError(
+            f"{where}: the limit void ratios must be ordered e_d0 < e_c0 < e_i0 (got "
+            f"{values['e_d0']:g}, {values['e_c0']:g}, {values['e_i0']:g})",
+            "material",
+        )
     return values
 
 
@@ -140,12 +189,15 @@ def _material_path(law: str | None, material: str | None) -> tuple[str, Path]:
     if material.endswith(".toml"):
         path = Path(material)
         if path.is_dir():
-            raise InputError(f"material file {material!r} is a directory, not a .toml file", "material")
+            raise InputError(
+                f"material file {material!r} is a directory, not a .toml file", "material"
+            )
         if not path.is_file():
             raise InputError(f"material file {material!r} does not exist", "material")
         return material, path
-    raise InputError(f"material must be one of {', '.join(names)} or a .toml file (got {material!r})",
-                     "material")
+    raise InputError(
+        f"material must be one of {', '.join(names)} or a .toml file (got {material!r})", "material"
+    )
 
 
 def load_law(law: str | None = None, material: str | None = None) -> Law:
@@ -166,8 +218,12 @@ def load_law(law: str | None = None, material: str | None = None) -> Law:
 #: m_T ≥ 1: after a 90° turn the stiffness is m_T L, at least the law's own linear part; χ > 1:
 #: ρ^χ = (‖h‖/R)^χ is then differentiable at h = 0, where every element test starts
 _INTERGRANULAR_RANGES: dict[str, tuple[float, float, bool]] = {
-    "R": (0.0, math.inf, False), "m_R": (1.0, math.inf, True), "m_T": (1.0, math.inf, True),
-    "beta_r": (0.0, math.inf, False), "chi": (1.0, math.inf, False)}
+    "R": (0.0, math.inf, False),
+    "m_R": (1.0, math.inf, True),
+    "m_T": (1.0, math.inf, True),
+    "beta_r": (0.0, math.inf, False),
+    "chi": (1.0, math.inf, False),
+}
 
 
 def load_intergranular(material: str | None, law: Law) -> Intergranular:
@@ -178,19 +234,29 @@ def load_intergranular(material: str | None, law: Law) -> Intergranular:
     material, path = _material_path(law.law, material)
     data = _read(path)
     if data["law"] != law.law:
-        raise InputError(f"material {material!r} is for law {data['law']}, not {law.law}", "material")
+        raise InputError(
+            f"material {material!r} is for law {data['law']}, not {law.law}", "material"
+        )
     table = data.get("intergranular")
     if table is None:
-        raise InputError(f"intergranular needs a material with an '[intergranular]' table "
-                         f"(material {material!r} has none)", "intergranular")
+        raise InputError(
+            f"intergranular needs a material with an '[intergranular]' table "
+            f"(material {material!r} has none)",
+            "intergranular",
+        )
     where = f"material {material!r}, [intergranular]"
     if not isinstance(table, dict):
-        raise InputError(f"{where} must be a table of {', '.join(INTERGRANULAR_CONSTANTS)}", "material")
+        raise InputError(
+            f"{where} must be a table of {', '.join(INTERGRANULAR_CONSTANTS)}", "material"
+        )
     values = _checked_table(table, INTERGRANULAR_CONSTANTS, _INTERGRANULAR_RANGES, where)
     if not values["m_R"] >= values["m_T"]:
-        raise InputError(f"{where}: the stiffness multipliers must be ordered m_R >= m_T (got m_R = "
-                         f"{values['m_R']:g}, m_T = {values['m_T']:g}): a reversal stiffens at least as much as a "
-                         "90° turn", "material")
+        raise InputError(
+            f"{where}: the stiffness multipliers must be ordered m_R >= m_T (got m_R = "
+            f"{values['m_R']:g}, m_T = {values['m_T']:g}): a reversal stiffens at least as much as a "
+            "90° turn",
+            "material",
+        )
     return Intergranular(law, **values)
 
 

@@ -1,7 +1,7 @@
 """Sand hypoplasticity of von Wolffersdorff (1996) with the compression law of Bauer (1996).
 
 Model: docs/model.md §10, Eqs. (10.1)–(10.7).  Tension is positive, stresses in MPa, and the law
-takes an :class:`~hypoflow.algebra.Algebra` as the KHW law does (:mod:`hypoflow.laws.khw95`), so
+takes an :class:`~hypoflow.laws.algebra.Algebra` as the KHW law does (:mod:`hypoflow.laws.khw95`), so
 that the one definition serves UFL forms and NumPy/complex-step evaluation.
 
 The constants are the eight of Herle & Gudehus (1999): the critical friction angle φ_c, the
@@ -17,9 +17,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from hypoflow.algebra import NUMPY, Algebra
-from hypoflow.errors import InputError
+from hypoflow.laws.algebra import NUMPY, Algebra
 from hypoflow.laws.base import strain_rate_norm
+from hypoflow.support.errors import InputError
 
 __all__ = ["VW96"]
 
@@ -51,14 +51,20 @@ class VW96:
             raise InputError(
                 f"material {self.material or 'of vw96'}: the constants make f_b negative (Eq. 10.6: "
                 f"3 + a² − a√3 ((e_i0 − e_d0)/(e_c0 − e_d0))^α = {self.barotropy_bracket:.4g}, must be > 0): "
-                "isotropic compression would lower the pressure", "material")
+                "isotropic compression would lower the pressure",
+                "material",
+            )
 
     @property
     def barotropy_bracket(self) -> float:
         """``3 + a² − a √3 ((e_i0 − e_d0)/(e_c0 − e_d0))^α``, the bracket of Eq. (10.6); > 0 for
         the packaged sands (5.6–6.8), and f_b has its sign."""
         a = self.a
-        return 3 + a**2 - a * math.sqrt(3) * ((self.e_i0 - self.e_d0) / (self.e_c0 - self.e_d0)) ** self.alpha
+        return (
+            3
+            + a**2
+            - a * math.sqrt(3) * ((self.e_i0 - self.e_d0) / (self.e_c0 - self.e_d0)) ** self.alpha
+        )
 
     @property
     def a(self) -> float:
@@ -84,11 +90,19 @@ class VW96:
         [3 + a² − a √3 ((e_i0 − e_d0)/(e_c0 − e_d0))^α]^(−1)``.
         """
         _, _, e_i = self.limit_void_ratios(trace, alg)
-        return (self.h_s_mpa / self.n * (self.e_i0 / self.e_c0) ** self.beta * (1 + e_i) / e_i
-                * (-trace / self.h_s_mpa) ** (1 - self.n) / self.barotropy_bracket)
+        return (
+            self.h_s_mpa
+            / self.n
+            * (self.e_i0 / self.e_c0) ** self.beta
+            * (1 + e_i)
+            / e_i
+            * (-trace / self.h_s_mpa) ** (1 - self.n)
+            / self.barotropy_bracket
+        )
 
-    def objective_stress_rate(self, T: Any, e: Any, D: Any, alg: Algebra, delta: float = 0.0,
-                              norm: Any = None) -> Any:
+    def objective_stress_rate(
+        self, T: Any, e: Any, D: Any, alg: Algebra, delta: float = 0.0, norm: Any = None
+    ) -> Any:
         """Jaumann stress rate of Eq. (10.1), 3×3:
 
         ``T° = f_b f_e / tr T̂² [F² D + a² T̂ tr(T̂ D) + f_d a F (T̂ + T̂*) ‖D‖]``,
@@ -104,8 +118,16 @@ class VW96:
         F = self.stress_function(T_hat_dev, alg)
         a = self.a
         norm_D = strain_rate_norm(D, alg, delta) if norm is None else norm
-        return (self.barotropy_factor(trace, alg) * f_e / alg.tr(alg.dot(T_hat, T_hat))
-                * (F**2 * D + a**2 * alg.tr(alg.dot(T_hat, D)) * T_hat + f_d * a * F * (T_hat + T_hat_dev) * norm_D))
+        return (
+            self.barotropy_factor(trace, alg)
+            * f_e
+            / alg.tr(alg.dot(T_hat, T_hat))
+            * (
+                F**2 * D
+                + a**2 * alg.tr(alg.dot(T_hat, D)) * T_hat
+                + f_d * a * F * (T_hat + T_hat_dev) * norm_D
+            )
+        )
 
     @staticmethod
     def stress_function(T_hat_dev: Any, alg: Algebra) -> Any:
@@ -117,22 +139,29 @@ class VW96:
         """
         tr_dev2 = alg.tr(alg.dot(T_hat_dev, T_hat_dev))
         tan2_psi = 3 * tr_dev2
-        tan_cos = -math.sqrt(18) * alg.tr(alg.dot(alg.dot(T_hat_dev, T_hat_dev), T_hat_dev)) / (
-            tr_dev2 + _ISOTROPIC_GUARD)
-        return (alg.sqrt(tan2_psi / 8 + (2 - tan2_psi) / (2 + math.sqrt(2) * tan_cos))
-                - alg.sqrt(tan2_psi) / (2 * math.sqrt(2)))
+        tan_cos = (
+            -math.sqrt(18)
+            * alg.tr(alg.dot(alg.dot(T_hat_dev, T_hat_dev), T_hat_dev))
+            / (tr_dev2 + _ISOTROPIC_GUARD)
+        )
+        return alg.sqrt(tan2_psi / 8 + (2 - tan2_psi) / (2 + math.sqrt(2) * tan_cos)) - alg.sqrt(
+            tan2_psi
+        ) / (2 * math.sqrt(2))
 
     def check_state(self, trace_mpa: float, void_ratio: float, name: str = "void_ratio") -> None:
         """The law is defined for ``e_d(p) < e < e_i(p)`` (``f_d`` is a power of ``e − e_d``)."""
         if not trace_mpa < 0:
-            raise InputError(f"stress trace must be < 0 (compressive; got {trace_mpa * 1e3:g} kPa)", "sigma")
+            raise InputError(
+                f"stress trace must be < 0 (compressive; got {trace_mpa * 1e3:g} kPa)", "sigma"
+            )
         e_d, _, e_i = self.limit_void_ratios(trace_mpa, NUMPY)
         if not e_d < void_ratio < e_i:
             label = "void ratio" if name == "void_ratio" else name
             raise InputError(
                 f"{label} must be in (e_d, e_i) = ({e_d:.4g}, {e_i:.4g}) at a mean stress of "
                 f"{-trace_mpa / 3 * 1e3:g} kPa for {self.material or 'this sand'} (vw96; got {void_ratio!r})",
-                name)
+                name,
+            )
 
     def domain_margin(self, trace_mpa: Any, void_ratio: Any) -> Any:
         """``min(e − e_d, e_i − e)/(e_i − e_d)``: f_d is a power of ``e − e_d`` (Eq. 10.2), and
@@ -142,8 +171,11 @@ class VW96:
 
     def domain_violation(self, trace_mpa: float, void_ratio: float) -> str:
         e_d, _, e_i = self.limit_void_ratios(trace_mpa, NUMPY)
-        nearer = (f"e = {void_ratio:.4g} against e_i(p) = {e_i:.4g}" if e_i - void_ratio < void_ratio - e_d
-                  else f"e = {void_ratio:.4g} against e_d(p) = {e_d:.4g}")
+        nearer = (
+            f"e = {void_ratio:.4g} against e_i(p) = {e_i:.4g}"
+            if e_i - void_ratio < void_ratio - e_d
+            else f"e = {void_ratio:.4g} against e_d(p) = {e_d:.4g}"
+        )
         return f"{nearer} at tr sigma = {trace_mpa * 1e3:.4g} kPa"
 
     def critical_void_ratio(self, trace_mpa: Any) -> Any:

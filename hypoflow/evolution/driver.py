@@ -1,0 +1,386 @@
+"""The load-step driver: Eq. (13) iterated, each step the problem of :mod:`hypoflow.fe.problem`
+solved from the current state (docs/model.md §4).
+
+One step: Newton for (Δu[, λ], ω) (Δε33 condensed at every point, docs/model.md §2) with the
+state as coefficients of the forms compiled once; then Δσ, Δe at the quadrature points; the candidate state σ + Δσ, e + Δe checked
+(tr σ < 0, e > 0 everywhere); only then promoted, ``σ ← σ + Δσ, e ← e + Δe, u ← u + Δu``, and
+in the Lagrangian frame the mesh moved by Δu (:mod:`hypoflow.evolution.frames`).  A step that fails
+(Newton, or an inadmissible state) changes nothing.
+
+Where a step's Newton starts (docs/model.md §4 "Cost of a step"): with the ``reuse`` scheme
+(the default, :mod:`hypoflow.fe.solver`) from the last step's unknowns, which are the answer once
+the flow is steady, and with the factorisation kept; with ``fresh`` from zero.  The first step,
+the step after a failed one, and the step after a checkpoint was taken start from zero under
+either scheme: a checkpoint holds the state, not the last increment, so a run restarted from it
+starts that way, and the uninterrupted run does the same so that a restart reproduces it bit
+for bit.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass
+
+import dolfinx
+import numpy as np
+from mpi4py import MPI
+
+from hypoflow.evolution.frames import FRAMES, Frame, MeshMotion
+from hypoflow.evolution.state import (
+    MaterialState,
+    PointHistory,
+    StateIncrement,
+    StateProjection,
+    WorstPoint,
+    owned_values,
+    state_extremes,
+)
+from hypoflow.fe.case import CaseParameters, initial_state, make_problem
+from hypoflow.fe.diagnostics import steadiness_of
+from hypoflow.fe.problem import StepResult
+from hypoflow.homogeneous.plane import stress_tensor
+from hypoflow.laws.algebra import UFL
+from hypoflow.support.errors import HypoflowError, InadmissibleStateError, InputError, check_range
+
+__all__ = [
+    "MAX_CYCLES",
+    "MAX_STEPS",
+    "SERIES_FRAMES_PER_CYCLE",
+    "LoadStepDriver",
+    "RunControls",
+    "StepRecord",
+]
+
+#: the most loading cycles a run may be asked for (the paper's longest picture is 15), and steps
+MAX_CYCLES = 1000.0
+MAX_STEPS = 10_000_000
+#: frames of the time series a loading cycle when a run is given in cycles (a frame is some
+#: 180 kB at h = 0.1: a frame every step of 15 cycles would be 3.5 GB)
+SERIES_FRAMES_PER_CYCLE = 100
+
+
+@dataclass(frozen=True)
+class RunControls:
+    """How many steps (``cycles``: the loading cycles they make, when the run was asked for
+    cycles), when to stop early, in which frame, how often to checkpoint and to write a frame of
+    the time series (``series_every``; the last step is always written)."""
+
+    steps: int = 10
+    steady_tol: float | None = None  # stop once steadiness max < steady_tol
+    frame: Frame = "paper"
+    checkpoint_every: int = 10
+    cycles: float | None = None
+    series_every: int = 1
+
+    @classmethod
+    def for_cycles(
+        cls, cycles: float, steps_per_cycle: float, series_every: int | None = None, **kwargs
+    ) -> RunControls:
+        """The steps of ``cycles`` loading cycles (rounded up: the boundary travels at least that
+        far); by default :data:`SERIES_FRAMES_PER_CYCLE` frames of the time series a cycle."""
+        check_range("cycles", cycles, gt=0.0, le=MAX_CYCLES)
+        if series_every is None:
+            series_every = max(1, int(steps_per_cycle // SERIES_FRAMES_PER_CYCLE))
+        return cls(
+            steps=max(1, math.ceil(cycles * steps_per_cycle - 1e-9)),
+            cycles=float(cycles),
+            series_every=series_every,
+            **kwargs,
+        )
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.steps, int) or not 1 <= self.steps <= MAX_STEPS:
+            raise InputError(
+                f"steps must be an integer in [1, {MAX_STEPS:,}] (got {self.steps!r})", "steps"
+            )
+        if self.steady_tol is not None:
+            check_range("steady_tol", self.steady_tol, gt=0.0)
+        if self.frame not in FRAMES:
+            raise InputError(
+                f"frame must be one of {', '.join(FRAMES)} (got {self.frame!r})", "frame"
+            )
+        if not isinstance(self.checkpoint_every, int) or self.checkpoint_every < 1:
+            raise InputError(
+                f"checkpoint_every must be an integer >= 1 (got {self.checkpoint_every!r})",
+                "checkpoint_every",
+            )
+        if not isinstance(self.series_every, int) or self.series_every < 1:
+            raise InputError(
+                f"series_every must be an integer >= 1 (got {self.series_every!r})", "series_every"
+            )
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """One line of the step log.  The state columns are None for the liquid (no state)."""
+
+    step: int
+    omega: float
+    reduction_coefficient: float
+    lag_deg_per_cycle: float
+    newton_iterations: int
+    newton_residual: float  # last max-norm residual
+    steadiness_max: float | None
+    steadiness_median: float | None
+    void_ratio_min: float | None
+    void_ratio_max: float | None
+    trace_abs_min_kpa: float | None  # min |tr σ| over the domain
+    sigma33_drift: float | None  # max |σ33 − σ33⁰| / |σ33⁰| over the state's points
+    critical_ratio_min: (
+        float | None
+    )  # e/e_c(p) over the state's points (a law with a critical state)
+    critical_ratio_mean: float | None
+    critical_ratio_max: float | None
+    slip_fraction: float | None  # frictional core: fractions of its perimeter slipping and open
+    open_fraction: float | None
+    wall_s: float
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+class LoadStepDriver:
+    """Case ``p`` on ``mesh``: the state, the problem about it, and the step."""
+
+    def __init__(
+        self,
+        p: CaseParameters,
+        mesh: dolfinx.mesh.Mesh,
+        facets: dolfinx.mesh.MeshTags,
+        frame: Frame = "paper",
+    ) -> None:
+        if frame not in FRAMES:
+            raise InputError(f"frame must be one of {', '.join(FRAMES)} (got {frame!r})", "frame")
+        self.parameters, self.frame, self.comm = p, frame, mesh.comm
+        self.initial = initial_state(p)
+        self.state: MaterialState | None = None
+        self.wall_state: StateProjection | None = None
+        if p.core == "frictional" and frame != "paper":
+            raise InputError(
+                "core 'frictional' runs in the paper frame only (in the lagrangian frame the wall's "
+                "traction would have to move with the mesh)",
+                "frame",
+            )
+        if self.initial is not None:
+            self.state = MaterialState(mesh)
+            self.state.set_homogeneous(self.initial)
+            # the frictional wall reads the state on the core's facets: its DG1 image, updated with it
+            self.wall_state = StateProjection(self.state) if p.core == "frictional" else None
+            wall = None
+            if self.wall_state is not None:
+                self.wall_state.update()
+                s = 1e-3 * self.wall_state.sigma_kpa
+                wall = (stress_tensor(s[0], s[1], s[2], s[3], UFL), self.wall_state.void_ratio)
+            self.problem = make_problem(
+                p,
+                mesh,
+                facets,
+                self.initial,
+                self.state.tensor(),
+                self.state.void_ratio,
+                wall_state=wall,
+            )
+            self.increment = StateIncrement(self.problem, self.state)
+            self.history = PointHistory()
+            self._record_path(0, trace_d=None)
+        else:
+            self.problem = make_problem(p, mesh, facets, None)
+        V = self.problem.V
+        self.u = dolfinx.fem.Function(V, name="u")
+        self.du = dolfinx.fem.Function(V, name="du")
+        self.motion = (
+            MeshMotion(mesh, V, facets, self.problem.geometry) if frame == "lagrangian" else None
+        )
+        self._positions = dolfinx.fem.Function(V, name="positions")
+        self.step_index = 0
+        self.last: StepResult | None = None
+        self.last_interface: dict | None = None  # the frictional wall's report of the last step
+        #: whether a step may start from the last one's unknowns (the scheme's choice; a benchmark
+        #: may set it to measure the warm start apart from the kept factorisation)
+        self.warm_start = p.newton_scheme == "reuse"
+        self._cold_next = True  # the next step starts from zero
+
+    @property
+    def mesh(self) -> dolfinx.mesh.Mesh:
+        return self.problem.mesh
+
+    def destroy(self) -> None:
+        """Free the PETSc objects now; every rank at the same point (see :mod:`hypoflow.fe.solver`)."""
+        self.problem.destroy()
+        if self.wall_state is not None:
+            self.wall_state.destroy()
+
+    # -- what a checkpoint holds
+    def checkpoint_functions(self) -> list[dolfinx.fem.Function]:
+        """Everything a restart needs: the state, u and (Lagrangian frame) the node positions.
+
+        Not the last increment: asking for these makes the next step start from zero, as the first
+        step of a run restarted from them does, so that both compute the same (bit for bit)."""
+        self._cold_next = True
+        functions = self.state.functions() if self.state is not None else []
+        functions += self.problem.interface_functions()
+        functions.append(self.u)
+        if self.motion is not None:
+            functions.append(self.motion.positions(self._positions))
+        return functions
+
+    def restore(self, step: int) -> None:
+        """After the checkpoint functions were filled from a checkpoint of ``step``."""
+        if self.motion is not None:
+            self.motion.set_positions(self._positions)
+            self.problem.refresh_geometry()
+        self.step_index = step
+        if self.wall_state is not None:
+            self.wall_state.update()
+        if self.state is not None:
+            self.history = PointHistory(self.history.window)
+            self._record_path(step, trace_d=None)
+
+    def _record_path(self, step: int, trace_d) -> None:
+        """The state's margin (checked at the next step) and the points' path row of ``step``."""
+        self.margin = self.increment.plane_stress_margin()
+        e = owned_values(self.state.void_ratio)[:, 0]
+        scale = self.parameters.d / self.problem.geometry.b
+        self.history.record(
+            step,
+            owned_values(self.state.sigma),
+            e,
+            np.zeros_like(e) if trace_d is None else trace_d / scale,
+            self.margin,
+        )
+
+    # -- the step
+    def step(self) -> StepRecord:
+        """Solve, check, promote (collective).  Raises a :class:`HypoflowError` naming the step."""
+        n = self.step_index + 1
+        start = time.perf_counter()
+        try:
+            record = self._step(n)
+        except BaseException:
+            self._cold_next = True  # the unknowns are those of a failed or rejected solve
+            raise
+        self._cold_next = False
+        return StepRecord(
+            **record, wall_s=self.comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
+        )
+
+    def _step(self, n: int) -> dict:
+        if self.state is not None:
+            margin = self.increment.least(self.margin)
+            if not margin.value > 0:  # NaN too
+                self._stop(
+                    n,
+                    margin,
+                    "plane_stress_margin",
+                    f"cannot start: in the state after step {n - 1} the plane-stress condition has no unique "
+                    f"root, 1 - |gamma|/|beta| = {margin.value:.3g} (must be > 0; docs/model.md §2)",
+                )
+        if self._cold_next or not self.warm_start:
+            self.problem.reset_unknowns()
+        result = self.problem.solve(f"step {n}")
+        du = self.problem.increment(into=self.du)
+        record = dict(
+            steadiness_max=None,
+            steadiness_median=None,
+            void_ratio_min=None,
+            void_ratio_max=None,
+            trace_abs_min_kpa=None,
+            sigma33_drift=None,
+            slip_fraction=None,
+            open_fraction=None,
+            critical_ratio_min=None,
+            critical_ratio_mean=None,
+            critical_ratio_max=None,
+        )
+        if self.state is not None:
+            self.increment.evaluate()
+            check = self.increment.check()
+            if not check.admissible:
+                self._inadmissible(n, check)
+            # docs/model.md §4, from the Δσ just evaluated at the state's points (the forms' quadrature)
+            p = self.parameters
+            steadiness = steadiness_of(
+                owned_values(self.increment.dsigma)[:, :3],
+                p.sigma33_kpa * 1e-3,
+                p.d / self.problem.geometry.b,
+                self.comm,
+            )
+            trace_d = self.increment.trace_d()
+            if self.problem.wall is not None:
+                # before the promotion: afterwards the wall's t⁰ holds this step's traction already
+                wall = self.problem.interface_report()
+                record.update(
+                    slip_fraction=wall["slip_fraction"], open_fraction=wall["open_fraction"]
+                )
+                self.last_interface = wall
+            self.increment.promote()
+            self.problem.promote_interface()  # the wall's traction and opening (docs/model.md §9)
+            if self.wall_state is not None:
+                self.wall_state.update()
+            self._record_path(n, trace_d)
+            record.update(
+                steadiness_max=steadiness.max,
+                steadiness_median=steadiness.median,
+                **state_extremes(self.state, self.initial.sigma33_mpa, self.problem.medium.law),
+            )
+        self.u.x.array[:] += du.x.array
+        if self.motion is not None:
+            try:
+                self.motion.move(du)
+            except HypoflowError as exc:
+                raise type(exc)(f"step {n}: {exc}") from None
+            self.problem.refresh_geometry()
+        self.step_index, self.last = n, result
+        residuals = result.newton.residuals
+        return dict(
+            step=n,
+            omega=result.omega,
+            reduction_coefficient=result.reduction_coefficient,
+            lag_deg_per_cycle=result.lag_deg_per_cycle,
+            newton_iterations=result.newton.iterations,
+            newton_residual=residuals[-1] if residuals else math.nan,
+            **record,
+        )
+
+    def _inadmissible(self, n: int, check) -> None:
+        if check.max_trace.value >= 0:
+            self._stop(
+                n,
+                check.max_trace,
+                "trace",
+                f"the state left the admissible range: tr sigma = {check.max_trace.value * 1e3:+.4g} kPa (must be < 0)",
+            )
+        if check.min_void_ratio.value <= 0:
+            self._stop(
+                n,
+                check.min_void_ratio,
+                "void_ratio",
+                f"the state left the admissible range: void ratio e = {check.min_void_ratio.value:.4g} "
+                "(must be > 0)",
+            )
+        law = self.problem.medium.law
+        self._stop(
+            n,
+            check.min_domain_margin,
+            "law_domain",
+            f"the state left the domain of the law ({law.law}: {law.domain}): {check.domain_detail}, margin "
+            f"{check.min_domain_margin.value:.4g} (must be > 0)",
+        )
+
+    def _stop(self, n: int, where: WorstPoint, quantity: str, what: str) -> None:
+        """Raise the stop of step ``n`` at ``where``, with the path of that point (collective)."""
+        x1, x2 = where.x
+        path = self.history.path_of(where, self.comm)
+        shown = path[-3:]
+        trail = "; ".join(
+            f"step {r['step']}: tr sigma {r['trace_kpa']:.4g} kPa, e {r['void_ratio']:.4g}, "
+            f"tr D/(d/b) {r['trace_d_over_d']:+.3g}, margin {r['plane_stress_margin']:.3g}"
+            for r in shown
+        )
+        raise InadmissibleStateError(
+            f"step {n}: {what} at (x1, x2) = ({x1:.4f}, {x2:.4f}) (there, {trail})",
+            point=(x1, x2),
+            path=path,
+            quantity=quantity,
+        )

@@ -1,0 +1,388 @@
+"""One case of the study (docs/model.md §6), from its parameters to its numbers: geometry → mesh →
+initial state → medium → load step → diagnostics.  What ``hypoflow solve`` runs."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any, Literal
+
+import dolfinx
+import numpy as np
+from mpi4py import MPI
+
+from hypoflow.fe.alignment import AlignmentMap, alignment_map, alignment_means
+from hypoflow.fe.diagnostics import EllipticityMap, ellipticity_map, steadiness
+from hypoflow.fe.geometry import EllipseWithCore, build_mesh
+from hypoflow.fe.interface import CoreInterface, check_interface
+from hypoflow.fe.linear_solver import DEFAULT_LINEAR_SOLVER, check_linear_solver
+from hypoflow.fe.media import Hypoplastic, Viscous
+from hypoflow.fe.problem import CoreProblem, Loading, StepResult
+from hypoflow.fe.solver import DEFAULT_NEWTON_SCHEME, check_newton_scheme
+from hypoflow.homogeneous.plane import HomogeneousState
+from hypoflow.homogeneous.steady import (
+    check_sigma33_kpa,
+    check_steady_a_over_b,
+    paper_initial_state,
+    solve_steady_state,
+)
+from hypoflow.laws import DEFAULT_MATERIAL, LAWS, Law, load_law
+from hypoflow.support.errors import InputError, check_range
+
+__all__ = [
+    "STUDY_CASES",
+    "CaseParameters",
+    "SolvedCase",
+    "case_keys",
+    "initial_state",
+    "make_problem",
+    "solve_case",
+    "summarise",
+]
+
+#: The cases of the study (docs/model.md §6): name → (a/b, r/b), b = 1.
+STUDY_CASES: dict[str, tuple[float, float]] = {"A": (1.1, 0.21), "B": (1.3, 0.21), "C": (1.1, 0.4)}
+
+#: the largest mesh a case builds unless told otherwise (cells; about 7 unknowns a cell)
+DEFAULT_MAX_CELLS = 1_000_000
+
+Initial = Literal["steady", "paper", "isotropic"]
+MediumName = Literal["hypoplastic", "viscous"]
+
+
+#: the band of a graded mesh (docs/model.md §3 "Meshes"), when only its size or only its width is
+#: given: the width in internal lengths ℓ, and at most this many b
+DEFAULT_BAND_WIDTH_OVER_L = 20.0
+MAX_DEFAULT_BAND_WIDTH = 0.4
+
+
+@dataclass(frozen=True)
+class CaseParameters:
+    a_over_b: float = 1.1
+    r_over_b: float = 0.21
+    medium: MediumName = "hypoplastic"
+    h: float = 0.1
+    h_core: float | None = None  # default h/4
+    h_band: float | None = (
+        None  # element size in a band around the core; None: l/2 when band_width is given
+    )
+    band_width: float | None = (
+        None  # the band's width / b; None: no band, or DEFAULT_BAND_WIDTH_OVER_L l with h_band
+    )
+    d: float = 0.01
+    initial: Initial = "steady"
+    sigma33_kpa: float = -20.0
+    delta_over_d: float = 1e-6  # regularisation of ‖D‖, relative to the increment d/b
+    l_over_b: float = 0.0  # internal length ℓ/b of the nonlocal hypoplastic medium; 0: local law
+    loading: Loading = "constant-speed"
+    newton_rtol: float = 1e-10
+    newton_atol: float = 0.0
+    newton_scheme: str = (
+        DEFAULT_NEWTON_SCHEME  # hypoflow.fe.solver: "reuse" (warm start, kept LU) or "fresh"
+    )
+    solver: str = (
+        DEFAULT_LINEAR_SOLVER  # hypoflow.fe.linear_solver: "direct" (MUMPS LU) or "iterative"
+    )
+    petsc_options: dict = field(default_factory=dict)
+    max_cells: int = DEFAULT_MAX_CELLS  # a guard against meshes the machine cannot hold
+    core: CoreInterface = "bonded"  # the interface at the core (docs/model.md §9)
+    wall_friction_deg: float | None = None  # δ of the frictional core, in (0, 90) degrees
+    law: str | None = (
+        None  # hypoflow.laws: "khw95" (the paper's) or "vw96"; None: the material's, else khw95
+    )
+    material: str | None = None  # a packaged parameter set or a .toml file; None: the law's default
+    void_ratio0: float | None = None  # e of the isotropic start (initial "isotropic")
+
+    def __post_init__(self) -> None:
+        check_range("a_over_b", self.a_over_b, ge=1.0)
+        if self.medium == "hypoplastic" and self.initial == "steady":
+            check_steady_a_over_b(self.a_over_b)
+        # a step moves the boundary by d b; beyond one b a step is no increment (and 1e308 overflows)
+        check_range("d", self.d, gt=0.0, le=1.0)
+        check_sigma33_kpa(self.sigma33_kpa)
+        # δ must stay small against the increments (docs/model.md §1): k moves by 2e-4 at 1e-2
+        check_range("delta_over_d", self.delta_over_d, gt=0.0, le=0.1)
+        check_range("l_over_b", self.l_over_b, ge=0.0, lt=1.0)
+        if self.l_over_b > 0 and self.medium != "hypoplastic":
+            raise InputError(
+                f"l_over_b applies to the hypoplastic medium only (got {self.l_over_b:g} "
+                f"with medium {self.medium!r})",
+                "l_over_b",
+            )
+        check_range("newton_rtol", self.newton_rtol, ge=0.0, lt=1.0)
+        # an absolute criterion above the first residual (~d) would accept the zero increment
+        check_range("newton_atol", self.newton_atol, ge=0.0, le=1e-6)
+        if self.newton_rtol == 0 and self.newton_atol == 0:
+            raise InputError(
+                "newton_rtol and newton_atol must not both be 0 (no stopping criterion)",
+                "newton_rtol",
+            )
+        check_newton_scheme(self.newton_scheme)
+        if self.medium not in ("hypoplastic", "viscous"):
+            raise InputError(
+                f"medium must be 'hypoplastic' or 'viscous' (got {self.medium!r})", "medium"
+            )
+        check_linear_solver(self.solver, self.medium, self.core)
+        if self.initial not in ("steady", "paper", "isotropic"):
+            raise InputError(
+                f"initial must be 'steady', 'paper' or 'isotropic' (got {self.initial!r})",
+                "initial",
+            )
+        self._check_law()
+        geometry = self.geometry()  # checks r/b, h, h_core now, before any mesh is built
+        check_interface(self.core, self.wall_friction_deg, self.medium, self.r_over_b is not None)
+        check_range("max_cells", self.max_cells, ge=1)
+        cells = geometry.estimated_cells()
+        if cells > self.max_cells:
+            raise InputError(
+                f"max_cells: h = {self.h:g} and h_core = {geometry.core_size:g} would make about "
+                f"{cells:,} cells, above the cap of {self.max_cells:,} (about 7 unknowns a cell); raise "
+                "max_cells if the machine holds that many",
+                "max_cells",
+            )
+
+    def _check_law(self) -> None:
+        if self.law is None:  # the material says which law it is for; without one, the paper's
+            resolved = (
+                "khw95"
+                if self.material is None or self.medium != "hypoplastic"
+                else load_law(None, self.material).law
+            )
+            object.__setattr__(self, "law", resolved)
+        if self.law not in LAWS:
+            raise InputError(f"law must be one of {', '.join(LAWS)} (got {self.law!r})", "law")
+        if self.medium != "hypoplastic":
+            for name, value in (
+                ("law", None if self.law == "khw95" else self.law),
+                ("material", self.material),
+                ("void_ratio0", self.void_ratio0),
+            ):
+                if value is not None:
+                    raise InputError(
+                        f"{name} applies to the hypoplastic medium only (got {name} {value!r} with "
+                        f"medium {self.medium!r})",
+                        name,
+                    )
+            return
+        law = self.constitutive_law  # reads and checks the material
+        if self.initial == "paper" and law.law != "khw95":
+            raise InputError(
+                f"initial 'paper' is Eq. (14), a state of the KHW law (got law {law.law!r}; use "
+                "'steady' or 'isotropic')",
+                "initial",
+            )
+        if self.initial == "isotropic":
+            if self.void_ratio0 is None:
+                raise InputError(
+                    "void_ratio0 is required with initial 'isotropic' (the void ratio of the start)",
+                    "void_ratio0",
+                )
+            law.check_state(3 * self.sigma33_kpa * 1e-3, self.void_ratio0, "void_ratio0")
+        elif self.void_ratio0 is not None:
+            raise InputError(
+                f"void_ratio0 applies to initial 'isotropic' only (got initial {self.initial!r})",
+                "void_ratio0",
+            )
+
+    @cached_property
+    def constitutive_law(self) -> Law:
+        """The law of the hypoplastic medium with its constants (:func:`hypoflow.laws.load_law`)."""
+        return load_law(self.law, self.material)
+
+    @property
+    def material_name(self) -> str:
+        return self.material or DEFAULT_MATERIAL[self.law]
+
+    def geometry(self) -> EllipseWithCore:
+        h_band, band_width = self.band()
+        return EllipseWithCore(
+            self.a_over_b,
+            self.r_over_b,
+            h=self.h,
+            h_core=self.h_core,
+            h_band=h_band,
+            band_width=band_width,
+        )
+
+    def band(self) -> tuple[float | None, float]:
+        """``(h_band, band_width)`` of the mesh, either given or taken from ℓ (docs/model.md §3
+        "Meshes"): h_band = ℓ/2 and a width of :data:`DEFAULT_BAND_WIDTH_OVER_L` ℓ (at most
+        :data:`MAX_DEFAULT_BAND_WIDTH`); ``(None, 0)``: no band."""
+        if self.h_band is None and self.band_width is None:
+            return None, 0.0
+        if self.h_band is None and self.l_over_b == 0:
+            raise InputError(
+                "band_width without h_band needs an internal length (l_over_b > 0), from which h_band "
+                "= l/2 is taken; give h_band",
+                "h_band",
+            )
+        h_band = self.h_band if self.h_band is not None else 0.5 * self.l_over_b
+        if self.band_width is not None:
+            return h_band, self.band_width
+        if self.l_over_b == 0:
+            raise InputError(
+                "h_band without band_width needs an internal length (l_over_b > 0), from which the "
+                "width is taken; give band_width",
+                "band_width",
+            )
+        return h_band, min(DEFAULT_BAND_WIDTH_OVER_L * self.l_over_b, MAX_DEFAULT_BAND_WIDTH)
+
+
+@dataclass
+class SolvedCase:
+    parameters: CaseParameters
+    problem: CoreProblem
+    initial_state: HomogeneousState | None
+    ellipticity: EllipticityMap | None
+    summary: dict
+    alignment: AlignmentMap  # per cell (docs/model.md §11), written by hypoflow.output.case_files
+
+
+def initial_state(p: CaseParameters) -> HomogeneousState | None:
+    """The homogeneous state the medium starts from (docs/model.md §5): the law's steady state,
+    the paper's Eq. (14), or an isotropic state σ = σ33 I with e = ``void_ratio0``; the liquid has none."""
+    if p.medium != "hypoplastic":
+        return None
+    sigma33 = p.sigma33_kpa * 1e-3
+    if p.initial == "steady":
+        return solve_steady_state(p.a_over_b, sigma33, law=p.constitutive_law).state
+    if p.initial == "isotropic":
+        return HomogeneousState(sigma33, sigma33, 0.0, sigma33, p.void_ratio0)
+    return paper_initial_state(sigma33)
+
+
+def make_problem(
+    p: CaseParameters,
+    mesh: dolfinx.mesh.Mesh,
+    facets: dolfinx.mesh.MeshTags,
+    state: HomogeneousState | None,
+    sigma: Any = None,
+    void_ratio: Any = None,
+    wall_state: tuple[Any, Any] | None = None,
+) -> CoreProblem:
+    """The load-step problem of case ``p`` on ``mesh``.  The hypoplastic medium is taken about
+    ``sigma``/``void_ratio`` (UFL, e.g. the driver's state fields) or, when they are not given,
+    about the homogeneous ``state`` as mesh constants."""
+    geometry = p.geometry()
+    if p.medium == "hypoplastic":
+        kwargs = dict(
+            delta=p.delta_over_d * p.d / geometry.b,
+            length=p.l_over_b * geometry.b,
+            law=p.constitutive_law,
+        )
+        if sigma is None:
+            medium = Hypoplastic.from_state(mesh, state, **kwargs)
+        else:
+            medium = Hypoplastic(sigma, void_ratio, **kwargs)
+    else:
+        medium = Viscous()
+    wall = {}
+    if sigma is not None and p.core == "frictional":
+        # the state lives at cell quadrature points, which the contact law on the core's facets
+        # cannot read: its increment there is the law about ``wall_state`` (σ, e evaluable on
+        # facets), and the wall's traction starts from the homogeneous state (docs/model.md §9)
+        if wall_state is None:
+            raise TypeError("a frictional core about a state field needs wall_state")
+        wall = dict(
+            wall_medium=Hypoplastic(*wall_state, **kwargs),
+            wall_stress=state.tensor(),
+            wall_void_ratio=state.void_ratio,
+        )
+    return CoreProblem(
+        mesh,
+        facets,
+        geometry,
+        medium,
+        d=p.d,
+        loading=p.loading,
+        petsc_options=p.petsc_options,
+        rtol=p.newton_rtol,
+        atol=p.newton_atol,
+        newton_scheme=p.newton_scheme,
+        linear_solver=p.solver,
+        core=p.core,
+        wall_friction_deg=p.wall_friction_deg,
+        **wall,
+    )
+
+
+def case_keys(p: CaseParameters, problem: CoreProblem) -> dict:
+    """The keys of a summary that say which case was computed on what (collective: the cells)."""
+    hypoplastic = p.medium == "hypoplastic"
+    return {
+        "a_over_b": p.a_over_b,
+        "r_over_b": p.r_over_b,
+        "medium": p.medium,
+        "l_over_b": p.l_over_b if hypoplastic else None,
+        "initial": p.initial if hypoplastic else None,
+        "law": p.law if hypoplastic else None,
+        "material": p.material_name if hypoplastic else None,
+        "void_ratio0": p.void_ratio0 if hypoplastic else None,
+        "sigma33_kpa": p.sigma33_kpa if hypoplastic else None,
+        "loading": p.loading,
+        "h": p.h,
+        "h_core": problem.geometry.core_size,
+        "h_band": problem.geometry.h_band,
+        "band_width": problem.geometry.band_width if problem.geometry.h_band is not None else None,
+        "d": p.d,
+        "perimeter": problem.geometry.perimeter,
+        "dofs": problem.dofs,
+        "cells": problem.mesh.topology.index_map(2).size_global,
+        "ranks": problem.mesh.comm.size,
+    }
+
+
+def summarise(
+    p: CaseParameters,
+    problem: CoreProblem,
+    result: StepResult,
+    ellipticity_points: np.ndarray | None = None,
+) -> tuple[dict, EllipticityMap | None, AlignmentMap]:
+    """The numbers of the step just solved (the keys of ``hypoflow solve --json``; collective),
+    and the per-cell maps they are the means of.
+    ``core_moment`` needs the stress on the core's facets: it is None when the state is a
+    quadrature field (``ellipticity_points`` given), which lives at cell points only."""
+    mesh, comm = problem.mesh, problem.mesh.comm
+    alignment = alignment_map(problem)  # the angles of the alignment hypothesis (docs/model.md §11)
+    summary = {
+        **case_keys(p, problem),
+        # without a core there is no ω, k or lag (None, not the 0 and 360° they would compute to)
+        "reduction_coefficient": result.reduction_coefficient if problem.has_core else None,
+        "lag_deg_per_cycle": result.lag_deg_per_cycle if problem.has_core else None,
+        "omega": result.omega if problem.has_core else None,
+        "newton_iterations": result.newton.iterations,
+        "newton_residuals": result.newton.residuals,
+        "solver": result.newton.linear_solver,  # the one that gave the answer (iterative may fall back)
+        "linear_iterations": result.newton.linear_iterations,
+        "converged": result.newton.converged,
+        "steadiness_max": None,
+        "steadiness_median": None,
+        "ellipticity_lost_fraction": None,
+        "core_moment": problem.core_moment()
+        if ellipticity_points is None or p.medium != "hypoplastic"
+        else None,
+        **problem.interface_report(),
+        **alignment_means(alignment),
+    }
+    ellipticity = None
+    if p.medium == "hypoplastic":
+        sigma33 = p.sigma33_kpa * 1e-3
+        steady = steadiness(problem, sigma33)
+        ellipticity = ellipticity_map(problem, sigma33, points=ellipticity_points)
+        summary["steadiness_max"] = steady.max
+        summary["steadiness_median"] = steady.median
+        summary["ellipticity_lost_fraction"] = ellipticity.lost_fraction
+    return summary, ellipticity, alignment
+
+
+def solve_case(p: CaseParameters, comm: MPI.Comm = MPI.COMM_WORLD) -> SolvedCase:
+    """Solve one load step of case ``p``; raises :class:`~hypoflow.support.errors.HypoflowError`."""
+    start = time.perf_counter()
+    mesh, _, facets = build_mesh(p.geometry(), comm)
+    state = initial_state(p)
+    problem = make_problem(p, mesh, facets, state)
+    result = problem.solve()
+    summary, ellipticity, alignment = summarise(p, problem, result)
+    summary["wall_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
+    return SolvedCase(p, problem, state, ellipticity, summary, alignment)

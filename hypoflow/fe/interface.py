@@ -1,0 +1,429 @@
+"""The interface between the medium and the rigid core (docs/model.md §9, Eqs. 9.1–9.9).
+
+Two interfaces: ``bonded`` (the paper's Eq. 9: the wall moves with the core) and ``frictional``:
+unilateral contact with Coulomb friction, angle δ, between the medium and the core turning by ω,
+imposed by Nitsche's method (θ = 0 variant) and solved by the same (semismooth) Newton as the
+medium.  This module holds the law once, as UFL: the contact traction of a trial traction and a
+relative increment (:func:`wall_traction`), the checks of the input (:func:`check_interface`), and
+the frictional wall of a load step (:class:`FrictionalWall`: its state, its forms and its staged
+Newton), which :mod:`hypoflow.fe.problem` attaches to its residual.
+
+Everything is measured against the *total* traction of the wall, that of the current state plus
+its increment (Eq. 9.3): the friction cone bounds the traction after the step, not its increment.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Literal
+
+import dolfinx
+import numpy as np
+import ufl
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from hypoflow.fe.geometry import CORE
+from hypoflow.fe.solver import LinearSolve, NewtonReport
+from hypoflow.support.errors import ConvergenceError, InputError, check_range
+
+if TYPE_CHECKING:
+    from hypoflow.fe.problem import CoreProblem
+
+__all__ = [
+    "CONTACT_QUADRATURE_DEGREE",
+    "CORE_INTERFACES",
+    "FrictionalWall",
+    "WALL_LINE_SEARCHES",
+    "NITSCHE_GAMMA0",
+    "NITSCHE_GAMMA0_START",
+    "gamma0_ladder",
+    "CoreInterface",
+    "WallTraction",
+    "check_interface",
+    "check_wall_friction_deg",
+    "wall_traction",
+]
+
+CoreInterface = Literal["bonded", "frictional"]
+CORE_INTERFACES: tuple[str, ...] = ("bonded", "frictional")
+
+#: γ₀ of the Nitsche parameter γ = γ₀ E/h (Eq. 9.7), and the γ₀ a step's Newton starts from
+#: (docs/model.md §9, measured on case A): with the wall sticking, k differs from the bonded k
+#: like 1/γ₀ (at γ₀ = 100: 4e-7 at h = 0.2, 1e-8 at h = 0.05); with a slipping wall Newton from
+#: zero converges at γ₀ = 10 but may cycle at 100, so each step climbs γ₀ = 10, 31.6, 100
+#: (:func:`gamma0_ladder`), each stage from the one before, with a backtracking line search.
+NITSCHE_GAMMA0 = 100.0
+NITSCHE_GAMMA0_START = 10.0
+
+#: Degree of the quadrature on the core's facets for the contact law (docs/model.md §9): the
+#: points where Eqs. (9.4)–(9.6) are evaluated and where the open and slipping fractions are
+#: measured (5 Gauss points a facet, so a facet that is partly slipping is resolved within it).
+CONTACT_QUADRATURE_DEGREE = 8
+
+#: the line searches a stage of the frictional wall's Newton tries, in turn, each from the stage's
+#: start (docs/model.md §9): with full steps the stick/slip sets can cycle (case A, h = 0.1:
+#: δ = 40° from zero at γ₀ = 10, δ = 20° at γ₀ = 100), and each of these line searches was seen to
+#: cycle at some step where another converged (δ = 30°, d = 0.005: l2 at step 43, bt at step 17 of
+#: δ = 40°).
+WALL_LINE_SEARCHES = ("bt", "l2", "nleqerr", "cp")
+
+
+def gamma0_ladder(target: float, start: float = NITSCHE_GAMMA0_START) -> list[float]:
+    """The γ₀ of the stages of one step: from ``start`` up to ``target`` by factors of √10 (just
+    ``target`` when it is not above ``start``)."""
+    if target <= start:
+        return [target]
+    stages = max(1, math.ceil(2 * math.log10(target / start) - 1e-9))
+    return [start * (target / start) ** (i / stages) for i in range(stages + 1)]
+
+
+def check_wall_friction_deg(value: float) -> float:
+    """δ in degrees, in the open interval (0, 90): δ = 0 (a smooth wall) transmits no moment, so
+    the core's rotation would be undetermined; δ = 90 is no bound at all."""
+    return check_range("wall_friction_deg", value, gt=0.0, lt=90.0)
+
+
+def check_interface(
+    core: str, wall_friction_deg: float | None, medium: str, has_core: bool
+) -> float | None:
+    """The interface's input, checked once for the case and the problem: the friction angle (or
+    None for the bonded core), or :class:`InputError` naming the parameter."""
+    if core not in CORE_INTERFACES:
+        raise InputError(f"core must be one of {', '.join(CORE_INTERFACES)} (got {core!r})", "core")
+    if core == "bonded":
+        if wall_friction_deg is not None:
+            raise InputError(
+                f"wall_friction_deg applies to the frictional core only (got {wall_friction_deg:g} "
+                "with core 'bonded'; add --core frictional)",
+                "wall_friction_deg",
+            )
+        return None
+    if not has_core:
+        raise InputError("core 'frictional' needs r_over_b in (0, 1) (got none)", "core")
+    if medium != "hypoplastic":
+        raise InputError(
+            f"core 'frictional' is for the hypoplastic medium only (got medium {medium!r})", "core"
+        )
+    if wall_friction_deg is None:
+        raise InputError(
+            "wall_friction_deg is required with core 'frictional', in (0, 90) degrees",
+            "wall_friction_deg",
+        )
+    return check_wall_friction_deg(wall_friction_deg)
+
+
+@dataclass(frozen=True)
+class WallTraction:
+    """The contact traction on the medium at the wall (UFL), Eqs. (9.4)–(9.6), and its parts."""
+
+    vector: Any  # T = T_n n + T_τ τ
+    normal: Any  # T_n = min(P_n, 0)
+    tangential: Any  # T_τ, |T_τ| ≤ tan δ (−T_n)
+    trial_normal: Any  # P_n
+    trial_tangential: Any  # P_τ
+    bound: Any  # tan δ (−T_n)
+
+    def open(self) -> Any:
+        """1 where the wall carries no normal traction (P_n ≥ 0: open or opening), else 0."""
+        return ufl.conditional(ufl.ge(self.trial_normal, 0.0), 1.0, 0.0)
+
+    def slipping(self) -> Any:
+        """1 where the wall is closed and the tangential traction is at the bound, else 0."""
+        return ufl.conditional(
+            ufl.And(ufl.lt(self.trial_normal, 0.0), ufl.gt(abs(self.trial_tangential), self.bound)),
+            1.0,
+            0.0,
+        )
+
+
+def wall_traction(t: Any, jump: Any, gap: Any, n: Any, gamma: Any, friction: Any) -> WallTraction:
+    """The contact traction of Eqs. (9.4)–(9.6).
+
+    ``t`` is the medium's total traction ``(σ⁰ + Δσ) n`` (Eq. 9.3), ``jump`` the relative
+    increment ``[Δu] = Δu − ω x⊥`` (Eq. 9.2), ``gap`` the opening of the wall at the start of the
+    step (≥ 0), ``n`` the unit normal out of the medium (into the core), ``gamma`` the Nitsche
+    parameter, ``friction`` the coefficient tan δ.  In the plane the tangential part is a scalar
+    along ``τ = (−n2, n1)``, and its projection onto the friction disc is a clip.
+    """
+    tau = ufl.as_vector([-n[1], n[0]])
+    trial_normal = ufl.dot(t, n) - gamma * (ufl.dot(jump, n) - gap)
+    trial_tangential = ufl.dot(t, tau) - gamma * ufl.dot(jump, tau)
+    normal = ufl.min_value(trial_normal, 0.0)
+    bound = friction * (-normal)
+    tangential = ufl.max_value(-bound, ufl.min_value(trial_tangential, bound))
+    return WallTraction(
+        normal * n + tangential * tau, normal, tangential, trial_normal, trial_tangential, bound
+    )
+
+
+class FrictionalWall:
+    """The frictional core's wall (docs/model.md §9): its state at the start of the step (the
+    traction t⁰ and the opening g ≥ 0), the contact traction T of the step's unknowns, and the
+    numbers it reports.
+
+    t⁰ = σ_w n + τ⁰ (Eq. 9.3): σ_w is the stress the wall started from (``wall_stress``, 3×3 MPa, or
+    the medium's ``sigma`` when that is a Constant) and τ⁰ the change of the wall traction over
+    the promoted steps, a P2 field on the core.  τ⁰ and g are updated by :meth:`promote` with
+    L²(core) projections onto the traces of P2: that projection keeps ∮ t⁰·v ds for every test
+    function v, so the medium's equilibrium carries over from step to step exactly.
+    """
+
+    def __init__(
+        self,
+        problem: CoreProblem,
+        facet_tags: dolfinx.mesh.MeshTags,
+        dsigma,
+        core_dofs: np.ndarray,
+        wall_friction_deg: float,
+        gamma0: float,
+        wall_stress: np.ndarray | None,
+        wall_void_ratio: float | None = None,
+    ) -> None:
+        mesh = problem.mesh
+        self.problem = problem
+        check_range("nitsche_gamma0", gamma0, gt=0.0)
+        if wall_stress is None:
+            if not isinstance(problem.medium.sigma, dolfinx.fem.Constant):
+                # a quadrature field of the state cannot be evaluated on facets
+                raise TypeError(
+                    "a frictional core on a medium whose stress is a field needs wall_stress"
+                )
+            wall_stress = problem.medium.sigma.value
+        wall_stress = np.asarray(wall_stress, dtype=float)
+        self.ds = ufl.Measure(
+            "ds",
+            domain=mesh,
+            subdomain_data=facet_tags,
+            metadata={"quadrature_degree": CONTACT_QUADRATURE_DEGREE},
+        )(CORE)
+        self.n = n = ufl.FacetNormal(mesh)
+        x = ufl.SpatialCoordinate(mesh)
+        self.x_perp = ufl.as_vector([-x[1], x[0]])
+        self.wall_stress = dolfinx.fem.Constant(mesh, wall_stress[:2, :2].copy())
+        self.traction_change = dolfinx.fem.Function(
+            problem.V, name="wall_traction_change"
+        )  # τ⁰, MPa
+        self.opening = dolfinx.fem.Function(
+            dolfinx.fem.functionspace(mesh, ("Lagrange", 2)), name="wall_opening"
+        )
+        self.t0 = ufl.dot(self.wall_stress, n) + self.traction_change
+        # Eq. (9.7), h the size of the facet's cell (its longest edge: FFCx has no CellDiameter of
+        # curved cells); at the core the cells are the finest, h_core
+        # the law's modulus of the term linear in D (Eq. 9.7; KHW: |C1 tr σ|), at the wall's
+        # starting pressure and void ratio, those of the state the run started from
+        trace, medium = float(np.trace(wall_stress)), problem.medium
+        if wall_void_ratio is None:
+            if not isinstance(medium.e, dolfinx.fem.Constant):
+                raise TypeError(
+                    "a frictional core on a medium whose void ratio is a field needs wall_void_ratio"
+                )
+            wall_void_ratio = float(medium.e.value)
+        self.stiffness_mpa = dolfinx.fem.Constant(
+            mesh, medium.law.stiffness_mpa(trace, wall_void_ratio)
+        )
+        self.cell_size = _cell_size(mesh)
+        # Constants, not numbers in the forms: another δ or γ₀ compiles nothing new
+        self.gamma0_target = float(gamma0)
+        self.gamma0 = dolfinx.fem.Constant(mesh, float(gamma0))
+        self.gamma = self.gamma0 * self.stiffness_mpa / self.cell_size
+        self.jump = problem.du - problem.omega * self.x_perp  # Eq. (9.2); = w on the core
+        self.friction = dolfinx.fem.Constant(mesh, float(np.tan(np.radians(wall_friction_deg))))
+        self.traction = wall_traction(
+            self.t0 + ufl.dot(dsigma, n), self.jump, self.opening, n, self.gamma, self.friction
+        )
+        self._core_dofs = core_dofs
+        self._core_facets = facet_tags.find(CORE)
+        self.line_searches: tuple[str | None, ...] = (None,)  # None: the SNES's own
+        self._line_search: str | None = None  # the one the SNES has now
+        self._projections: list | None = None
+        self._perimeter = self._integral(1.0)
+
+    def _integral(self, integrand) -> float:
+        form = dolfinx.fem.form(
+            integrand * self.ds
+            if not isinstance(integrand, float)
+            else dolfinx.fem.Constant(self.problem.mesh, integrand) * self.ds
+        )
+        return self.problem.mesh.comm.allreduce(dolfinx.fem.assemble_scalar(form))
+
+    def solve(self, what: str) -> NewtonReport:
+        """Newton at each γ₀ of :func:`~hypoflow.fe.interface.gamma0_ladder`, each stage from the
+        last (docs/model.md §9); the report counts the iterations of all stages and lists their
+        residuals in order."""
+        newton = self.problem.problem
+        if not newton.is_zero():
+            # a warm start (the last step's answer, :mod:`hypoflow.fe.solver`) is near this step's:
+            # straight at the target γ₀; the ladder from zero if that fails
+            total = NewtonReport(0, cold=False)
+            try:
+                return self._ladder(what, [self.gamma0_target], total)
+            except ConvergenceError:
+                for u in newton.u:
+                    u.x.array[:] = 0.0
+            iterations = total.iterations
+            report = self._ladder(what, gamma0_ladder(self.gamma0_target), NewtonReport(0))
+            report.failed_warm_iterations = iterations
+            return report
+        return self._ladder(what, gamma0_ladder(self.gamma0_target), NewtonReport(0))
+
+    def _ladder(self, what: str, ladder: list[float], total: NewtonReport) -> NewtonReport:
+        """The stages of ``ladder``, each from the last; ``total`` collects their iterations."""
+        newton = self.problem.problem
+        atol = newton.atol
+        try:
+            for gamma0 in ladder:
+                self.gamma0.value = gamma0
+                stage = self._stage(f"{what} (Nitsche gamma0 = {gamma0:.3g})", total)
+                if not total.residuals:
+                    # the later stages start close to their solution: their tolerance is the first
+                    # stage's (relative to the step's load), not relative to their own start
+                    newton.atol = max(atol, newton.rtol * stage.residuals[0])
+                total.iterations += stage.iterations
+                total.linear_iterations += stage.linear_iterations
+                total.residuals += stage.residuals
+                total.reason = stage.reason
+        finally:
+            newton.atol = atol
+        return total
+
+    def _stage(self, what: str, total: NewtonReport) -> NewtonReport:
+        """One γ₀ stage: Newton with each of :attr:`line_searches` in turn, each from the stage's
+        start, until one converges (the iterations of the failed ones are counted in ``total``)."""
+        newton = self.problem.problem
+        start = [u.x.array.copy() for u in newton.u]
+        failure = None
+        for kind in self.line_searches:
+            if kind is not None and kind != self._line_search:
+                _set_line_search(newton.snes, kind)
+                self._line_search = kind
+            try:
+                return newton.solve(what, retry_cold=False)
+            except ConvergenceError as exc:
+                failure = exc
+                total.iterations += newton.snes.getIterationNumber()
+                for u, values in zip(newton.u, start):
+                    u.x.array[:] = values
+        tried = ", ".join(k for k in self.line_searches if k is not None)
+        raise ConvergenceError(
+            f"{failure}" + (f" (line searches tried: {tried})" if tried else "")
+        ) from None
+
+    def report(self) -> dict:
+        """Fractions of the core's perimeter (by length, at the contact law's quadrature points):
+        ``open_fraction`` (P_n ≥ 0, T_n = 0) and ``slip_fraction`` (closed, |P_τ| > tan δ(−T_n));
+        ``wall_inadmissible_start_fraction``, where the traction t⁰ the step started from lies
+        outside the friction cone (|t⁰_τ| > tan δ (−t⁰_n)); the slip increment [Δu]_τ over d, RMS
+        over the perimeter and its largest nodal value; the RMS of the traction change |T − t⁰|,
+        kPa (collective).  The keys are :data:`INTERFACE_KEYS`."""
+        T, t0, n = self.traction, self.t0, self.n
+        tau = ufl.as_vector([-n[1], n[0]])
+        outside = ufl.conditional(
+            ufl.gt(abs(ufl.dot(t0, tau)), self.friction * (-ufl.dot(t0, n))), 1.0, 0.0
+        )
+        length = self._perimeter
+        slip_ms = self._integral(ufl.dot(self.jump, tau) ** 2) / length
+        change_ms = self._integral(ufl.inner(T.vector - t0, T.vector - t0)) / length
+        # the nodal relative increment: w on the core (ψ = x⊥ there)
+        V = self.problem.V
+        owned = self._core_dofs[self._core_dofs < V.dofmap.index_map.size_local]
+        w = self.problem.w.x.array.reshape(-1, 2)[owned]
+        x = V.tabulate_dof_coordinates()[owned, :2]
+        tangent = np.column_stack([-x[:, 1], x[:, 0]]) / np.linalg.norm(x, axis=1)[:, None]
+        slip_max = np.max(np.abs(np.sum(w * tangent, axis=1)), initial=0.0)
+        d = self.problem.d
+        return {
+            "open_fraction": self._integral(T.open()) / length,
+            "slip_fraction": self._integral(T.slipping()) / length,
+            "wall_inadmissible_start_fraction": self._integral(outside) / length,
+            "wall_slip_rms_over_d": float(np.sqrt(slip_ms)) / d,
+            "wall_slip_max_over_d": self.problem.mesh.comm.allreduce(float(slip_max), op=MPI.MAX)
+            / d,
+            "wall_traction_change_rms_kpa": 1e3 * float(np.sqrt(change_ms)),
+        }
+
+    def promote(self) -> None:
+        """t⁰ ← T and g ← max(g − [Δu]_n, 0) at the end of the step (Eq. 9.10), by L²(core)
+        projections onto the P2 traces (the other degrees of freedom stay 0)."""
+        if self._projections is None:
+            self._projections = [
+                (
+                    self.traction_change,
+                    self._projection(
+                        self.traction_change,
+                        self.traction.vector - ufl.dot(self.wall_stress, self.n),
+                    ),
+                ),
+                (
+                    self.opening,
+                    self._projection(
+                        self.opening, ufl.max_value(self.opening - ufl.dot(self.jump, self.n), 0.0)
+                    ),
+                ),
+            ]
+        # both from the end of the step before either changes (each reads the other)
+        new = [(target, solve.solve().x.array.copy()) for target, solve in self._projections]
+        for target, values in new:
+            target.x.array[:] = values
+        self.opening.x.array[:] = np.maximum(
+            self.opening.x.array, 0.0
+        )  # the projection's undershoot
+
+    def _projection(self, target: dolfinx.fem.Function, value) -> LinearSolve:
+        space = target.function_space
+        result = dolfinx.fem.Function(space)
+        p, q = ufl.TrialFunction(space), ufl.TestFunction(space)
+        fdim = self.problem.mesh.topology.dim - 1
+        on_core = dolfinx.fem.locate_dofs_topological(space, fdim, self._core_facets)
+        blocks = space.dofmap.index_map.size_local + space.dofmap.index_map.num_ghosts
+        elsewhere = np.setdiff1d(np.arange(blocks, dtype=np.int32), on_core)
+        zero = np.zeros(space.dofmap.index_map_bs) if space.dofmap.index_map_bs > 1 else 0.0
+        bc = (
+            dolfinx.fem.dirichletbc(zero, elsewhere, space)
+            if space.dofmap.index_map_bs > 1
+            else dolfinx.fem.dirichletbc(dolfinx.default_scalar_type(0.0), elsewhere, space)
+        )
+        # the zero cell term gives the matrix the pattern of the whole space, so that the rows off
+        # the core hold the unit diagonal of their condition (a ds form alone has no entries there)
+        pattern = (
+            dolfinx.fem.Constant(self.problem.mesh, 0.0)
+            * ufl.inner(p, q)
+            * ufl.dx(domain=self.problem.mesh)
+        )
+        return LinearSolve(
+            ufl.inner(p, q) * self.ds + pattern, ufl.inner(value, q) * self.ds, result, bcs=[bc]
+        )
+
+    def destroy(self) -> None:
+        for _, solve in self._projections or []:
+            solve.destroy()
+
+
+def _set_line_search(snes: PETSc.SNES, kind: str) -> None:
+    """``snes``'s line search, on this SNES alone: petsc4py 3.22 has no SNESLineSearch object,
+    and PETSc's options database is shared by every solver of the process, so the entry is put
+    back once this SNES has read it."""
+    database = PETSc.Options()
+    key = snes.getOptionsPrefix() + "snes_linesearch_type"
+    before = database.getString(key) if database.hasName(key) else None
+    database.setValue(key, kind)
+    try:
+        snes.setFromOptions()
+    finally:
+        if before is None:
+            database.delValue(key)
+        else:
+            database.setValue(key, before)
+
+
+def _cell_size(mesh: dolfinx.mesh.Mesh) -> dolfinx.fem.Function:
+    """The longest edge of each cell (vertex to vertex), a DG0 field, ghost cells included."""
+    tdim = mesh.topology.dim
+    cells = np.arange(
+        mesh.topology.index_map(tdim).size_local + mesh.topology.index_map(tdim).num_ghosts,
+        dtype=np.int32,
+    )
+    size = dolfinx.fem.Function(dolfinx.fem.functionspace(mesh, ("DG", 0)), name="cell_size")
+    size.x.array[size.function_space.dofmap.list[cells, 0]] = mesh.h(tdim, cells)
+    return size

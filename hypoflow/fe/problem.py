@@ -1,0 +1,457 @@
+"""One load step of the medium around a free rigid core (docs/model.md §2–3, Eqs. 6–10).
+
+Unknowns: the increment ``Δu = w + ω ψ`` (P2) with ``w = d τ`` on the outer ellipse and ``w = 0``
+on the core, the medium's extra scalars (the nonlocal λ, or the pressure), the core's rotation increment
+``ω`` in a real (global) space.  ``ψ`` is a fixed field equal to the rigid rotation ``(−x2, x1)``
+on the core and zero on the outer boundary, so ``Δu = ω(−x2, x1)`` on the core (Eq. 9).  Testing
+with ``v + μ ψ`` makes the ``μ``-equation
+
+    ∫ Δσ : ∇ψ dx = ∮_core x × (Δσ n) ds = M = 0     (Eq. 10)
+
+by the divergence theorem and equilibrium, whatever ψ is inside the domain.
+
+With the frictional core (docs/model.md §9) the core's Dirichlet condition on ``w`` is dropped:
+``w`` on the core is the relative increment of the medium against the core, and the contact
+traction ``T`` of :mod:`hypoflow.fe.interface` acts there instead (Nitsche, Eq. 9.8); the
+``μ``-equation is the zero moment of ``T`` on the core (Eq. 9.9).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import dolfinx
+import dolfinx.fem.petsc
+import numpy as np
+import ufl
+from petsc4py import PETSc
+
+from hypoflow.fe.geometry import CORE, OUTER, EllipseWithCore, outer_tangent
+from hypoflow.fe.interface import (
+    CONTACT_QUADRATURE_DEGREE,
+    NITSCHE_GAMMA0,
+    WALL_LINE_SEARCHES,
+    CoreInterface,
+    FrictionalWall,
+    check_interface,
+)
+from hypoflow.fe.linear_solver import DEFAULT_LINEAR_SOLVER, check_linear_solver
+from hypoflow.fe.media import Medium
+from hypoflow.fe.realspace import real_functionspace
+from hypoflow.fe.solver import (
+    DEFAULT_NEWTON_SCHEME,
+    BlockedNonlinearProblem,
+    LinearSolve,
+    NewtonReport,
+    jacobian_blocks,
+)
+from hypoflow.homogeneous.kepler import kepler_velocity
+from hypoflow.support.errors import InputError, check_range
+
+__all__ = [
+    "QUADRATURE_DEGREE",
+    "CoreProblem",
+    "INTERFACE_KEYS",
+    "Loading",
+    "Lift",
+    "StepResult",
+    "cycle_steps",
+]
+
+#: Degree of the cell quadrature of every form: the points where the law is evaluated and where
+#: the load-step driver keeps the state (:mod:`hypoflow.evolution.state`).
+QUADRATURE_DEGREE = 4
+
+Loading = Literal["constant-speed", "kepler"]
+Lift = Literal["harmonic", "boundary"]
+
+#: what :meth:`CoreProblem.interface_report` gives besides ``core`` and ``wall_friction_deg``
+#: (None for the bonded core); the keys of ``hypoflow solve --json``
+INTERFACE_KEYS = (
+    "open_fraction",
+    "slip_fraction",
+    "wall_inadmissible_start_fraction",
+    "wall_slip_rms_over_d",
+    "wall_slip_max_over_d",
+    "wall_traction_change_rms_kpa",
+)
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """The global outcome of one step."""
+
+    omega: float  # rotation increment of the core per step
+    d: float
+    cycle_steps: float  # steps per loading cycle (P/d for Eq. 8)
+    newton: NewtonReport
+
+    @property
+    def reduction_coefficient(self) -> float:
+        """``k = ω · (steps per cycle) / 2π``: core revolutions per loading cycle (docs/model.md §6)."""
+        return self.omega * self.cycle_steps / (2 * math.pi)
+
+    @property
+    def lag_deg_per_cycle(self) -> float:
+        """How far the core falls behind one revolution per loading cycle, degrees (< 0: it leads)."""
+        return 360.0 * (1.0 - self.reduction_coefficient)
+
+
+def cycle_steps(geometry: EllipseWithCore, loading: Loading, d: float) -> float:
+    """Steps of one loading cycle, one revolution of a boundary point (docs/model.md §6): P/d for
+    Eq. (8); 2π b/d for the Kepler flow, whose angular rate is d/b."""
+    if loading == "kepler":
+        return 2 * math.pi / (d / geometry.b)
+    return geometry.perimeter / d
+
+
+def pace(lag_deg_per_cycle: float) -> str:
+    """``the core lags by 1.616° per loading cycle`` / ``leads by …``: the sign in words."""
+    if lag_deg_per_cycle >= 5e-4:
+        return f"the core lags by {lag_deg_per_cycle:.3f}° per loading cycle"
+    if lag_deg_per_cycle <= -5e-4:
+        return f"the core leads by {-lag_deg_per_cycle:.3f}° per loading cycle"
+    return "the core keeps pace with the loading (to 0.001° per cycle)"
+
+
+class CoreProblem:
+    """The incremental boundary-value problem of one load step, compiled once.
+
+    ``medium`` is built on ``mesh`` (see :func:`hypoflow.fe.media`); ``loading`` is Eq. (8), the
+    constant-speed tangential increment ``d τ``, or Eq. (1), the Kepler field
+    ``(d/b)(−(a/b) x2, (b/a) x1)``; ``lift`` chooses ψ (results must not depend on it).
+    Without a core (``geometry.r_over_b is None``) there is no ω.
+    """
+
+    def __init__(
+        self,
+        mesh: dolfinx.mesh.Mesh,
+        facet_tags: dolfinx.mesh.MeshTags,
+        geometry: EllipseWithCore,
+        medium: Medium,
+        d: float = 0.01,
+        loading: Loading = "constant-speed",
+        lift: Lift = "boundary",
+        petsc_options: dict | None = None,
+        rtol: float = 1e-10,
+        atol: float = 0.0,
+        core: CoreInterface = "bonded",
+        wall_friction_deg: float | None = None,
+        wall_stress: np.ndarray | None = None,
+        wall_void_ratio: float | None = None,
+        nitsche_gamma0: float = NITSCHE_GAMMA0,
+        wall_medium: Medium | None = None,
+        newton_scheme: str = DEFAULT_NEWTON_SCHEME,
+        linear_solver: str = DEFAULT_LINEAR_SOLVER,
+    ) -> None:
+        self.mesh, self.geometry, self.medium = mesh, geometry, medium
+        check_linear_solver(linear_solver, medium.name, core)
+        self._facet_tags = facet_tags
+        self.d = check_range("d", d, gt=0.0)
+        if loading not in ("constant-speed", "kepler"):
+            raise InputError(f"loading must be 'constant-speed' or 'kepler' (got {loading!r})")
+        self.loading = loading
+        self.has_core = geometry.r_over_b is not None
+        self.wall_friction_deg = check_interface(
+            core, wall_friction_deg, medium.name, self.has_core
+        )
+        self.core = core
+        self.wall: FrictionalWall | None = None
+
+        self.V = dolfinx.fem.functionspace(mesh, ("Lagrange", 2, (2,)))
+        self.w = dolfinx.fem.Function(self.V, name="w")
+        self.extras = [
+            dolfinx.fem.Function(dolfinx.fem.functionspace(mesh, element), name=name)
+            for name, element in medium.extra_fields(mesh)
+        ]
+        v = ufl.TestFunction(self.V)
+        extra_tests = [ufl.TestFunction(f.function_space) for f in self.extras]
+
+        fdim = mesh.topology.dim - 1
+        outer_dofs = dolfinx.fem.locate_dofs_topological(self.V, fdim, facet_tags.find(OUTER))
+        self.g = dolfinx.fem.Function(self.V, name="outer_increment")
+        self.g.interpolate(self._outer_increment)
+        bcs = [dolfinx.fem.dirichletbc(self.g, outer_dofs)]
+        self._lift: tuple | None = None
+
+        du = self.w
+        unknowns = [self.w, *self.extras]
+        if self.has_core:
+            core_dofs = dolfinx.fem.locate_dofs_topological(self.V, fdim, facet_tags.find(CORE))
+            if core == "bonded":  # Eq. (9); the frictional wall's w is the relative increment there
+                bcs.append(dolfinx.fem.dirichletbc(np.zeros(2), core_dofs, self.V))
+            self.psi = self._rotation_lift(lift, outer_dofs, core_dofs)
+            R = real_functionspace(mesh)
+            self.omega = dolfinx.fem.Function(R, name="omega")
+            mu = ufl.TestFunction(R)
+            du = self.w + self.omega * self.psi
+            unknowns.append(self.omega)
+        self.du = du
+        self.grad_du = ufl.grad(du)
+
+        sigma = medium.stress(self.grad_du, self.extras)
+        dx = ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": QUADRATURE_DEGREE})
+        F = [ufl.inner(sigma, ufl.grad(v)) * dx]
+        F += [r * dx for r in medium.extra_residuals(self.grad_du, self.extras, extra_tests)]
+        if self.has_core and core == "bonded":
+            F.append(ufl.inner(sigma, ufl.grad(self.psi)) * mu * dx)
+        elif self.has_core:
+            # the medium's law about a state that can be evaluated on the core's facets (a state of
+            # cell quadrature points cannot: the driver passes its DG1 image, docs/model.md §9)
+            wall_dsigma = (
+                sigma if wall_medium is None else wall_medium.stress(self.grad_du, self.extras)
+            )
+            self.wall = FrictionalWall(
+                self,
+                facet_tags,
+                wall_dsigma,
+                core_dofs,
+                self.wall_friction_deg,
+                nitsche_gamma0,
+                wall_stress,
+                wall_void_ratio,
+            )
+            T, ds_core = self.wall.traction.vector, self.wall.ds
+            # Eq. (9.8): the traction change T − t⁰ acts on the medium instead of the condition w = 0
+            F[0] = F[0] - ufl.inner(T - self.wall.t0, v) * ds_core
+            # Eq. (9.9): the zero moment of the contact traction on the core
+            F.append(ufl.inner(T, self.wall.x_perp) * mu * ds_core)
+        J = None
+        if self.has_core and lift == "boundary":
+            F, J = _confine_rotation_coupling(F, unknowns, self._lift_support())
+        options = dict(petsc_options or {})
+        if medium.name == "viscous":
+            # singular but consistent (the pressure's constant): MUMPS' null-pivot detection
+            # together with the null space attached to the matrix
+            options = {"mat_mumps_icntl_24": 1, "mat_mumps_icntl_25": 0, **options}
+        self.problem = BlockedNonlinearProblem(
+            F,
+            unknowns,
+            bcs=bcs,
+            J=J,
+            petsc_options=options,
+            rtol=rtol,
+            atol=atol,
+            newton_scheme=newton_scheme,
+            linear_solver=linear_solver,
+        )
+        if medium.name == "viscous":
+            self.problem.A.setNullSpace(self._pressure_nullspace(unknowns))
+        if self.wall is not None and "snes_linesearch_type" not in options:
+            # the line searches the wall's stages try in turn (a user's choice is kept alone)
+            self.wall.line_searches = WALL_LINE_SEARCHES
+        self.dofs = sum(
+            u.function_space.dofmap.index_map.size_global * u.function_space.dofmap.index_map_bs
+            for u in unknowns
+        )
+
+    # -- boundary data
+    def _outer_increment(self, x: np.ndarray) -> np.ndarray:
+        g = self.geometry
+        if self.loading == "kepler":
+            return (self.d / g.b) * kepler_velocity(x.T, g.a_over_b).T
+        return self.d * outer_tangent(x, g.a, g.b)
+
+    @property
+    def cycle_steps(self) -> float:
+        """Steps of one loading cycle (:func:`cycle_steps`)."""
+        return cycle_steps(self.geometry, self.loading, self.d)
+
+    def _rotation_lift(self, lift: Lift, outer_dofs, core_dofs) -> dolfinx.fem.Function:
+        """ψ = (−x2, x1) on the core, 0 on the outer boundary.
+
+        ``harmonic``: the vector-Laplace extension; ``boundary``: nonzero on the core's own
+        degrees of freedom only (a one-element-thick bump).  Kept (compiled) so that
+        :meth:`refresh_geometry` can recompute ψ on a moved mesh.
+        """
+        if lift not in ("harmonic", "boundary"):
+            raise InputError(f"lift must be 'harmonic' or 'boundary' (got {lift!r})")
+        rotation = dolfinx.fem.Function(self.V)
+        psi = dolfinx.fem.Function(self.V, name="psi")
+        on_core = dolfinx.fem.dirichletbc(rotation, core_dofs)
+        laplace = None
+        if lift == "harmonic":
+            zero = dolfinx.fem.dirichletbc(np.zeros(2), outer_dofs, self.V)
+            p, t = ufl.TrialFunction(self.V), ufl.TestFunction(self.V)
+            f = dolfinx.fem.Constant(self.mesh, np.zeros(2))
+            laplace = LinearSolve(
+                ufl.inner(ufl.grad(p), ufl.grad(t)) * ufl.dx,
+                ufl.inner(f, t) * ufl.dx,
+                psi,
+                bcs=[on_core, zero],
+            )
+        self._lift = (rotation, on_core, laplace)
+        self._update_lift(psi)
+        return psi
+
+    def _lift_support(self) -> dolfinx.mesh.MeshTags:
+        """The cells where the ``boundary`` lift ψ can be nonzero: those with a degree of freedom
+        on the core (every cell touching one of its vertices), ghosts included, tagged 1."""
+        tdim = self.mesh.topology.dim
+        self.mesh.topology.create_connectivity(0, tdim)
+        core_facets = self._facet_tags.find(CORE)
+        vertices = dolfinx.mesh.compute_incident_entities(
+            self.mesh.topology, core_facets, tdim - 1, 0
+        )
+        cells = np.unique(
+            dolfinx.mesh.compute_incident_entities(self.mesh.topology, vertices, 0, tdim)
+        )
+        return dolfinx.mesh.meshtags(
+            self.mesh, tdim, cells.astype(np.int32), np.ones(cells.size, dtype=np.int32)
+        )
+
+    def _update_lift(self, psi: dolfinx.fem.Function) -> None:
+        rotation, on_core, laplace = self._lift
+        rotation.interpolate(lambda x: np.vstack([-x[1], x[0]]))
+        if laplace is None:
+            psi.x.array[:] = 0.0
+            on_core.set(psi.x.array)
+            psi.x.scatter_forward()
+        else:
+            laplace.solve()
+
+    def destroy(self) -> None:
+        """Free the PETSc objects now; every rank at the same point (see :mod:`hypoflow.fe.solver`)."""
+        self.problem.destroy()
+        if self._lift is not None and self._lift[2] is not None:
+            self._lift[2].destroy()
+        if self.wall is not None:
+            self.wall.destroy()
+
+    def refresh_geometry(self) -> None:
+        """Recompute the boundary data and ψ after the mesh has moved (Lagrangian frame).
+
+        The forms read the mesh coordinates at assembly, so nothing is recompiled; only the
+        fields interpolated from coordinates are out of date.
+        """
+        self.g.interpolate(self._outer_increment)
+        if self.has_core:
+            self._update_lift(self.psi)
+
+    def _pressure_nullspace(self, unknowns) -> PETSc.NullSpace:
+        """The constant pressure: the viscous problem's only null vector (all velocities given)."""
+        null = self.problem.b.duplicate()
+        null.set(0.0)
+        offset = unknowns[0].x.petsc_vec.getLocalSize()
+        n = unknowns[1].x.petsc_vec.getLocalSize()
+        null.array[offset : offset + n] = 1.0
+        null.normalize()
+        return PETSc.NullSpace().create(vectors=[null], comm=self.mesh.comm)
+
+    # -- solving
+    def solve(self, what: str = "load step") -> StepResult:
+        report = self.problem.solve(what) if self.wall is None else self.wall.solve(what)
+        return StepResult(
+            omega=self.omega_value, d=self.d, cycle_steps=self.cycle_steps, newton=report
+        )
+
+    def increment(self, into: dolfinx.fem.Function | None = None) -> dolfinx.fem.Function:
+        """Δu = w + ω ψ as a P2 function (``into``, or a new one)."""
+        du = (
+            dolfinx.fem.Function(self.V, name="du") if into is None else into
+        )  # the name the field files carry
+        du.x.array[:] = self.w.x.array
+        if self.has_core:
+            du.x.array[:] += self.omega_value * self.psi.x.array
+        return du
+
+    def reset_unknowns(self) -> None:
+        """Zero every unknown: the next solve starts as the first step did."""
+        for f in [self.w, *self.extras] + ([self.omega] if self.has_core else []):
+            f.x.array[:] = 0.0
+
+    @property
+    def omega_value(self) -> float:
+        """ω after the last solve (the real space's one value is a ghost on every other rank)."""
+        return float(self.omega.x.array[0]) if self.has_core else 0.0
+
+    def core_moment(self) -> float:
+        """The moment of the tractions on the core, ∮ x × (Δσ n) ds, as a boundary integral; for
+        the frictional core, of the contact traction T (Eq. 9.9: the total traction, whose moment
+        at the start of the step is zero).
+
+        Independent of the μ-equation (a different integral over different points); with n the
+        normal pointing out of the medium, i.e. into the core.
+        """
+        ds = ufl.Measure(
+            "ds",
+            domain=self.mesh,
+            subdomain_data=self._facet_tags,
+            metadata={"quadrature_degree": 6},
+        )
+        x = ufl.SpatialCoordinate(self.mesh)
+        n = ufl.FacetNormal(self.mesh)
+        if self.wall is not None:
+            # not the contact law's own quadrature (CONTACT_QUADRATURE_DEGREE): an independent check
+            ds = ufl.Measure(
+                "ds",
+                domain=self.mesh,
+                subdomain_data=self._facet_tags,
+                metadata={"quadrature_degree": 2 * CONTACT_QUADRATURE_DEGREE},
+            )
+            t = self.wall.traction.vector
+        else:
+            t = ufl.dot(self.medium.stress(self.grad_du, self.extras), n)
+        moment = dolfinx.fem.assemble_scalar(
+            dolfinx.fem.form((x[0] * t[1] - x[1] * t[0]) * ds(CORE))
+        )
+        return self.mesh.comm.allreduce(moment)
+
+    # -- the interface at the core (docs/model.md §9)
+    def interface_report(self) -> dict:
+        """The wall after the last solve (collective): for the frictional core the fractions of the
+        core's perimeter that are open (T_n = 0) and slipping (|T_τ| at the bound), and more (see
+        :meth:`FrictionalWall.report`); for the bonded core the fractions are None."""
+        numbers = dict.fromkeys(INTERFACE_KEYS) if self.wall is None else self.wall.report()
+        return {
+            "core": self.core if self.has_core else None,
+            "wall_friction_deg": self.wall_friction_deg,
+            **numbers,
+        }
+
+    def promote_interface(self) -> None:
+        """After a promoted step (collective): the wall's traction and opening become those at the
+        end of the step (Eq. 9.10).  Nothing for the bonded core.  The driver calls it with the
+        state's promotion."""
+        if self.wall is not None:
+            self.wall.promote()
+
+    def interface_functions(self) -> list[dolfinx.fem.Function]:
+        """The wall's state (what a checkpoint of a frictional run must hold); empty when bonded."""
+        return [] if self.wall is None else [self.wall.traction_change, self.wall.opening]
+
+
+def _confine_rotation_coupling(
+    F: list, unknowns: list, support: dolfinx.mesh.MeshTags
+) -> tuple[list, list]:
+    """The residuals and Jacobian blocks with the ω row and column's cell integrals over
+    ``support`` alone.
+
+    With the ``boundary`` lift, ∇ψ vanishes off ``support``, and so does every cell integrand of the
+    μ-equation and of the derivatives by ω: integrating them over all cells changes no value but
+    gives the matrix a dense row and column (the real space's degree of freedom is in every cell's
+    dofmap).  That dense pair made MUMPS' analysis cost twice a numeric factorisation (docs/results.md
+    "Where one solve's time goes"); over ``support`` the row and column have the core's few entries.
+    Facet integrals (the frictional wall's) are kept as they are."""
+
+    def confined(form):
+        return ufl.Form(
+            [
+                integral.reconstruct(subdomain_id=1, subdomain_data=support)
+                if integral.integral_type() == "cell"
+                else integral
+                for integral in form.integrals()
+            ]
+        )
+
+    last = len(unknowns) - 1
+    J = [
+        [
+            confined(Jij) if (i == last or j == last) and not Jij.empty() else Jij
+            for j, Jij in enumerate(row)
+        ]
+        for i, row in enumerate(jacobian_blocks(F, unknowns))
+    ]
+    return F[:last] + [confined(F[last])], J

@@ -1,0 +1,491 @@
+"""Newton's method for blocked nonlinear problems, by PETSc SNES (docs/model.md §4, Eqs. 11–12).
+
+:class:`BlockedNonlinearProblem` keeps its signature close to DOLFINx 0.10's
+``dolfinx.fem.petsc.NonlinearProblem(F, u, bcs=..., J=..., petsc_options_prefix=...,
+petsc_options=...)`` so that moving to 0.10 is small; with 0.9 it assembles with
+``assemble_vector_block`` / ``assemble_matrix_block``.
+
+:class:`LinearSolve` is the linear counterpart (auxiliary fields: the rotation lift, projections).
+
+Both own their PETSc objects and free them in ``destroy()``, which every rank must call at the
+same point: freeing MUMPS is collective, and left to Python's object lifetimes it can happen at
+different moments on different ranks (an exception caught on one rank only keeps its caller's
+frame, and the objects there, alive until the cyclic collector runs): a hang under mpirun.
+
+Convergence is measured in the max norm of the residual, as in the paper (``max_i |F_i| < ε``):
+converged when ``‖F‖∞ ≤ max(atol, rtol ‖F₀‖∞)``, with ``F₀`` the residual of the zero guess
+(the step's load) whatever Newton starts from.  The default is relative (``rtol = 1e-10``,
+``atol = 0``) because the residual scales with the load parameter d; the paper's absolute
+criterion is ``rtol = 0, atol = 1e-9``.
+
+Two schemes (``newton_scheme``, docs/model.md §4 "Cost of a step") for the direct linear solver:
+
+``fresh``
+    each iteration's Jacobian is factorised (MUMPS LU, KSP ``preonly``): exact Newton.
+``reuse`` (the default)
+    the linear systems are solved by GMRES preconditioned by an LU factorisation that is kept
+    across iterations and across solves, in a matrix of its own, and refreshed (a copy of the
+    Jacobian, factorised numerically) only when the last linear solve needed more than
+    :data:`REFACTOR_AFTER_KRYLOV_ITS` Krylov iterations.  A solve that starts from zero is exact
+    Newton (a factorisation at every iteration, KSP ``preonly``): the ``fresh`` scheme's Newton.
+    A solve from a nonzero guess (a warm start) that fails is redone from zero that way.
+
+In both the sparsity pattern of the matrices is fixed, so MUMPS' analysis (the symbolic
+factorisation) is done once per problem.  With ``linear_solver="iterative"``
+(:mod:`hypoflow.fe.linear_solver`) every linear system is solved by preconditioned GMRES, the
+preconditioner built from each Jacobian; the schemes then differ only in the warm start.
+"""
+
+from __future__ import annotations
+
+import sys
+import weakref
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import dolfinx
+import dolfinx.fem.petsc
+import ufl
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from hypoflow.fe.linear_solver import (
+    DEFAULT_LINEAR_SOLVER,
+    check_linear_solver,
+    configure_direct,
+    configure_iterative,
+    default_option,
+    user_option,
+)
+from hypoflow.support.errors import ConvergenceError, InputError
+
+__all__ = [
+    "BlockedNonlinearProblem",
+    "LinearSolve",
+    "NewtonReport",
+    "DEFAULT_PETSC_OPTIONS",
+    "NEWTON_SCHEMES",
+    "DEFAULT_NEWTON_SCHEME",
+    "REFACTOR_AFTER_KRYLOV_ITS",
+    "check_newton_scheme",
+    "check_petsc_options",
+    "jacobian_blocks",
+    "unused_petsc_options",
+]
+
+#: What both schemes share.  The Krylov method is the scheme's (``preonly`` or GMRES) and, with the
+#: preconditioner, the linear solver's (:mod:`hypoflow.fe.linear_solver`); both are set on the KSP
+#: object itself, not in the options database: the database is one per process, and a value put
+#: there for one problem would be read by the next one, whatever its scheme.
+DEFAULT_PETSC_OPTIONS: dict[str, object] = {
+    "snes_type": "newtonls",
+    "snes_linesearch_type": "basic",
+    "snes_max_it": 25,
+}
+
+NEWTON_SCHEMES = ("reuse", "fresh")
+DEFAULT_NEWTON_SCHEME = "reuse"
+
+#: ``reuse``: the factorisation is refreshed once a linear solve needed more GMRES iterations than
+#: this.  A GMRES iteration costs about one triangular solve with the factors, 1/20 to 1/25 of a
+#: numeric factorisation (10k and 40k DOFs, 1 rank), and a step makes 2 to 3 linear solves; of
+#: 3, 5, 8, 12 and 20, 8 gave the cheapest steps on one rank at both sizes (benchmarks/step_cost.py,
+#: docs/results.md "Cost of a step of a run").
+REFACTOR_AFTER_KRYLOV_ITS = 8
+#: GMRES' relative tolerance (preconditioned residual) in the ``reuse`` scheme: an inexact Newton
+#: step; Newton's own criterion on ‖F‖∞ decides convergence, so this changes the path, not the
+#: answer beyond Newton's tolerance.
+KRYLOV_RTOL = 1e-6
+KRYLOV_MAX_IT = 100
+
+
+def check_newton_scheme(scheme: object) -> str:
+    """``scheme`` if it is one of :data:`NEWTON_SCHEMES`, else a one-line :class:`InputError`."""
+    if scheme not in NEWTON_SCHEMES:
+        raise InputError(
+            f"newton_scheme must be one of {', '.join(NEWTON_SCHEMES)} (got {scheme!r})",
+            "newton_scheme",
+        )
+    return scheme
+
+
+def check_petsc_options(options: dict[str, object], prefix: str = "hypoflow_") -> None:
+    """Refuse a solver option PETSc cannot read (an unknown SNES/KSP/PC type, a number that is
+    not one) before any work, one option at a time so that the message names it.  Each is tried
+    on a throwaway serial SNES under a prefix of its own; options read only when a matrix is
+    factorised (``mat_mumps_*``) cannot be checked this way."""
+    database = PETSc.Options()
+    probe = "hypoflowprobe_"
+    for key, value in options.items():
+        database.setValue(probe + key, value)
+        snes = PETSc.SNES().create(PETSc.COMM_SELF)
+        snes.setOptionsPrefix(probe)
+        try:
+            snes.setFromOptions()
+        except PETSc.Error as exc:
+            reason = str(exc).splitlines()[-1].removeprefix("[0] ").strip()
+            shown = f"-{prefix}{key}" + (f" {value}" if value != "" else "")
+            raise InputError(f"PETSc option {shown}: {reason}", "petsc") from None
+        finally:
+            snes.destroy()
+            database.delValue(probe + key)
+
+
+def unused_petsc_options(options: dict[str, object], prefix: str = "hypoflow_") -> list[str]:
+    """Those of ``options`` that no PETSc object has read (a misspelt name), as ``-prefix_key``.
+
+    petsc4py does not expose ``PetscOptionsUsed``; it is called from the PETSc library this
+    process has loaded.  Where that cannot be done, nothing is reported."""
+    import ctypes
+
+    try:
+        with open("/proc/self/maps") as maps:
+            library = next(
+                line.split()[-1] for line in maps if "/libpetsc" in line and ".so" in line
+            )
+        used = ctypes.CDLL(library).PetscOptionsUsed
+    except (OSError, StopIteration, AttributeError):
+        return []
+    unused = []
+    for key in options:
+        flag = ctypes.c_int(0)
+        if used(None, f"{prefix}{key}".encode(), ctypes.byref(flag)) == 0 and not flag.value:
+            unused.append(f"-{prefix}{key}")
+    return unused
+
+
+@dataclass
+class NewtonReport:
+    """What one solve did: iterations, the max-norm residual history, PETSc's reason; whether it
+    started from the zero guess (``cold``), its Krylov iterations, (``reuse`` scheme) the
+    Newton iterations of a warm start that failed and was redone from zero, and the linear solver
+    that gave the answer."""
+
+    iterations: int
+    residuals: list[float] = field(default_factory=list)
+    reason: int = 0
+    cold: bool = True
+    linear_iterations: int = 0
+    failed_warm_iterations: int | None = None
+    linear_solver: str = "direct"
+
+    @property
+    def converged(self) -> bool:
+        return self.reason > 0
+
+
+def jacobian_blocks(
+    F: Sequence[ufl.Form], u: Sequence[dolfinx.fem.Function]
+) -> list[list[ufl.Form]]:
+    """``J[i][j] = ∂F_i/∂u_j``, UFL's derivatives of the residuals by each block (Eq. 11)."""
+    return [
+        [
+            ufl.algorithms.expand_derivatives(
+                ufl.derivative(Fi, uj, ufl.TrialFunction(uj.function_space))
+            )
+            for uj in u
+        ]
+        for Fi in F
+    ]
+
+
+def _is_empty(form: ufl.Form) -> bool:
+    return form.empty() if hasattr(form, "empty") else False
+
+
+class BlockedNonlinearProblem:
+    """``F_i(u_0, …, u_n) = 0`` for the blocks ``u``, solved by SNES with a blocked Jacobian, by
+    the ``newton_scheme`` of the module docstring."""
+
+    def __init__(
+        self,
+        F: Sequence[ufl.Form],
+        u: Sequence[dolfinx.fem.Function],
+        bcs: Sequence[dolfinx.fem.DirichletBC] = (),
+        J: Sequence[Sequence[ufl.Form | None]] | None = None,
+        petsc_options_prefix: str = "hypoflow_",
+        petsc_options: dict[str, object] | None = None,
+        rtol: float = 1e-10,
+        atol: float = 0.0,
+        jit_options: dict | None = None,
+        newton_scheme: str = DEFAULT_NEWTON_SCHEME,
+        linear_solver: str = DEFAULT_LINEAR_SOLVER,
+    ) -> None:
+        self.scheme = check_newton_scheme(newton_scheme)
+        self.linear_solver = check_linear_solver(linear_solver)
+        self.fallback: str | None = None  # why an iterative problem went over to the direct solver
+        self.u = list(u)
+        self.bcs = list(bcs)
+        if J is None:
+            J = jacobian_blocks(F, self.u)
+        J = [[None if (Jij is None or _is_empty(Jij)) else Jij for Jij in row] for row in J]
+        self.L = dolfinx.fem.form(list(F), jit_options=jit_options)
+        self.a = dolfinx.fem.form(J, jit_options=jit_options)
+        self.rtol, self.atol = rtol, atol
+
+        if self.scheme == "reuse":
+            # GMRES' multiple dot products and updates through BLAS gemv (PETSc's default) round
+            # differently with the alignment malloc gives the Krylov basis: two identical runs
+            # then differ at round-off and a restart does not reproduce a run bit for bit; PETSc's
+            # own loops do not depend on it.  Process-wide options, read when a vector is created,
+            # so before b (the Krylov basis is duplicated from it).
+            for key in ("vec_mdot_use_gemv", "vec_maxpy_use_gemv"):
+                if not PETSc.Options().hasName(key):
+                    PETSc.Options().setValue(key, 0)
+        self.b = dolfinx.fem.petsc.create_vector_block(self.L)
+        self.x = self.b.duplicate()
+        self.A = dolfinx.fem.petsc.create_matrix_block(self.a)
+        # reuse: the factorised matrix is a copy of A taken only when the factorisation is to be
+        # refreshed; PCSetUp refactorises only when its matrix has changed
+        # (the iterative solver builds its preconditioner from each Jacobian: no copy)
+        kept = self.scheme == "reuse" and self.linear_solver == "direct"
+        self.P = dolfinx.fem.petsc.create_matrix_block(self.a) if kept else self.A
+        self._exact = True  # reuse: factorise every Jacobian (a solve from zero)
+        self._reference: float | None = None  # ‖F₀‖∞ when the start is not the zero guess
+
+        comm = self.u[0].function_space.mesh.comm
+        self.comm = comm
+        self.snes = PETSc.SNES().create(comm)
+        self.snes.setOptionsPrefix(petsc_options_prefix)
+        self._krylov: str | None = (
+            None  # the KSP's type under the direct solver: set per solve (_set_krylov)
+        )
+        # the user's options first, so that the linear solver's defaults below know them
+        for key, value in DEFAULT_PETSC_OPTIONS.items():
+            default_option(petsc_options_prefix + key, value)
+        for key, value in (petsc_options or {}).items():
+            user_option(petsc_options_prefix + key, value)
+        self._split_objects: list = []
+        if self.linear_solver == "iterative":
+            self._split_objects = configure_iterative(
+                self.snes.getKSP(), petsc_options_prefix, self.u, self.x.getOwnershipRange()[0]
+            )
+        else:
+            configure_direct(self.snes.getKSP(), petsc_options_prefix)
+            self._set_krylov(exact=True)
+        # The callbacks hold this object weakly: a strong reference would make a cycle
+        # (self → snes → callback → self) that only the cyclic garbage collector frees, at a
+        # different moment on each rank, and PETSc's destroy is collective: a hang under MPI.
+        # Without the cycle the objects go, by reference counting, at the same line everywhere.
+        me = weakref.ref(self)
+        self.snes.setFunction(lambda snes, x, b: me()._F(snes, x, b), self.b)
+        self.snes.setJacobian(lambda snes, x, A, P: me()._J(snes, x, A, P), self.A, self.P)
+        self.snes.setConvergenceTest(lambda snes, it, norms: me()._converged(snes, it, norms))
+        self.snes.setFromOptions()
+        self._report = NewtonReport(0)
+
+    def _set_krylov(self, exact: bool) -> None:
+        """``preonly`` when every iteration's Jacobian is factorised (the ``fresh`` scheme, and a
+        ``reuse`` solve from zero): the factors solve the system, and GMRES would only add a
+        second triangular solve per iteration; GMRES about the kept factors otherwise."""
+        if self.linear_solver == "iterative":
+            return
+        kind = "preonly" if exact or self.scheme == "fresh" else "gmres"
+        if kind == self._krylov or PETSc.Options().hasName(
+            self.snes.getOptionsPrefix() + "ksp_type"
+        ):
+            return
+        ksp = self.snes.getKSP()
+        ksp.setType(kind)
+        if kind == "gmres":
+            ksp.setGMRESRestart(KRYLOV_MAX_IT)
+            ksp.setTolerances(rtol=KRYLOV_RTOL, atol=0.0, max_it=KRYLOV_MAX_IT)
+        self._krylov = kind
+
+    # -- the blocks of the PETSc vector <-> the functions
+    def _functions_to_vec(self, x: PETSc.Vec) -> None:
+        offset = 0
+        array = x.array  # a writable view of the owned entries
+        for ui in self.u:
+            n = ui.x.petsc_vec.getLocalSize()
+            array[offset : offset + n] = ui.x.petsc_vec.array_r
+            offset += n
+
+    def _vec_to_functions(self, x: PETSc.Vec) -> None:
+        offset = 0
+        array = x.getArray(readonly=True)
+        for ui in self.u:
+            n = ui.x.petsc_vec.getLocalSize()
+            ui.x.petsc_vec.array[:] = array[offset : offset + n]
+            ui.x.petsc_vec.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+            offset += n
+
+    def _F(self, _snes: PETSc.SNES, x: PETSc.Vec, b: PETSc.Vec) -> None:
+        # the lifting of the Dirichlet rows reads x's ghost entries too
+        x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        self._vec_to_functions(x)
+        with b.localForm() as b_local:
+            b_local.set(0.0)
+        dolfinx.fem.petsc.assemble_vector_block(b, self.L, self.a, bcs=self.bcs, x0=x, alpha=-1.0)
+        b.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+
+    def _J(self, snes: PETSc.SNES, x: PETSc.Vec, A: PETSc.Mat, P: PETSc.Mat) -> None:
+        # zeroEntries and the assembly keep A's nonzero pattern (dolfinx inserts every entry of
+        # every cell matrix, the real-space ω row and column included): MUMPS' analysis is done
+        # once per problem (counted in tests/test_driver.py)
+        A.zeroEntries()
+        dolfinx.fem.petsc.assemble_matrix_block(A, self.a, bcs=self.bcs)
+        A.assemble()
+        if P is not A and (
+            self._exact or snes.getKSP().getIterationNumber() > REFACTOR_AFTER_KRYLOV_ITS
+        ):
+            if P.assembled:
+                A.copy(P, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+            else:  # the first time: P's pattern from the forms, as A's (values added to zeros)
+                P.zeroEntries()
+                dolfinx.fem.petsc.assemble_matrix_block(P, self.a, bcs=self.bcs)
+                P.assemble()
+
+    def _converged(self, snes: PETSc.SNES, it: int, _norms) -> int:
+        fnorm = snes.getFunction()[0].norm(PETSc.NormType.NORM_INFINITY)
+        self._report.residuals.append(float(fnorm))
+        self._report.iterations = it
+        reference = self._report.residuals[0] if self._reference is None else self._reference
+        if fnorm != fnorm:  # NaN
+            return PETSc.SNES.ConvergedReason.DIVERGED_FNORM_NAN
+        if fnorm <= self.atol:
+            return PETSc.SNES.ConvergedReason.CONVERGED_FNORM_ABS
+        # from the zero guess the first residual is the reference and cannot pass (rtol < 1);
+        # a warm start may be converged already
+        if fnorm <= self.rtol * reference:
+            return PETSc.SNES.ConvergedReason.CONVERGED_FNORM_RELATIVE
+        if it >= snes.getTolerances()[3]:
+            return PETSc.SNES.ConvergedReason.DIVERGED_MAX_IT
+        return PETSc.SNES.ConvergedReason.ITERATING
+
+    def solve(self, what: str = "load step", retry_cold: bool = True) -> NewtonReport:
+        """Newton from the current values of ``u`` (all zero: a cold start; else a warm start),
+        with the Dirichlet values imposed first.  Collective.  ``retry_cold=False``: a failed warm
+        start raises at once (for a caller with its own fallback, the frictional wall's stages).
+
+        Raises :class:`ConvergenceError` with the residual history if SNES does not converge
+        (``reuse``: a warm start that fails is redone from zero first, and the message is that
+        of the cold solve).
+        """
+        cold = self.is_zero()
+        self._reference = None if cold else self._zero_guess_residual()
+        self._exact = cold
+        self._set_krylov(exact=cold)
+        self._report = NewtonReport(0, cold=cold)
+        self._impose_dirichlet()
+        self._functions_to_vec(self.x)
+        self.snes.solve(None, self.x)
+        self._report.reason = int(self.snes.getConvergedReason())
+        self._report.linear_iterations = int(self.snes.getLinearSolveIterations())
+        self._vec_to_functions(self.x)
+        self._report.linear_solver = self.linear_solver
+        linear_failed = self._report.reason == PETSc.SNES.ConvergedReason.DIVERGED_LINEAR_SOLVE
+        if linear_failed and self.linear_solver == "iterative":
+            self._fall_back(what)
+            for ui in self.u:
+                ui.x.array[:] = 0.0
+            return self.solve(what, retry_cold)
+        if not self._report.converged and not cold and self.scheme == "reuse" and retry_cold:
+            failed = self._report.iterations
+            for ui in self.u:
+                ui.x.array[:] = 0.0
+            report = self.solve(what)
+            report.failed_warm_iterations = failed
+            return report
+        if not self._report.converged:
+            history = ", ".join(f"{r:.3e}" for r in self._report.residuals)
+            raise ConvergenceError(
+                f"{what}: Newton did not converge (SNES reason {self._report.reason}) after "
+                f"{self._report.iterations} iterations; max-norm residual history: {history}"
+            )
+        return self._report
+
+    def _fall_back(self, what: str) -> None:
+        """The iterative linear solve failed: the direct solver from now on, said once on stderr
+        (module :mod:`hypoflow.fe.linear_solver`: where the iterative solver does not work)."""
+        ksp = self.snes.getKSP()
+        self.fallback = (
+            f"{what}: the iterative linear solve did not converge (KSP reason "
+            f"{int(ksp.getConvergedReason())} after {ksp.getIterationNumber()} iterations at Newton "
+            f"iteration {self._report.iterations}); the direct solver (MUMPS LU) from here on"
+        )
+        if self.comm.rank == 0:
+            print(f"hypoflow: warning: {self.fallback}", file=sys.stderr)
+        self.linear_solver = "direct"
+        configure_direct(ksp, self.snes.getOptionsPrefix())
+        self._set_krylov(exact=True)
+
+    def is_zero(self) -> bool:
+        """Whether every unknown is zero on every rank (collective)."""
+        local = not any(ui.x.array.any() for ui in self.u)
+        return bool(self.comm.allreduce(local, op=MPI.LAND))
+
+    def _zero_guess_residual(self) -> float:
+        """``‖F₀‖∞``, the residual of the Dirichlet-satisfying zero guess (the step's load), with
+        ``u`` left as it was: the reference of the relative criterion for a warm start, so that
+        it means the same as from zero."""
+        saved = [ui.x.array.copy() for ui in self.u]
+        for ui in self.u:
+            ui.x.array[:] = 0.0
+        self._impose_dirichlet()
+        self._functions_to_vec(self.x)
+        self._F(self.snes, self.x, self.b)
+        reference = self.b.norm(PETSc.NormType.NORM_INFINITY)
+        for ui, values in zip(self.u, saved):
+            ui.x.array[:] = values
+        return float(reference)
+
+    def _impose_dirichlet(self) -> None:
+        # start from Dirichlet-satisfying values, so that ‖F₀‖ measures equilibrium, not the
+        # boundary rows, and the relative criterion means what it says
+        for ui in self.u:
+            for bc in self.bcs:
+                if ui.function_space._cpp_object.contains(bc.function_space):
+                    bc.set(ui.x.array)
+            ui.x.scatter_forward()
+
+    def destroy(self) -> None:
+        """Free the PETSc objects now (collective); otherwise they go with this object."""
+        for obj in (self.snes, self.A, self.b, self.x) + (
+            (self.P,) if self.P is not self.A else ()
+        ):
+            obj.destroy()
+        for obj in self._split_objects:
+            obj.destroy()
+
+
+class LinearSolve:
+    """``a(u, v) = L(v)`` with Dirichlet ``bcs``, by MUMPS LU; reassembled at every solve (the
+    coefficients or the mesh may have changed), compiled once."""
+
+    def __init__(
+        self,
+        a: ufl.Form,
+        L: ufl.Form,
+        u: dolfinx.fem.Function,
+        bcs: Sequence[dolfinx.fem.DirichletBC] = (),
+    ) -> None:
+        self.a, self.L = dolfinx.fem.form(a), dolfinx.fem.form(L)
+        self.u, self.bcs = u, list(bcs)
+        self.A = dolfinx.fem.petsc.create_matrix(self.a)
+        self.b = dolfinx.fem.petsc.create_vector(self.L)
+        self.ksp = PETSc.KSP().create(u.function_space.mesh.comm)
+        self.ksp.setOperators(self.A)
+        self.ksp.setType("preonly")
+        self.ksp.getPC().setType("lu")
+        self.ksp.getPC().setFactorSolverType("mumps")
+
+    def solve(self) -> dolfinx.fem.Function:
+        self.A.zeroEntries()
+        dolfinx.fem.petsc.assemble_matrix(self.A, self.a, bcs=self.bcs)
+        self.A.assemble()
+        with self.b.localForm() as b_local:
+            b_local.set(0.0)
+        dolfinx.fem.petsc.assemble_vector(self.b, self.L)
+        dolfinx.fem.petsc.apply_lifting(self.b, [self.a], bcs=[self.bcs])
+        self.b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        dolfinx.fem.petsc.set_bc(self.b, self.bcs)
+        self.ksp.setOperators(self.A)  # the pattern is fixed; a new factorisation each solve
+        self.ksp.solve(self.b, self.u.x.petsc_vec)
+        self.u.x.scatter_forward()
+        return self.u
+
+    def destroy(self) -> None:
+        """Free the PETSc objects now (collective)."""
+        for obj in (self.ksp, self.A, self.b):
+            obj.destroy()

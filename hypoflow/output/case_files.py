@@ -1,0 +1,152 @@
+"""Result files of a solved case: fields for ParaView, a PNG of Δu, and the summary as JSON.
+
+Everything is written into ``DIR.partial`` and renamed to ``DIR`` once complete
+(:class:`hypoflow.support.resultdir.ResultDirectory`), so an interrupted or failed command never leaves a
+result directory that looks finished.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import dolfinx
+import dolfinx.io
+import numpy as np
+from mpi4py import MPI
+
+from hypoflow.fe.case import SolvedCase
+from hypoflow.fe.media import Hypoplastic
+from hypoflow.output.render import RenderError, render_case
+from hypoflow.support import strictjson
+from hypoflow.support.collective import on_rank0
+from hypoflow.support.resultdir import ResultDirectory
+
+__all__ = ["plot_increment", "render_pictures", "write_case", "write_json"]
+
+
+def render_pictures(render, *args) -> list[Path]:
+    """``render(*args)`` (a collective function of :mod:`hypoflow.output.render`); without an X server
+    the result files go on without their pictures, with a warning (every rank meets the
+    :class:`RenderError` alike)."""
+    try:
+        return render(*args)
+    except RenderError as exc:
+        if MPI.COMM_WORLD.rank == 0:
+            print(f"hypoflow: warning: no field pictures: {exc}", file=sys.stderr)
+        return []
+
+
+def write_json(path: Path, value) -> None:
+    """``value`` as strict JSON in ``path`` (rank 0 only)."""
+    Path(path).write_text(strictjson.dumps(value, indent=2) + "\n")
+
+
+def _fields(case: SolvedCase, du: dolfinx.fem.Function, out: Path) -> None:
+    problem = case.problem
+    mesh, comm = problem.mesh, problem.mesh.comm
+    with dolfinx.io.VTXWriter(comm, out / "du.bp", [du], engine="BP4") as writer:
+        writer.write(0.0)
+    # stress increment (in-plane, the liquid: its stress) and the extra fields, in DG1
+    T1 = dolfinx.fem.functionspace(mesh, ("DG", 1, (2, 2)))
+    dsigma = dolfinx.fem.Function(T1, name="dsigma")
+    stress = problem.medium.stress(problem.grad_du, problem.extras)
+    dsigma.interpolate(dolfinx.fem.Expression(stress, T1.element.interpolation_points()))
+    Q1 = dolfinx.fem.functionspace(mesh, ("DG", 1))
+    fields = [(field.name, field) for field in problem.extras]
+    if isinstance(problem.medium, Hypoplastic):  # Δε33, condensed at the points, sampled on DG1
+        fields.insert(
+            0,
+            (
+                "deps33",
+                dolfinx.fem.Expression(
+                    problem.medium.d33(problem.grad_du, problem.extras),
+                    Q1.element.interpolation_points(),
+                ),
+            ),
+        )
+    extras = []
+    for name, field in fields:
+        extras.append(dolfinx.fem.Function(Q1, name=name))
+        extras[-1].interpolate(field)
+    with dolfinx.io.VTXWriter(comm, out / "dsigma.bp", [dsigma, *extras], engine="BP4") as writer:
+        writer.write(0.0)
+    # the misalignment of each stress with D per cell (docs/model.md §11; NaN where undefined)
+    with dolfinx.io.XDMFFile(comm, out / "alignment.xdmf", "w") as xdmf:
+        xdmf.write_mesh(mesh)
+        for angle in case.alignment.maps.values():
+            xdmf.write_function(angle)
+    if case.ellipticity is not None:
+        with dolfinx.io.XDMFFile(comm, out / "ellipticity.xdmf", "w") as xdmf:
+            xdmf.write_mesh(mesh)
+            xdmf.write_function(case.ellipticity.min_det)
+            xdmf.write_function(case.ellipticity.normal_deg)
+
+
+def plot_increment(case: SolvedCase, path: Path, du: dolfinx.fem.Function | None = None) -> None:
+    """|Δu|/d as colour and Δu as arrows, the core in grey (collective; rank 0 draws)."""
+    problem = case.problem
+    comm = problem.mesh.comm
+    du = problem.increment() if du is None else du
+    n_owned = problem.V.dofmap.index_map.size_local
+    xy = problem.V.tabulate_dof_coordinates()[:n_owned, :2]
+    values = du.x.array.reshape(-1, 2)[:n_owned]
+    gathered = comm.gather((xy, values), root=0)
+    on_rank0(comm, _draw_increment, case, path, gathered)
+
+
+def _draw_increment(case: SolvedCase, path: Path, gathered: list) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.tri import Triangulation
+
+    problem = case.problem
+    xy = np.concatenate([part[0] for part in gathered])
+    values = np.concatenate([part[1] for part in gathered])
+    g = problem.geometry
+    tri = Triangulation(xy[:, 0], xy[:, 1])
+    centroid = xy[tri.triangles].mean(axis=1)
+    inside_core = np.hypot(centroid[:, 0], centroid[:, 1]) < g.r
+    outside = (centroid[:, 0] / g.a) ** 2 + (centroid[:, 1] / g.b) ** 2 > 1
+    tri.set_mask(inside_core | outside)
+    speed = np.linalg.norm(values, axis=1) / problem.d
+    fig, ax = plt.subplots(figsize=(7, 6.4))
+    shade = ax.tricontourf(tri, speed, levels=30, cmap="viridis")
+    fig.colorbar(shade, ax=ax, label=r"$|\Delta u| / d$")
+    step = max(1, len(xy) // 600)
+    ax.quiver(
+        xy[::step, 0],
+        xy[::step, 1],
+        values[::step, 0],
+        values[::step, 1],
+        color="w",
+        scale=30 * problem.d,
+    )
+    t = np.linspace(0, 2 * np.pi, 200)
+    ax.plot(g.a * np.cos(t), g.b * np.sin(t), "k", lw=1)
+    ax.fill(g.r * np.cos(t), g.r * np.sin(t), color="0.6")
+    s = case.summary
+    ax.set_title(
+        f"{s['medium']}, a/b = {g.a_over_b:g}, r/b = {g.r_over_b:g}: k = {s['reduction_coefficient']:.5f}"
+    )
+    ax.set_aspect("equal")
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def write_case(case: SolvedCase, out: Path | ResultDirectory) -> None:
+    """Write ``summary.json``, the fields and ``du.png`` into ``out`` (collective).  ``out`` is
+    a path for a new directory, or the :class:`ResultDirectory` the command checked before it
+    computed."""
+    comm = case.problem.mesh.comm
+    target = (
+        out if isinstance(out, ResultDirectory) else ResultDirectory(out, comm, command="solve")
+    )
+    with target as partial:
+        du = case.problem.increment()
+        _fields(case, du, partial)
+        plot_increment(case, partial / "du.png", du)
+        render_pictures(render_case, case, partial, du)
+        on_rank0(comm, write_json, partial / "summary.json", case.summary)

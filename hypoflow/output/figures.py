@@ -1,0 +1,187 @@
+"""Figures of the study (rank 0 only; matplotlib without a display)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from hypoflow.evolution.trajectories import TrajectoryResult
+from hypoflow.fe.geometry import EllipseWithCore
+
+__all__ = ["plot_core_angle", "plot_sweep", "plot_trajectories"]
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _outline(ax, g: EllipseWithCore) -> None:
+    t = np.linspace(0, 2 * np.pi, 400)
+    ax.plot(g.a * np.cos(t), g.b * np.sin(t), "k", lw=1)
+    if g.r_over_b is not None:
+        ax.fill(g.r * np.cos(t), g.r * np.sin(t), color="0.8", zorder=0)
+    ax.set_aspect("equal")
+    ax.set_xlim(-1.05 * g.a, 1.05 * g.a)
+    ax.set_ylim(-1.05 * g.b, 1.05 * g.b)
+
+
+def draw_trajectories(ax, result: TrajectoryResult, g: EllipseWithCore, title: str) -> None:
+    """Paths (grey), the initially straight line of points and its images at each snapshot, and a
+    radius of the core at each snapshot's core angle."""
+    _outline(ax, g)
+    paths = result.paths
+    for i in range(paths.shape[1]):
+        ax.plot(paths[:, i, 0], paths[:, i, 1], color="0.55", lw=0.4)
+    colours = ["C0", "C3", "C2", "C1"]
+    ax.plot(
+        result.initial[:, 0], result.initial[:, 1], "o-", color="k", ms=2.5, lw=1, label="start"
+    )
+    for (cycle, x), colour in zip(sorted(result.snapshots.items()), colours):
+        ax.plot(x[:, 0], x[:, 1], "o-", color=colour, ms=2.5, lw=1, label=f"after {cycle} cycle(s)")
+        if g.r_over_b is not None:
+            angle = result.core_angle[cycle]
+            ax.plot([0, g.r * math.cos(angle)], [0, g.r * math.sin(angle)], color=colour, lw=2)
+    if g.r_over_b is not None:
+        ax.plot([0, g.r], [0, 0], color="k", lw=2)
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, loc="lower left")
+
+
+def plot_trajectories(
+    results: Sequence[tuple[TrajectoryResult, EllipseWithCore, str]],
+    path: Path,
+    columns: int | None = None,
+) -> None:
+    """One panel per result, ``columns`` to a row (default: all in one row)."""
+    plt = _pyplot()
+    columns = columns or len(results)
+    rows = -(-len(results) // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(5.2 * columns, 4.6 * rows), squeeze=False)
+    for ax, (result, g, title) in zip(axes.ravel(), results):
+        draw_trajectories(ax, result, g, title)
+    for ax in axes.ravel()[len(results) :]:
+        ax.set_visible(False)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def relative_core_angle_deg(core_angle: dict[int, float]) -> tuple[np.ndarray, np.ndarray]:
+    """Cycles (with 0) and the core's angle relative to the loading, ``core angle − 2π·cycles``,
+    in degrees: 360 (k − 1) per cycle for a frozen field; > 0: the core leads, < 0: it lags."""
+    cycles = np.array([0, *sorted(c for c in core_angle if c != 0)], dtype=float)
+    angles = np.array([0.0, *[core_angle[int(c)] for c in cycles[1:]]])
+    return cycles, np.degrees(angles - 2 * math.pi * cycles)
+
+
+def plot_core_angle(results: Sequence[tuple[TrajectoryResult, str]], path: Path) -> None:
+    """The core's angle relative to the loading, in degrees, cycle by cycle (slope 360 (k − 1)
+    for a frozen field): above 0 the core leads the boundary, below it lags."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7.2, 4.8))
+    longest = 1.0
+    markers = "osD^vP*X"
+    for i, (result, label) in enumerate(results):
+        cycles, relative = relative_core_angle_deg(result.core_angle)
+        ax.plot(
+            cycles,
+            relative,
+            "-",
+            marker=markers[i % len(markers)],
+            ms=4,
+            lw=1.2,
+            label=f"{label} ({relative[-1]:+.3g}° after {cycles[-1]:g} cycles)",
+        )
+        longest = max(longest, float(cycles.max()))
+    ax.axhline(0.0, color="k", lw=0.9, label="boundary (k = 1)")
+    ax.set_xlim(0, longest)
+    ax.set_xlabel("loading cycles (boundary revolutions)")
+    ax.set_ylabel("core angle − boundary angle, degrees\n(> 0: core leads)")
+    ax.set_title("the core's angle relative to the loading", fontsize=9)
+    ax.grid(True, lw=0.4, color="0.85")
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def run_core_angles_deg(
+    records: Sequence[dict], steps_per_cycle: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cycles after each step of a run's log and the core's angle relative to the boundary, in
+    degrees: turned by each step's own ω (evolving) and by the first step's ω (frozen)."""
+    steps = np.array([0, *[r["step"] for r in records]], dtype=float)
+    omega = np.array([0.0, *[r["omega"] for r in records]])
+    boundary = 2 * math.pi * steps / steps_per_cycle
+    evolving = np.degrees(np.cumsum(omega) - boundary)
+    frozen = np.degrees(steps * (omega[1] if len(omega) > 1 else 0.0) - boundary)
+    return steps / steps_per_cycle, evolving, frozen
+
+
+def plot_run_core_angle(
+    records: Sequence[dict], steps_per_cycle: float, path: Path, title: str
+) -> None:
+    """The core's angle relative to the loading over a run: the evolving state's ω step by step
+    beside the first step's ω frozen (what `hypoflow paper` draws)."""
+    plt = _pyplot()
+    cycles, evolving, frozen = run_core_angles_deg(records, steps_per_cycle)
+    fig, ax = plt.subplots(figsize=(7.2, 4.4))
+    ax.plot(
+        cycles, evolving, "-", color="C0", lw=1.4, label=f"evolving state ({evolving[-1]:+.3g}°)"
+    )
+    ax.plot(
+        cycles,
+        frozen,
+        "--",
+        color="C3",
+        lw=1.2,
+        label=f"first step's field, frozen ({frozen[-1]:+.3g}°)",
+    )
+    ax.axhline(0.0, color="k", lw=0.9, label="boundary (k = 1)")
+    ax.set_xlabel(f"loading cycles ({steps_per_cycle:.1f} steps a cycle)")
+    ax.set_ylabel("core angle − boundary angle, degrees\n(> 0: core leads)")
+    ax.set_title(title, fontsize=9)
+    ax.grid(True, lw=0.4, color="0.85")
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_sweep(rows: Sequence[dict], path: Path, title: str) -> None:
+    """k(a/b, r/b): filled contours when both lists have two or more values, else a line."""
+    plt = _pyplot()
+    a = sorted({r["a_over_b"] for r in rows})
+    rr = sorted({r["r_over_b"] for r in rows})
+    k = np.full((len(rr), len(a)), np.nan)
+    for r in rows:
+        if r.get("reduction_coefficient") is not None:
+            k[rr.index(r["r_over_b"]), a.index(r["a_over_b"])] = r["reduction_coefficient"]
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    if len(a) > 1 and len(rr) > 1:
+        shade = ax.contourf(a, rr, k, levels=20, cmap="viridis")
+        lines = ax.contour(a, rr, k, levels=10, colors="k", linewidths=0.5)
+        ax.clabel(lines, fontsize=7)
+        fig.colorbar(shade, ax=ax, label="k")
+        failed = np.isnan(k)
+        A, R = np.meshgrid(a, rr)
+        ax.plot(A[failed], R[failed], "rx", label="failed")
+        ax.set_xlabel("a/b")
+        ax.set_ylabel("r/b")
+    else:
+        x, label = (a, "a/b") if len(a) > 1 else (rr, "r/b")
+        ax.plot(x, k.ravel(), "o-")
+        ax.set_xlabel(label)
+        ax.set_ylabel("k")
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,492 @@
+"""A run: the load-step driver with its checkpoints, restart and result files.
+
+Everything is written into ``OUT.partial`` and renamed to ``OUT`` when the run ends well.  A
+run that fails (Newton, an inadmissible state, a folded mesh) or is interrupted (Ctrl-C) leaves
+``OUT.partial`` with its checkpoints, its step log and the summary of the steps done (``stopped``:
+``error`` or ``interrupted``, with where and how a state stopped), and says which is the last good
+checkpoint; ``--restart OUT.partial`` continues from it.  The error carries that summary
+(``summary`` attribute) for ``--json``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import shlex
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from mpi4py import MPI
+
+from hypoflow.evolution.checkpoint import CheckpointStore, find_checkpoints
+from hypoflow.evolution.driver import LoadStepDriver, RunControls
+from hypoflow.fe.case import CaseParameters, case_keys, summarise
+from hypoflow.fe.geometry import build_mesh
+from hypoflow.laws import DEFAULT_MATERIAL
+from hypoflow.output.case_files import render_pictures, write_json
+from hypoflow.output.figures import plot_run_core_angle, run_core_angles_deg
+from hypoflow.output.render import render_run_state
+from hypoflow.output.series import TimeSeries, plot_step_log, write_step_log
+from hypoflow.studies.tracking import RunTracking
+from hypoflow.support.collective import on_rank0
+from hypoflow.support.errors import HypoflowError, InadmissibleStateError, InputError, Interrupted
+from hypoflow.support.interrupt import StopBetweenSteps
+from hypoflow.support.resultdir import ResultDirectory
+
+__all__ = ["RunResult", "run", "restart_parameters"]
+
+
+@dataclass
+class RunResult:
+    """The run's summary and step log, and its driver (the final state), whose PETSc objects
+    the caller frees with ``driver.destroy()`` on every rank."""
+
+    summary: dict
+    records: list[dict]
+    out: Path
+    driver: LoadStepDriver
+
+
+def restart_parameters(
+    restart: Path, given: dict, frame: str | None, comm: MPI.Comm = MPI.COMM_WORLD
+) -> tuple[CaseParameters, str]:
+    """The case and frame stored in a checkpoint; ``given`` (explicit options) must agree, except
+    the resource guard ``max_cells`` and the linear ``solver``, which the restart may change."""
+    store = CheckpointStore.open(
+        find_checkpoints(restart), comm, verify=False
+    )  # run() checks the files
+    case = dict(store.parameters["case"])
+    if case.get("law") is None:  # written before there was a choice of law: the paper's
+        case["law"] = "khw95"
+    for name, value in given.items():
+        if name in ("max_cells", "solver"):  # how, not what, is computed
+            case[name] = value
+        elif name == "material" and _material(case, case.get(name)) == _material(case, value):
+            continue  # the law's default named or left out: the same material
+        elif case.get(name) != value:
+            raise InputError(
+                f"{name} = {value!r} differs from the checkpoint's {case.get(name)!r}: a restart "
+                f"continues the stored case, so leave {name} out",
+                name,
+            )
+    if frame is not None and frame != store.parameters["frame"]:
+        raise InputError(
+            f"frame = {frame!r} differs from the checkpoint's {store.parameters['frame']!r}: leave "
+            "frame out",
+            "frame",
+        )
+    known = {f.name for f in dataclasses.fields(CaseParameters)}
+    unknown = sorted(set(case) - known)
+    if unknown:
+        raise InputError(
+            f"restart: {store.directory / 'manifest.json'} is damaged (parameters.case has unknown "
+            f"keys: {', '.join(unknown)})",
+            "restart",
+        )
+    try:
+        p = CaseParameters(**case)
+    except InputError as exc:
+        if exc.parameter == "material":  # the user's file, not the checkpoint
+            raise InputError(
+                f"restart: the run's material cannot be read now: {exc}", "material"
+            ) from None
+        if (
+            exc.parameter == "solver" and "solver" in given
+        ):  # the user's choice for this case, not the checkpoint
+            raise
+        raise InputError(
+            f"restart: {store.directory / 'manifest.json'} is damaged (its case: {exc})", "restart"
+        ) from None
+    except TypeError as exc:
+        raise InputError(
+            f"restart: {store.directory / 'manifest.json'} is damaged (its case: {exc})", "restart"
+        ) from None
+    _check_same_constants(p, store.parameters.get("law"))
+    return p, store.parameters["frame"]
+
+
+def _material(case: dict, material: str | None) -> str:
+    return material or DEFAULT_MATERIAL.get(case.get("law", "khw95"), "")
+
+
+def law_record(p: CaseParameters) -> dict | None:
+    """The constants the run computes with, kept with its checkpoints: a material file may change
+    after the run started (:func:`restart_parameters` compares)."""
+    return p.constitutive_law.constants() if p.medium == "hypoplastic" else None
+
+
+def _check_same_constants(p: CaseParameters, stored: dict | None) -> None:
+    """A restart computes with the constants the run started with, or refuses (checkpoints
+    written before the constants were kept have none to compare)."""
+    if stored is None or p.medium != "hypoplastic":
+        return
+    now = p.constitutive_law.constants()
+    changed = [
+        name
+        for name in stored
+        if name not in ("material", "source") and now.get(name) != stored[name]
+    ]
+    if changed:
+        name = changed[0]
+        raise InputError(
+            f"material {p.material_name!r} has changed since the run started ({name}: "
+            f"{stored[name]!r} then, {now.get(name)!r} now): a restart continues the stored case; "
+            "restore the material file, or start a new run",
+            "material",
+        )
+
+
+def _progress(total: int, initial: int, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, unit="step", disable=not enabled, dynamic_ncols=True)
+
+
+def run(
+    p: CaseParameters,
+    controls: RunControls,
+    out: Path,
+    restart: Path | None = None,
+    comm: MPI.Comm = MPI.COMM_WORLD,
+    progress: bool = True,
+    overwrite: bool = False,
+    restart_step: int | None = None,
+    track_points: int | None = None,
+) -> RunResult:
+    """Run case ``p`` up to ``controls.steps`` steps (collective).  With ``restart`` (a run's
+    output or checkpoint directory), continue from its newest checkpoint, or that of
+    ``restart_step``; ``p`` and the frame must then be the stored ones (:func:`restart_parameters`).
+    ``out`` is checked before any work (:class:`~hypoflow.support.resultdir.ResultDirectory`;
+    ``overwrite`` to replace a result).  ``track_points``: follow that many points of the major
+    semi-axis through the evolving field and the frozen first step (:mod:`hypoflow.studies.tracking`)."""
+    start = time.perf_counter()
+    if track_points is not None:
+        RunTracking.check(track_points, controls.frame)
+    if track_points is not None and restart is not None:
+        raise InputError(
+            "track_points cannot continue a restarted run (the points' positions are not in the "
+            "checkpoints): track a run from its start",
+            "track_points",
+        )
+    out = Path(out)
+    partial = out.with_name(out.name + ".partial")
+    if restart_step is not None and restart is None:
+        raise InputError(
+            "restart_step needs restart (--restart-step needs --restart)", "restart_step"
+        )
+    source = find_checkpoints(restart) if restart is not None else None
+    keep = source is not None and source.resolve() == (partial / "checkpoints").resolve()
+    target = ResultDirectory(out, comm, command="run", overwrite=overwrite, keep_partial=keep)
+    target.check()
+    if source is not None:
+        source_store = CheckpointStore.open(
+            source, comm, step=restart_step
+        )  # checked before any read
+        if controls.steps <= source_store.last_step and controls.cycles is not None:
+            raise InputError(
+                f"cycles = {controls.cycles:g} makes {controls.steps} steps, not more than the "
+                f"{source_store.last_step} of the checkpoint in {source}: cycles count from the start "
+                "of the run",
+                "cycles",
+            )
+        if controls.steps <= source_store.last_step:
+            raise InputError(
+                f"steps must be > {source_store.last_step}, the step of the checkpoint in {source} "
+                f"(got {controls.steps})",
+                "steps",
+            )
+    with target as partial:
+        if source is None:
+            mesh, _, facets = build_mesh(p.geometry(), comm)
+            store = CheckpointStore.create(
+                partial / "checkpoints",
+                comm,
+                mesh,
+                facets,
+                {"case": dataclasses.asdict(p), "frame": controls.frame, "law": law_record(p)},
+            )
+        elif keep:
+            store = source_store
+        else:
+            store = source_store.copy_to(partial / "checkpoints", source_store.last_step)
+        mesh, facets = store.read_mesh()  # the run always computes on the checkpoint's mesh
+        driver = LoadStepDriver(p, mesh, facets, controls.frame)
+        try:
+            tracking = RunTracking(driver, track_points) if track_points is not None else None
+            if source is None:
+                records: list[dict] = []
+                store.write(0, driver.checkpoint_functions(), records)
+            else:
+                records = store.read(store.last_step, driver.checkpoint_functions())
+                driver.restore(store.last_step)
+            summary_of = lambda stopped: _summary(
+                driver, controls, records, stopped, restart, tracking
+            )  # noqa: E731
+            resume = _resume_command(partial, out, controls)
+            earlier = source.parent if source is not None and source.name == "checkpoints" else None
+            stopped = _advance(
+                driver,
+                controls,
+                store,
+                records,
+                partial,
+                progress and comm.rank == 0,
+                resume,
+                earlier,
+                summary_of,
+                tracking,
+            )
+            summary = summary_of(stopped)
+            if tracking is not None:
+                tracking.write(partial, summary)
+            render_pictures(render_run_state, driver, partial)
+            summary["wall_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
+            on_rank0(comm, _write_results, p, controls, records, summary, partial)
+        except (HypoflowError, KeyboardInterrupt):
+            driver.destroy()  # every rank is here: the error is collective
+            raise
+        # any other exception may be on one rank only: no collective cleanup (the command aborts)
+    return RunResult(summary, records, out, driver)
+
+
+def _resume_command(partial: Path, out: Path, controls: RunControls) -> str:
+    """The command that continues this run, quoted for a shell, from any directory."""
+    words = [
+        "hypoflow",
+        "run",
+        "--restart",
+        str(Path(partial).resolve()),
+        "--out",
+        str(Path(out).resolve()),
+        *(
+            ["--steps", str(controls.steps)]
+            if controls.cycles is None
+            else ["--cycles", repr(controls.cycles)]
+        ),
+    ]
+    if controls.checkpoint_every != RunControls.checkpoint_every:
+        words += ["--checkpoint-every", str(controls.checkpoint_every)]
+    if controls.steady_tol is not None:
+        words += ["--steady-tol", f"{controls.steady_tol:g}"]
+    if controls.series_every != RunControls.series_every or controls.cycles is not None:
+        words += ["--series-every", str(controls.series_every)]
+    return shlex.join(words)
+
+
+def _advance(
+    driver: LoadStepDriver,
+    controls: RunControls,
+    store: CheckpointStore,
+    records: list[dict],
+    partial: Path,
+    progress: bool,
+    resume: str,
+    earlier: Path | None,
+    summary_of,
+    tracking: RunTracking | None = None,
+) -> str:
+    """Steps until ``controls.steps`` or steady; appends to ``records``; why it stopped (steps,
+    cycles, steady).  On an error or Ctrl-C the message ends with ``resume``, the command that
+    continues the run, and the error carries ``summary_of("error" | "interrupted")``, which is also
+    written.  After a restart the series continue those in ``earlier`` (:class:`TimeSeries`)."""
+    series = TimeSeries(driver, partial, earlier)
+    if earlier is None or driver.step_index % controls.series_every == 0:
+        # after a restart the earlier series has the checkpoint's step only if it was a frame
+        # there: a frame the uninterrupted run has not would be a step with Δu = 0
+        series.write(driver.step_index)
+    bar = _progress(controls.steps, driver.step_index, progress)
+    stopped = "steps" if controls.cycles is None else "cycles"
+    try:
+        with StopBetweenSteps() as stop:
+            while driver.step_index < controls.steps:
+                record = driver.step().as_dict()
+                records.append(record)
+                if tracking is not None:
+                    tracking.after_step(record)
+                n = record["step"]
+                steady = (
+                    controls.steady_tol is not None
+                    and record["steadiness_max"] is not None
+                    and record["steadiness_max"] < controls.steady_tol
+                )
+                interrupted = stop.requested(driver.comm)
+                if n % controls.series_every == 0 or n == controls.steps or steady or interrupted:
+                    series.write(n)
+                if (
+                    n % controls.checkpoint_every == 0
+                    or n == controls.steps
+                    or steady
+                    or interrupted
+                ):
+                    store.write(n, driver.checkpoint_functions(), records)
+                bar.set_postfix(
+                    omega=f"{record['omega']:.4e}",
+                    newton=record["newton_iterations"],
+                    steadiness="-"
+                    if record["steadiness_max"] is None
+                    else f"{record['steadiness_max']:.3g}",
+                )
+                bar.update(1)
+                if interrupted:
+                    raise Interrupted(f"interrupted after step {n}")
+                if steady:
+                    stopped = "steady"
+                    break
+    except (HypoflowError, KeyboardInterrupt) as exc:
+        # every rank is here (the errors are collective): close the series, and keep the step log
+        # of what was done beside the checkpoints it can restart from
+        bar.close()
+        series.close()
+        what = (
+            Interrupted(f"interrupted during step {driver.step_index + 1}")
+            if isinstance(exc, KeyboardInterrupt)
+            else exc
+        )
+        summary = summary_of("interrupted" if isinstance(what, Interrupted) else "error")
+        summary.update(error=str(what), stop=_stop_of(what, driver.step_index + 1))
+        if tracking is not None:
+            tracking.write(partial, summary)
+        on_rank0(driver.comm, _write_partial_results, records, summary, partial)
+        raised = type(what)(
+            f"{what}; last good checkpoint: step {store.last_step} in {store.directory}; "
+            f"continue with: {resume}"
+        )
+        raised.summary = summary
+        raise raised from None
+    except BaseException:
+        bar.close()  # a failure on this rank alone: closing the series is collective; the command aborts
+        raise
+    bar.close()
+    series.close()
+    return stopped
+
+
+def _stop_of(error: BaseException, step: int) -> dict:
+    """Where and how a state stopped (an inadmissible state's point, quantity and path)."""
+    stop = {"step": step, "kind": type(error).__name__, "point": None, "quantity": None, "path": []}
+    if isinstance(error, InadmissibleStateError):
+        stop.update(
+            point=list(error.point) if error.point else None,
+            quantity=error.quantity,
+            path=error.path,
+        )
+    return stop
+
+
+def _summary(
+    driver: LoadStepDriver,
+    controls: RunControls,
+    records: list[dict],
+    stopped: str,
+    restart: Path | None,
+    tracking: RunTracking | None = None,
+) -> dict:
+    """The keys of ``hypoflow solve --json`` for the last step, and the run's own.  After an
+    error the problem holds the failed attempt, so the step's own keys are those of the last
+    good step in the step log, not recomputed."""
+    p = driver.parameters
+    if stopped in ("error", "interrupted") or not records:
+        summary = {
+            **case_keys(p, driver.problem),
+            "core": p.core if driver.problem.has_core else None,
+            "wall_friction_deg": p.wall_friction_deg,
+        }
+        if records and driver.problem.has_core:
+            summary.update(
+                {
+                    key: records[-1][key]
+                    for key in (
+                        "reduction_coefficient",
+                        "lag_deg_per_cycle",
+                        "omega",
+                        "slip_fraction",
+                        "open_fraction",
+                    )
+                }
+            )
+    else:
+        points = driver.state.points if driver.state is not None else None
+        summary, _, _ = summarise(p, driver.problem, driver.last, ellipticity_points=points)
+        if driver.last_interface is not None:  # the wall as the last step left it, not recomputed
+            summary.update(driver.last_interface)
+    last = records[-1] if records else {}
+    # the steadiness of the last step is that of its increment about the state *before* it was
+    # promoted (the step log's value); recomputed now it would mix the new state and the old Δu
+    summary["steadiness_max"], summary["steadiness_median"] = (
+        last.get("steadiness_max"),
+        last.get("steadiness_median"),
+    )
+    steps_per_cycle = driver.problem.cycle_steps
+    drifts = [r["sigma33_drift"] for r in records if r.get("sigma33_drift") is not None]
+    summary.update(
+        steps=driver.step_index,
+        frame=controls.frame,
+        stopped=stopped,
+        steady_tol=controls.steady_tol,
+        cycles=controls.cycles,
+        steps_per_cycle=steps_per_cycle,
+        travel_over_b=driver.step_index * p.d / driver.problem.geometry.b,
+        cycles_completed=math.floor(driver.step_index / steps_per_cycle + 1e-9),
+        sigma33_drift=max(drifts) if drifts else None,
+        core_angle_relative_deg=_relative_core_angles(records, steps_per_cycle)
+        if driver.problem.has_core
+        else None,
+        track_points=len(tracking.start) if tracking is not None else None,
+        steadiness_history=[r["steadiness_max"] for r in records],
+        reduction_coefficient_history=(
+            [r["reduction_coefficient"] for r in records] if driver.problem.has_core else None
+        ),
+        void_ratio_min=last.get("void_ratio_min"),
+        void_ratio_max=last.get("void_ratio_max"),
+        **{
+            key: last.get(key)
+            for key in ("critical_ratio_min", "critical_ratio_mean", "critical_ratio_max")
+        },
+        trace_abs_min_kpa=last.get("trace_abs_min_kpa"),
+        restarted_from=str(restart) if restart else None,
+    )
+    return summary
+
+
+def _relative_core_angles(records: list[dict], steps_per_cycle: float) -> dict | None:
+    """The core's angle relative to the boundary's after the last step, degrees (> 0: it leads),
+    turned by each step's own ω (evolving) and by the first step's ω frozen (the paper's picture)."""
+    if not records:
+        return None
+    if records[0]["step"] != 1:  # a step log that does not start at step 1
+        return {"evolving": None, "frozen_first_step": None}
+    _, evolving, frozen = run_core_angles_deg(records, steps_per_cycle)
+    return {"evolving": float(evolving[-1]), "frozen_first_step": float(frozen[-1])}
+
+
+def _write_partial_results(records: list[dict], summary: dict, partial: Path) -> None:
+    """What a run that stopped leaves beside its checkpoints: the step log, its figures and the
+    summary (rank 0)."""
+    write_step_log(records, partial, summary.get("stop"))
+    _plot_run(records, summary, partial)
+    write_json(partial / "summary.json", summary)
+
+
+def _plot_run(records: list[dict], summary: dict, partial: Path) -> None:
+    """steadiness.png and core_angle.png of the step log (rank 0)."""
+    if not records:
+        return
+    medium = summary["medium"] + (
+        f", l/b = {summary['l_over_b']:g}" if summary.get("l_over_b") else ""
+    )
+    title = f"{medium}, a/b = {summary['a_over_b']:g}, r/b = {summary['r_over_b']}, {summary['frame']} frame"
+    plot_step_log(
+        records, partial / "steadiness.png", title, has_core=summary["r_over_b"] is not None
+    )
+    if summary["r_over_b"] is not None:
+        plot_run_core_angle(records, summary["steps_per_cycle"], partial / "core_angle.png", title)
+
+
+def _write_results(
+    p: CaseParameters, controls: RunControls, records: list[dict], summary: dict, partial: Path
+) -> None:
+    """The step log, its figures and the summary (rank 0)."""
+    write_step_log(records, partial)
+    _plot_run(records, summary, partial)
+    write_json(partial / "summary.json", summary)

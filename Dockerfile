@@ -1,4 +1,5 @@
-# The hypoflow stack for hosts with Docker: the same Debian 13 packages as ./in-env uses.
+# The hypoflow stack for hosts with Docker: the same Debian 13 packages (and pinned pip tools) as
+# ./in-env uses.
 #   docker build -t hypoflow .
 #   docker run --rm hypoflow                      # the steady-state demo
 #   docker run --rm hypoflow pytest               # the tests
@@ -13,12 +14,14 @@
 # More: docs/install.md.
 FROM debian:trixie-slim
 
-COPY stack/packages.txt /tmp/packages.txt
+COPY stack/packages.txt stack/pip.txt /tmp/
 RUN apt-get update \
  && grep -v -e '^\s*#' -e '^\s*$' /tmp/packages.txt \
     | DEBIAN_FRONTEND=noninteractive xargs apt-get install -y --no-install-recommends \
  && apt-get clean \
- && rm -rf /var/lib/apt/lists/* /tmp/packages.txt
+ && rm -rf /var/lib/apt/lists/* \
+ && pip install --break-system-packages --no-cache-dir --root-user-action=ignore -r /tmp/pip.txt \
+ && rm /tmp/packages.txt /tmp/pip.txt
 
 # HOME (FFCx/DOLFINx JIT cache in $HOME/.cache/fenics, matplotlib's config) for any uid, also one
 # without a passwd entry; one machine for MPI: shared memory between ranks, no UCX/TCP probing

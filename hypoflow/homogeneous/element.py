@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from itertools import pairwise
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -98,7 +99,8 @@ SAMPLES_PER_CYCLE = 40
 #: law's own response at the start), ``isotropic`` (ρ = 1 along −I: after isotropic consolidation)
 H0 = ("zero", "loading", "isotropic")
 
-#: the columns of the table, in order (vW96 adds ``e_c``, the intergranular strain ``h_norm_over_R``)
+#: the columns of the table, in order (vW96 adds ``e_c``, the intergranular strain
+#: ``h_norm_over_R``)
 COLUMNS = (
     "eps11",
     "eps22",
@@ -161,7 +163,8 @@ def mixed_control(test: str) -> MixedControl:
 
 
 def mobilised_friction_deg(sigma: np.ndarray) -> float:
-    """``φ_mob = asin[(σ1 − σ3)/(σ1 + σ3)]`` from the principal stresses taken compressive-positive."""
+    """``φ_mob = asin[(σ1 − σ3)/(σ1 + σ3)]`` from the principal stresses taken
+    compressive-positive."""
     s = -np.linalg.eigvalsh(sigma)
     return math.degrees(math.asin(min(1.0, (s.max() - s.min()) / (s.max() + s.min()))))
 
@@ -321,6 +324,234 @@ def _turning_points(strain: float, cycles: int) -> list[float]:
     return [0.0, strain] if not cycles else [0.0, *[strain, -strain] * cycles, 0.0]
 
 
+def _check_driver_inputs(
+    law: Law,
+    rate: float,
+    samples: int | None,
+    method: str,
+    cycles: int,
+    intergranular: Intergranular | None,
+    h0: str,
+) -> int:
+    """The inputs of :func:`element_test` beyond :func:`check_element_inputs`; the number of rows
+    of the table (``samples``, or its default)."""
+    check_range("rate", rate, gt=0.0)
+    if samples is None:
+        samples = SAMPLES_PER_CYCLE * cycles + 1 if cycles else 101
+    check_range("samples", samples, ge=2)
+    if method not in METHODS:
+        raise InputError(f"method must be one of {', '.join(METHODS)} (got {method!r})", "method")
+    if intergranular is not None and intergranular.law != law:
+        raise InputError(
+            f"intergranular: the intergranular strain is on {intergranular.law.law} "
+            f"({intergranular.law.material}), not on the test's law {law.law} ({law.material})",
+            "intergranular",
+        )
+    if h0 not in H0:
+        raise InputError(f"h0 must be one of {', '.join(H0)} (got {h0!r})", "h0")
+    if intergranular is None and h0 != "zero":
+        raise InputError(
+            f"h0 = {h0!r} is an initial intergranular strain: it needs the intergranular strain on",
+            "h0",
+        )
+    return samples
+
+
+#: one accepted step of the integrator: its interval of time and its dense output
+_Piece = tuple[float, float, Callable[[float], np.ndarray]]
+
+
+class _MixedControlDriver:
+    """The integration of one element test: the state vector ``y`` = (σ, e, ε[, h]) along the
+    monotonic legs of the controlled strain (:func:`_turning_points`), the rate of ``y`` at one
+    evaluation (the free stretching by Newton, the law's stress rate, Eq. 4's void ratio rate),
+    and the stops (the integrator's failure, the law's domain, :data:`P_MAX_KPA`)."""
+
+    def __init__(
+        self,
+        law: Law,
+        control: MixedControl,
+        intergranular: Intergranular | None,
+        strain: float,
+        rate: float,
+        cycles: int,
+    ) -> None:
+        self.law, self.control, self.igs = law, control, intergranular
+        self.strain, self.rate, self.cycles = strain, rate, cycles
+        self.counters = _Counters()
+        self.points = _turning_points(strain, cycles)
+        self.guess = np.zeros(len(control.free))  # the last solution, per unit of the leg's L
+        self.pieces: list[_Piece] = []
+        self.steps = 0
+        self._leg: tuple[np.ndarray, np.ndarray, float] | None = None  # L, W, speed
+
+    # -- the state
+    def initial_state(self, e0: float, sigma0_mpa: float, h0: str) -> tuple[np.ndarray, np.ndarray]:
+        """``y`` at ``σ = σ0 I``, ``e0``, no strain (and ``h`` from ``h0``), and the scale of
+        each component for the absolute tolerance (stresses: |σ0|, e: 1, strains: the final
+        strain or the amplitude, h: R)."""
+        T0 = sigma0_mpa * np.eye(3)
+        y0 = np.concatenate([_components(T0), [e0], np.zeros(6)])
+        scales = np.concatenate([np.full(6, abs(sigma0_mpa)), [1.0], np.full(6, self.strain)])
+        if self.igs is None:
+            return y0, scales
+        h_start = self._initial_intergranular_strain(T0, e0, h0)
+        y0 = np.concatenate([y0, _components(h_start)])
+        return y0, np.concatenate([scales, np.full(6, self.igs.R)])
+
+    def _initial_intergranular_strain(self, T0: np.ndarray, e0: float, h0: str) -> np.ndarray:
+        """``h`` at the start (:data:`H0`)."""
+        if h0 == "zero":
+            return np.zeros((3, 3))
+        if h0 == "isotropic":
+            return self.igs.mobilised(-np.eye(3))
+        # the first leg's stretching under the law itself, which is the response at ρ = 1 along
+        # it: the start is consistent
+        L = self.control.L * self.rate
+        return self.igs.mobilised(self._stretching(T0, e0, self.law, L, 0.5 * (L - L.T), self.rate))
+
+    # -- one evaluation
+    def _stiffness(self, T: np.ndarray, e: float) -> float:
+        # with the intergranular strain the terms are up to m_R times the law's, and so is
+        # round-off; abs: a scale, whatever the law's sign conventions make of its modulus
+        m_R = 1.0 if self.igs is None else self.igs.m_R
+        return abs(self.law.stiffness_mpa(float(np.trace(T)), e)) * m_R
+
+    def _stretching(
+        self, T: np.ndarray, e: float, at: Any, L: np.ndarray, W: np.ndarray, speed: float
+    ) -> np.ndarray:
+        """D of the leg: ``L``'s symmetric part with the free components that hold their stress
+        rates at zero, Newton from the last solution."""
+        x = self.guess * speed
+        free = self.control.free
+        if free:
+            scale = self._stiffness(T, e) * abs(speed)
+            x = _solve_free(T, e, L, W, self.control, at, x, scale, self.counters)
+            self.guess = x / speed
+        return _stretching(L, free, x)
+
+    def _rate(self, y: np.ndarray) -> np.ndarray:
+        """ẏ of the current leg: the stress rate of the law (Eq. 3 or Eqs. 10.1–10.7, with the
+        intergranular strain's stiffness when on), ė = (1 + e) tr D (Eq. 4), D, and ḣ."""
+        from hypoflow.laws import incremental_stress, void_ratio_rate
+        from hypoflow.laws.algebra import NUMPY
+
+        L, W, speed = self._leg
+        T, e = _tensor(y[:6]), float(y[6])
+        if not (np.all(np.isfinite(y)) and np.trace(T) < 0):
+            raise InputError(
+                f"stress trace must be < 0 (compressive; got {np.trace(T) * 1e3:g} kPa)", "sigma"
+            )
+        h = _tensor(y[13:]) if self.igs is not None else None
+        at = self.law if self.igs is None else self.igs.at(h)
+        D = self._stretching(T, e, at, L, W, speed)
+        dT = incremental_stress(T, e, D, W, at, NUMPY)
+        parts = [_components(dT), [void_ratio_rate(e, D, NUMPY)], _components(D)]
+        if self.igs is not None:
+            parts.append(_components(self.igs.intergranular_strain_increment(h, D, W, NUMPY)))
+        dy = np.concatenate(parts)
+        if not np.all(np.isfinite(dy)):
+            raise ConvergenceError(
+                f"the law's stress rate is not finite at e = {e:.6g}, "
+                f"tr σ = {np.trace(T) * 1e3:.6g} kPa"
+            )
+        return dy
+
+    def rhs(self, _t: float, y: np.ndarray) -> np.ndarray:
+        """The integrator's right-hand side.  An exception raised inside LSODA's Fortran callback
+        is printed by f2py and lost: it is kept, a harmless rate returned, and the integration
+        stopped after the step (as :mod:`hypoflow.homogeneous.steady` does)."""
+        self.counters.evaluations += 1
+        if self.counters.failures:
+            return np.zeros_like(y)
+        try:
+            return self._rate(y)
+        except Exception as exc:  # noqa: BLE001 - raised after the step, outside the Fortran frame
+            self.counters.failures.append(exc)
+            return np.zeros_like(y)
+
+    # -- the legs
+    def integrate(self, y0: np.ndarray, method: str, rtol: float, atol: np.ndarray) -> None:
+        """Every leg, each from the end of the last, its steps' dense outputs in :attr:`pieces`."""
+        import scipy.integrate
+
+        y, t_start = y0, 0.0
+        legs = pairwise(self.points)
+        with np.errstate(all="ignore"):  # a trial state outside the domain is caught as a failure
+            for leg, (a, b) in enumerate(legs):
+                speed = math.copysign(self.rate, b - a)
+                L = self.control.L * speed
+                self._leg = (L, 0.5 * (L - L.T), speed)
+                t_end = t_start + abs(b - a) / self.rate
+                solver = getattr(scipy.integrate, method)(
+                    self.rhs, t_start, y, t_end, rtol=rtol, atol=atol
+                )
+                self._run_leg(leg, t_start, solver)
+                y, t_start = solver.y, t_end
+
+    def _run_leg(self, leg: int, t_start: float, solver: Any) -> None:
+        """The steps of one leg, each checked (:meth:`_check_step`)."""
+        while solver.status == "running":
+            message = solver.step()
+            reached = solver.t_old if solver.t_old is not None else t_start
+            if self.counters.failures:
+                raise _left_domain(self.counters.failures[0], *self.where(leg, reached), self.law)
+            if solver.status == "failed":
+                raise ConvergenceError(
+                    f"element test: the integrator stopped at {self.where(leg, reached)[0]}: "
+                    f"{message}"
+                )
+            self.steps += 1
+            self._check_step(leg, solver)
+            self.pieces.append((solver.t_old, solver.t, solver.dense_output()))
+
+    # -- the stops
+    def _check_step(self, leg: int, solver: Any) -> None:
+        """The state after an accepted step is in the law's domain and below :data:`P_MAX_KPA`."""
+        trace = float(solver.y[0] + solver.y[1] + solver.y[2])
+        try:
+            self.law.check_state(trace, float(solver.y[6]))
+        except InputError as exc:
+            raise _left_domain(exc, *self.where(leg, solver.t), self.law) from None
+        if -trace / 3 * 1e3 > P_MAX_KPA:
+            text, name = self.where(leg, solver.t)
+            raise InputError(
+                f"the mean stress passes {P_MAX_KPA:g} kPa at {text} (grains crush there; "
+                f"neither law applies): ask a smaller {name}",
+                name,
+            )
+
+    def where(self, leg: int, t: float) -> tuple[str, str]:
+        """The controlled strain at time ``t`` of leg ``leg``, and the parameter to name."""
+        points, rate, strain, cycles = self.points, self.rate, self.strain, self.cycles
+        a, b = points[leg], points[leg + 1]
+        start = sum(abs(q - p) for p, q in pairwise(points[: leg + 1]))
+        value = a + math.copysign(1.0, b - a) * (t * rate - start)
+        measure = self.control.measure
+        if not cycles:
+            return f"{measure} = {value:.4g} of the {strain:g} asked", "strain"
+        cycle = min(cycles, int(t * rate / (4 * strain)) + 1)
+        return (
+            f"{measure} = {value:.4g} in cycle {cycle} of {cycles} (amplitude {strain:g})",
+            "amplitude",
+        )
+
+    # -- the table
+    def rows(self, y0: np.ndarray, samples: int) -> list[dict[str, float]]:
+        """``samples`` rows evenly spaced along the path of the controlled strain, from the
+        steps' dense outputs."""
+        path = sum(abs(b - a) for a, b in pairwise(self.points))
+        rows = []
+        piece = 0
+        for value in np.linspace(0.0, path, samples):
+            t = value / self.rate
+            while piece < len(self.pieces) - 1 and t > self.pieces[piece][1]:
+                piece += 1
+            y = y0 if value == 0 else self.pieces[piece][2](t)
+            rows.append(_row(y, self.law, self.igs))
+        return rows
+
+
 def element_test(
     law: Law,
     test: str,
@@ -348,166 +579,12 @@ def element_test(
     strain reached) if the state leaves the law's domain (:meth:`~hypoflow.laws.Law.check_state`),
     and :class:`ConvergenceError` if Newton or the integrator fails.
     """
-    import scipy.integrate
-
-    from hypoflow.laws import incremental_stress, void_ratio_rate
-    from hypoflow.laws.algebra import NUMPY
-
     control = check_element_inputs(law, test, e0, sigma0_mpa * 1e3, strain, tol, cycles)
-    check_range("rate", rate, gt=0.0)
-    if samples is None:
-        samples = SAMPLES_PER_CYCLE * cycles + 1 if cycles else 101
-    check_range("samples", samples, ge=2)
-    if method not in METHODS:
-        raise InputError(f"method must be one of {', '.join(METHODS)} (got {method!r})", "method")
-    if intergranular is not None and intergranular.law != law:
-        raise InputError(
-            f"intergranular: the intergranular strain is on {intergranular.law.law} "
-            f"({intergranular.law.material}), not on the test's law {law.law} ({law.material})",
-            "intergranular",
-        )
-    if h0 not in H0:
-        raise InputError(f"h0 must be one of {', '.join(H0)} (got {h0!r})", "h0")
-    if intergranular is None and h0 != "zero":
-        raise InputError(
-            f"h0 = {h0!r} is an initial intergranular strain: it needs the intergranular strain on",
-            "h0",
-        )
-    igs = intergranular
-    counters = _Counters()
-    guess = {"x": np.zeros(len(control.free))}  # the previous solution, per unit of the leg's L
-
-    def response(h: np.ndarray | None) -> Any:
-        return law if igs is None else igs.at(h)
-
-    def stiffness(T: np.ndarray, e: float) -> float:
-        # with the intergranular strain the terms are up to m_R times the law's, and so is round-off
-        # abs: a scale, whatever the law's sign conventions make of its modulus
-        return abs(law.stiffness_mpa(float(np.trace(T)), e)) * (1.0 if igs is None else igs.m_R)
-
-    def stretching(
-        T: np.ndarray, e: float, at: Any, L: np.ndarray, W: np.ndarray, speed: float
-    ) -> np.ndarray:
-        x = guess["x"] * speed
-        if control.free:
-            x = _solve_free(T, e, L, W, control, at, x, stiffness(T, e) * abs(speed), counters)
-            guess["x"] = x / speed
-        return _stretching(L, control.free, x)
-
-    def rhs_of_leg(
-        L: np.ndarray, W: np.ndarray, speed: float
-    ) -> Callable[[float, np.ndarray], np.ndarray]:
-        def rhs(_t: float, y: np.ndarray) -> np.ndarray:
-            # an exception raised inside LSODA's Fortran callback is printed by f2py and lost: keep
-            # it, return a harmless rate, and stop after the step (as hypoflow.homogeneous.steady does)
-            counters.evaluations += 1
-            if counters.failures:
-                return np.zeros_like(y)
-            try:
-                T, e = _tensor(y[:6]), float(y[6])
-                h = _tensor(y[13:]) if igs is not None else None
-                if not (np.all(np.isfinite(y)) and np.trace(T) < 0):
-                    raise InputError(
-                        f"stress trace must be < 0 (compressive; got {np.trace(T) * 1e3:g} kPa)",
-                        "sigma",
-                    )
-                at = response(h)
-                D = stretching(T, e, at, L, W, speed)
-                dT = incremental_stress(T, e, D, W, at, NUMPY)
-                parts = [_components(dT), [void_ratio_rate(e, D, NUMPY)], _components(D)]
-                if igs is not None:
-                    parts.append(_components(igs.intergranular_strain_increment(h, D, W, NUMPY)))
-                dy = np.concatenate(parts)
-                if not np.all(np.isfinite(dy)):
-                    raise ConvergenceError(
-                        f"the law's stress rate is not finite at e = {e:.6g}, "
-                        f"tr σ = {np.trace(T) * 1e3:.6g} kPa"
-                    )
-            except Exception as exc:  # noqa: BLE001 - raised after the step, outside the Fortran frame
-                counters.failures.append(exc)
-                return np.zeros_like(y)
-            return dy
-
-        return rhs
-
-    T0 = sigma0_mpa * np.eye(3)
-    y0 = np.concatenate([_components(T0), [e0], np.zeros(6)])
-    # atol: tol on the scale of each component (stresses: |σ0|, e: 1, strains: the final strain or
-    # the amplitude, h: R)
-    scales = np.concatenate([np.full(6, abs(sigma0_mpa)), [1.0], np.full(6, strain)])
-    if igs is not None:
-        if h0 == "zero":
-            h_start = np.zeros((3, 3))
-        elif h0 == "isotropic":
-            h_start = igs.mobilised(-np.eye(3))
-        else:
-            # the first leg's stretching under the law itself, which is the response at ρ = 1
-            # along it: the start is consistent
-            L = control.L * rate
-            h_start = igs.mobilised(stretching(T0, e0, law, L, 0.5 * (L - L.T), rate))
-        y0 = np.concatenate([y0, _components(h_start)])
-        scales = np.concatenate([scales, np.full(6, igs.R)])
-
-    points = _turning_points(strain, cycles)
-    path = sum(abs(b - a) for a, b in zip(points, points[1:]))
-
-    def where(leg: int, t: float) -> tuple[str, str]:
-        """The controlled strain at time ``t`` of leg ``leg``, and the parameter to name."""
-        a, b = points[leg], points[leg + 1]
-        start = sum(abs(q - p) for p, q in zip(points[: leg + 1], points[1 : leg + 1]))
-        value = a + math.copysign(1.0, b - a) * (t * rate - start)
-        if not cycles:
-            return f"{control.measure} = {value:.4g} of the {strain:g} asked", "strain"
-        cycle = min(cycles, int(t * rate / (4 * strain)) + 1)
-        return (
-            f"{control.measure} = {value:.4g} in cycle {cycle} of {cycles} (amplitude {strain:g})",
-            "amplitude",
-        )
-
-    pieces: list[tuple[float, float, Callable[[float], np.ndarray]]] = []
-    steps = 0
-    y, t_start = y0, 0.0
-    with np.errstate(all="ignore"):  # a trial state outside the domain is caught as a failure
-        for leg, (a, b) in enumerate(zip(points, points[1:])):
-            speed = math.copysign(rate, b - a)
-            L = control.L * speed
-            W = 0.5 * (L - L.T)
-            t_end = t_start + abs(b - a) / rate
-            solver = getattr(scipy.integrate, method)(
-                rhs_of_leg(L, W, speed), t_start, y, t_end, rtol=tol, atol=tol * scales
-            )
-            while solver.status == "running":
-                message = solver.step()
-                reached = solver.t_old if solver.t_old is not None else t_start
-                if counters.failures:
-                    raise _left_domain(counters.failures[0], *where(leg, reached), law)
-                if solver.status == "failed":
-                    raise ConvergenceError(
-                        f"element test: the integrator stopped at {where(leg, reached)[0]}: "
-                        f"{message}"
-                    )
-                steps += 1
-                trace = float(solver.y[0] + solver.y[1] + solver.y[2])
-                try:
-                    law.check_state(trace, float(solver.y[6]))
-                except InputError as exc:
-                    raise _left_domain(exc, *where(leg, solver.t), law) from None
-                if -trace / 3 * 1e3 > P_MAX_KPA:
-                    text, name = where(leg, solver.t)
-                    raise InputError(
-                        f"the mean stress passes {P_MAX_KPA:g} kPa at {text} (grains crush there; "
-                        f"neither law applies): ask a smaller {name}",
-                        name,
-                    )
-                pieces.append((solver.t_old, solver.t, solver.dense_output()))
-            y, t_start = solver.y, t_end
-    rows = []
-    piece = 0
-    for value in np.linspace(0.0, path, samples):
-        t = value / rate
-        while piece < len(pieces) - 1 and t > pieces[piece][1]:
-            piece += 1
-        rows.append(_row(y0 if value == 0 else pieces[piece][2](t), law, igs))
+    samples = _check_driver_inputs(law, rate, samples, method, cycles, intergranular, h0)
+    driver = _MixedControlDriver(law, control, intergranular, strain, rate, cycles)
+    y0, scales = driver.initial_state(e0, sigma0_mpa, h0)
+    driver.integrate(y0, method, rtol=tol, atol=tol * scales)
+    counters = driver.counters
     return ElementResult(
         test=test,
         law=law.law,
@@ -517,15 +594,15 @@ def element_test(
         strain=float(strain),
         tol=float(tol),
         rate=float(rate),
-        rows=rows,
-        steps=steps,
+        rows=driver.rows(y0, samples),
+        steps=driver.steps,
         evaluations=counters.evaluations,
         newton_iterations=counters.newton_iterations,
         newton_max_residual=counters.newton_max_residual,
         method=method,
         cycles=cycles,
-        intergranular=igs.constants() if igs is not None else None,
-        h0=h0 if igs is not None else None,
+        intergranular=intergranular.constants() if intergranular is not None else None,
+        h0=h0 if intergranular is not None else None,
     )
 
 

@@ -12,7 +12,7 @@ import ufl
 from cli_run import assert_one_line_error, hypoflow
 
 from hypoflow.fe.geometry import EllipseWithCore, build_mesh
-from hypoflow.fe.interface import gamma0_ladder
+from hypoflow.fe.interface import CoreWall, gamma0_ladder
 from hypoflow.fe.media import Hypoplastic
 from hypoflow.fe.problem import CoreProblem
 from hypoflow.homogeneous.plane import HomogeneousState
@@ -48,9 +48,7 @@ def test_sticking_wall_is_the_bonded_core(case_a) -> None:
     bonded = problem_on(case_a).solve().reduction_coefficient
     deviation = {}
     for gamma0 in (100.0, 1000.0):
-        problem = problem_on(
-            case_a, core="frictional", wall_friction_deg=80.0, nitsche_gamma0=gamma0
-        )
+        problem = problem_on(case_a, wall=CoreWall("frictional", 80.0, nitsche_gamma0=gamma0))
         k = problem.solve().reduction_coefficient
         report = problem.interface_report()
         assert report["open_fraction"] == 0.0 and report["slip_fraction"] == 0.0, report
@@ -70,7 +68,7 @@ def test_rigid_rotation_does_not_slip() -> None:
     state = HomogeneousState(-0.020, -0.020, 0.0, -0.020, 0.7)
     medium = Hypoplastic.from_state(mesh, state, delta=1e-6 * D)
     problem = CoreProblem(
-        mesh, facets, g, medium, d=D, core="frictional", wall_friction_deg=5.0, rtol=1e-12
+        mesh, facets, g, medium, d=D, wall=CoreWall("frictional", 5.0), rtol=1e-12
     )
     k = problem.solve().reduction_coefficient
     report = problem.interface_report()
@@ -96,8 +94,8 @@ def test_initial_traction_against_the_cone(case_a) -> None:
     i = int(np.argmax(ratio))
     assert math.degrees(math.atan(ratio[i])) == pytest.approx(34.84, abs=0.01)
     assert np.degrees(theta[i]) == pytest.approx(108.6, abs=0.1)
-    below = problem_on(case_a, core="frictional", wall_friction_deg=34.5).interface_report()
-    above = problem_on(case_a, core="frictional", wall_friction_deg=35.2).interface_report()
+    below = problem_on(case_a, wall=CoreWall("frictional", 34.5)).interface_report()
+    above = problem_on(case_a, wall=CoreWall("frictional", 35.2)).interface_report()
     assert below["wall_inadmissible_start_fraction"] > 0.0
     assert above["wall_inadmissible_start_fraction"] == 0.0
 
@@ -105,7 +103,7 @@ def test_initial_traction_against_the_cone(case_a) -> None:
 @pytest.fixture(scope="module")
 def slipping(case_a):
     """δ = 20°, below the initial inclination: the wall slips from the start."""
-    problem = problem_on(case_a, core="frictional", wall_friction_deg=20.0)
+    problem = problem_on(case_a, wall=CoreWall("frictional", 20.0))
     result = problem.solve()
     yield problem, result
     problem.destroy()
@@ -158,9 +156,8 @@ def test_promote_carries_the_wall_traction(slipping) -> None:
     needs (∮ (t⁰ − T)·v ds = 0 for the rigid motions v of the core) and the opening stays ≥ 0."""
     problem, _ = slipping
     wall = problem.wall
-    T = (
-        wall.traction.vector
-    )  # a UFL expression of the unknowns: the end of the step before promotion
+    # a UFL expression of the unknowns: the end of the step before promotion
+    T = wall.traction.vector
     forms = [
         dolfinx.fem.form(ufl.dot(T, v) * wall.ds)
         for v in (ufl.as_vector([1.0, 0.0]), ufl.as_vector([0.0, 1.0]), wall.x_perp)

@@ -22,7 +22,7 @@ from mpi4py import MPI
 
 from hypoflow.fe.media import Hypoplastic
 from hypoflow.fe.problem import QUADRATURE_DEGREE, CoreProblem
-from hypoflow.fe.solver import LinearSolve
+from hypoflow.fe.solver import destroy_linear_problem, direct_linear_problem
 from hypoflow.homogeneous.plane import HomogeneousState, kinematics, stress_tensor
 from hypoflow.laws import Law, void_ratio_rate
 from hypoflow.laws.algebra import UFL
@@ -319,7 +319,7 @@ class StateProjection:
         ):
             p, q = ufl.TrialFunction(target.function_space), ufl.TestFunction(target.function_space)
             self._solves.append(
-                LinearSolve(ufl.inner(p, q) * dx, ufl.inner(source, q) * dx, target)
+                direct_linear_problem(ufl.inner(p, q) * dx, ufl.inner(source, q) * dx, target)
             )
 
     def update(self) -> list[dolfinx.fem.Function]:
@@ -329,4 +329,4 @@ class StateProjection:
 
     def destroy(self) -> None:
         for solve in self._solves:
-            solve.destroy()
+            destroy_linear_problem(solve)

@@ -15,7 +15,7 @@ from mpi4py import MPI
 from hypoflow.fe.alignment import AlignmentMap, alignment_map, alignment_means
 from hypoflow.fe.diagnostics import EllipticityMap, ellipticity_map, steadiness
 from hypoflow.fe.geometry import EllipseWithCore, build_mesh
-from hypoflow.fe.interface import CoreInterface, check_interface
+from hypoflow.fe.interface import CoreInterface, CoreWall, check_interface
 from hypoflow.fe.linear_solver import DEFAULT_LINEAR_SOLVER, check_linear_solver
 from hypoflow.fe.media import Hypoplastic, Viscous
 from hypoflow.fe.problem import CoreProblem, Loading, StepResult
@@ -265,30 +265,19 @@ def make_problem(
     ``sigma``/``void_ratio`` (UFL, e.g. the driver's state fields) or, when they are not given,
     about the homogeneous ``state`` as mesh constants."""
     geometry = p.geometry()
+    options: dict[str, Any] = {}
     if p.medium == "hypoplastic":
-        kwargs = dict(
+        options = dict(
             delta=p.delta_over_d * p.d / geometry.b,
             length=p.l_over_b * geometry.b,
             law=p.constitutive_law,
         )
         if sigma is None:
-            medium = Hypoplastic.from_state(mesh, state, **kwargs)
+            medium = Hypoplastic.from_state(mesh, state, **options)
         else:
-            medium = Hypoplastic(sigma, void_ratio, **kwargs)
+            medium = Hypoplastic(sigma, void_ratio, **options)
     else:
         medium = Viscous()
-    wall = {}
-    if sigma is not None and p.core == "frictional":
-        # the state lives at cell quadrature points, which the contact law on the core's facets
-        # cannot read: its increment there is the law about ``wall_state`` (σ, e evaluable on
-        # facets), and the wall's traction starts from the homogeneous state (docs/model.md §9)
-        if wall_state is None:
-            raise TypeError("a frictional core about a state field needs wall_state")
-        wall = dict(
-            wall_medium=Hypoplastic(*wall_state, **kwargs),
-            wall_stress=state.tensor(),
-            wall_void_ratio=state.void_ratio,
-        )
     return CoreProblem(
         mesh,
         facets,
@@ -301,9 +290,31 @@ def make_problem(
         atol=p.newton_atol,
         newton_scheme=p.newton_scheme,
         linear_solver=p.solver,
-        core=p.core,
-        wall_friction_deg=p.wall_friction_deg,
-        **wall,
+        wall=_core_wall(p, state, sigma, wall_state, options),
+    )
+
+
+def _core_wall(
+    p: CaseParameters,
+    state: HomogeneousState | None,
+    sigma: Any,
+    wall_state: tuple[Any, Any] | None,
+    medium_options: dict[str, Any],
+) -> CoreWall:
+    """The interface at the core of case ``p``.  About a state field the frictional wall cannot
+    read the state (it lives at cell quadrature points, not on the core's facets): its increment
+    there is the law about ``wall_state`` (σ, e evaluable on facets), and the wall's traction
+    starts from the homogeneous ``state`` (docs/model.md §9)."""
+    if sigma is None or p.core != "frictional":
+        return CoreWall(p.core, p.wall_friction_deg)
+    if wall_state is None:
+        raise TypeError("a frictional core about a state field needs wall_state")
+    return CoreWall(
+        p.core,
+        p.wall_friction_deg,
+        stress=state.tensor(),
+        void_ratio=state.void_ratio,
+        medium=Hypoplastic(*wall_state, **medium_options),
     )
 
 

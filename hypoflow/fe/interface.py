@@ -16,24 +16,29 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any, Literal
 
 import dolfinx
 import numpy as np
 import ufl
+from dolfinx.fem.petsc import LinearProblem
 from mpi4py import MPI
 from petsc4py import PETSc
 
 from hypoflow.fe.geometry import CORE
-from hypoflow.fe.solver import LinearSolve, NewtonReport
+from hypoflow.fe.media import Hypoplastic
+from hypoflow.fe.solver import (
+    BlockedNonlinearProblem,
+    NewtonReport,
+    destroy_linear_problem,
+    direct_linear_problem,
+)
 from hypoflow.support.errors import ConvergenceError, InputError, check_range
-
-if TYPE_CHECKING:
-    from hypoflow.fe.problem import CoreProblem
 
 __all__ = [
     "CONTACT_QUADRATURE_DEGREE",
     "CORE_INTERFACES",
+    "CoreWall",
     "FrictionalWall",
     "WALL_LINE_SEARCHES",
     "NITSCHE_GAMMA0",
@@ -158,40 +163,60 @@ def wall_traction(t: Any, jump: Any, gap: Any, n: Any, gamma: Any, friction: Any
     )
 
 
+@dataclass(frozen=True, eq=False)
+class CoreWall:
+    """The interface at the core and, for the frictional one, the wall's parameters
+    (docs/model.md §9).
+
+    ``stress`` (3×3, MPa) and ``void_ratio`` are the state the wall starts from, required when
+    the medium's are fields (the load-step driver's state); ``medium`` is the law about a state
+    that can be evaluated on the core's facets (the driver's DG1 image of its state), None for the
+    medium's own; ``nitsche_gamma0`` is γ₀ of Eq. (9.7).
+    """
+
+    interface: CoreInterface = "bonded"
+    friction_deg: float | None = None  # δ, in (0, 90) degrees
+    stress: np.ndarray | None = None
+    void_ratio: float | None = None
+    nitsche_gamma0: float = NITSCHE_GAMMA0
+    medium: Hypoplastic | None = None
+
+
 class FrictionalWall:
     """The frictional core's wall (docs/model.md §9): its state at the start of the step (the
     traction t⁰ and the opening g ≥ 0), the contact traction T of the step's unknowns, and the
     numbers it reports.
 
-    t⁰ = σ_w n + τ⁰ (Eq. 9.3): σ_w is the stress the wall started from (``wall_stress``, 3×3 MPa, or
-    the medium's ``sigma`` when that is a Constant) and τ⁰ the change of the wall traction over
-    the promoted steps, a P2 field on the core.  τ⁰ and g are updated by :meth:`promote` with
-    L²(core) projections onto the traces of P2: that projection keeps ∮ t⁰·v ds for every test
-    function v, so the medium's equilibrium carries over from step to step exactly.
+    t⁰ = σ_w n + τ⁰ (Eq. 9.3): σ_w is the stress the wall started from (``parameters.stress``,
+    3×3 MPa, or the medium's ``sigma`` when that is a Constant) and τ⁰ the change of the wall
+    traction over the promoted steps, a P2 field on the core.  τ⁰ and g are updated by
+    :meth:`promote` with L²(core) projections onto the traces of P2: that projection keeps
+    ∮ t⁰·v ds for every test function v, so the medium's equilibrium carries over from step to
+    step exactly.
+
+    The wall reads the step's unknowns: ``w`` (P2; on the core, whose degrees of freedom are
+    ``core_dofs``, the relative increment), the core's rotation ``omega``, the increment ``du``
+    (Δu = w + ωψ, UFL) and the stress increment ``dsigma`` it gives on the core's facets; ``d`` is
+    the load step the slip is measured in.  The Newton problem of the step is given to
+    :meth:`solve`.
     """
 
     def __init__(
         self,
-        problem: CoreProblem,
+        parameters: CoreWall,
+        medium: Hypoplastic,
         facet_tags: dolfinx.mesh.MeshTags,
-        dsigma,
         core_dofs: np.ndarray,
-        wall_friction_deg: float,
-        gamma0: float,
-        wall_stress: np.ndarray | None,
-        wall_void_ratio: float | None = None,
+        w: dolfinx.fem.Function,
+        omega: dolfinx.fem.Function,
+        du: Any,
+        dsigma: Any,
+        d: float,
     ) -> None:
-        mesh = problem.mesh
-        self.problem = problem
-        check_range("nitsche_gamma0", gamma0, gt=0.0)
-        if wall_stress is None:
-            if not isinstance(problem.medium.sigma, dolfinx.fem.Constant):
-                # a quadrature field of the state cannot be evaluated on facets
-                raise TypeError(
-                    "a frictional core on a medium whose stress is a field needs wall_stress"
-                )
-            wall_stress = problem.medium.sigma.value
-        wall_stress = np.asarray(wall_stress, dtype=float)
+        self.mesh = mesh = w.function_space.mesh
+        self.w, self.d = w, d
+        gamma0 = check_range("nitsche_gamma0", parameters.nitsche_gamma0, gt=0.0)
+        wall_stress = _wall_stress(parameters, medium)
         self.ds = ufl.Measure(
             "ds",
             domain=mesh,
@@ -202,34 +227,30 @@ class FrictionalWall:
         x = ufl.SpatialCoordinate(mesh)
         self.x_perp = ufl.as_vector([-x[1], x[0]])
         self.wall_stress = dolfinx.fem.Constant(mesh, wall_stress[:2, :2].copy())
-        self.traction_change = dolfinx.fem.Function(
-            problem.V, name="wall_traction_change"
-        )  # τ⁰, MPa
+        # τ⁰, MPa
+        self.traction_change = dolfinx.fem.Function(w.function_space, name="wall_traction_change")
         self.opening = dolfinx.fem.Function(
             dolfinx.fem.functionspace(mesh, ("Lagrange", 2)), name="wall_opening"
         )
         self.t0 = ufl.dot(self.wall_stress, n) + self.traction_change
-        # Eq. (9.7), h the size of the facet's cell (its longest edge: FFCx has no CellDiameter of
-        # curved cells); at the core the cells are the finest, h_core
         # the law's modulus of the term linear in D (Eq. 9.7; KHW: |C1 tr σ|), at the wall's
         # starting pressure and void ratio, those of the state the run started from
-        trace, medium = float(np.trace(wall_stress)), problem.medium
-        if wall_void_ratio is None:
-            if not isinstance(medium.e, dolfinx.fem.Constant):
-                raise TypeError(
-                    "a frictional core on a medium whose void ratio is a field needs wall_void_ratio"
-                )
-            wall_void_ratio = float(medium.e.value)
         self.stiffness_mpa = dolfinx.fem.Constant(
-            mesh, medium.law.stiffness_mpa(trace, wall_void_ratio)
+            mesh,
+            medium.law.stiffness_mpa(
+                float(np.trace(wall_stress)), _wall_void_ratio(parameters, medium)
+            ),
         )
+        # Eq. (9.7), h the size of the facet's cell (its longest edge: FFCx has no CellDiameter of
+        # curved cells); at the core the cells are the finest, h_core
         self.cell_size = _cell_size(mesh)
         # Constants, not numbers in the forms: another δ or γ₀ compiles nothing new
         self.gamma0_target = float(gamma0)
         self.gamma0 = dolfinx.fem.Constant(mesh, float(gamma0))
         self.gamma = self.gamma0 * self.stiffness_mpa / self.cell_size
-        self.jump = problem.du - problem.omega * self.x_perp  # Eq. (9.2); = w on the core
-        self.friction = dolfinx.fem.Constant(mesh, float(np.tan(np.radians(wall_friction_deg))))
+        self.jump = du - omega * self.x_perp  # Eq. (9.2); = w on the core
+        tan_delta = float(np.tan(np.radians(parameters.friction_deg)))
+        self.friction = dolfinx.fem.Constant(mesh, tan_delta)
         self.traction = wall_traction(
             self.t0 + ufl.dot(dsigma, n), self.jump, self.opening, n, self.gamma, self.friction
         )
@@ -237,45 +258,50 @@ class FrictionalWall:
         self._core_facets = facet_tags.find(CORE)
         self.line_searches: tuple[str | None, ...] = (None,)  # None: the SNES's own
         self._line_search: str | None = None  # the one the SNES has now
-        self._projections: list | None = None
+        self._projections: list[tuple[dolfinx.fem.Function, LinearProblem]] | None = None
         self._perimeter = self._integral(1.0)
 
     def _integral(self, integrand) -> float:
         form = dolfinx.fem.form(
             integrand * self.ds
             if not isinstance(integrand, float)
-            else dolfinx.fem.Constant(self.problem.mesh, integrand) * self.ds
+            else dolfinx.fem.Constant(self.mesh, integrand) * self.ds
         )
-        return self.problem.mesh.comm.allreduce(dolfinx.fem.assemble_scalar(form))
+        return self.mesh.comm.allreduce(dolfinx.fem.assemble_scalar(form))
 
-    def solve(self, what: str) -> NewtonReport:
-        """Newton at each γ₀ of :func:`~hypoflow.fe.interface.gamma0_ladder`, each stage from the
-        last (docs/model.md §9); the report counts the iterations of all stages and lists their
-        residuals in order."""
-        newton = self.problem.problem
+    def solve(self, newton: BlockedNonlinearProblem, what: str) -> NewtonReport:
+        """``newton``, the step's problem with this wall's traction in its residual, at each γ₀ of
+        :func:`gamma0_ladder`, each stage from the last (docs/model.md §9); the report counts the
+        iterations of all stages and lists their residuals in order."""
         if not newton.is_zero():
             # a warm start (the last step's answer, :mod:`hypoflow.fe.solver`) is near this step's:
             # straight at the target γ₀; the ladder from zero if that fails
             total = NewtonReport(0, cold=False)
             try:
-                return self._ladder(what, [self.gamma0_target], total)
+                return self._ladder(newton, what, [self.gamma0_target], total)
             except ConvergenceError:
                 for u in newton.u:
                     u.x.array[:] = 0.0
             iterations = total.iterations
-            report = self._ladder(what, gamma0_ladder(self.gamma0_target), NewtonReport(0))
+            ladder = gamma0_ladder(self.gamma0_target)
+            report = self._ladder(newton, what, ladder, NewtonReport(0))
             report.failed_warm_iterations = iterations
             return report
-        return self._ladder(what, gamma0_ladder(self.gamma0_target), NewtonReport(0))
+        return self._ladder(newton, what, gamma0_ladder(self.gamma0_target), NewtonReport(0))
 
-    def _ladder(self, what: str, ladder: list[float], total: NewtonReport) -> NewtonReport:
+    def _ladder(
+        self,
+        newton: BlockedNonlinearProblem,
+        what: str,
+        ladder: list[float],
+        total: NewtonReport,
+    ) -> NewtonReport:
         """The stages of ``ladder``, each from the last; ``total`` collects their iterations."""
-        newton = self.problem.problem
         atol = newton.atol
         try:
             for gamma0 in ladder:
                 self.gamma0.value = gamma0
-                stage = self._stage(f"{what} (Nitsche gamma0 = {gamma0:.3g})", total)
+                stage = self._stage(newton, f"{what} (Nitsche gamma0 = {gamma0:.3g})", total)
                 if not total.residuals:
                     # the later stages start close to their solution: their tolerance is the first
                     # stage's (relative to the step's load), not relative to their own start
@@ -288,10 +314,11 @@ class FrictionalWall:
             newton.atol = atol
         return total
 
-    def _stage(self, what: str, total: NewtonReport) -> NewtonReport:
+    def _stage(
+        self, newton: BlockedNonlinearProblem, what: str, total: NewtonReport
+    ) -> NewtonReport:
         """One γ₀ stage: Newton with each of :attr:`line_searches` in turn, each from the stage's
         start, until one converges (the iterations of the failed ones are counted in ``total``)."""
-        newton = self.problem.problem
         start = [u.x.array.copy() for u in newton.u]
         failure = None
         for kind in self.line_searches:
@@ -303,7 +330,7 @@ class FrictionalWall:
             except ConvergenceError as exc:
                 failure = exc
                 total.iterations += newton.snes.getIterationNumber()
-                for u, values in zip(newton.u, start):
+                for u, values in zip(newton.u, start, strict=True):
                     u.x.array[:] = values
         tried = ", ".join(k for k in self.line_searches if k is not None)
         raise ConvergenceError(
@@ -326,20 +353,19 @@ class FrictionalWall:
         slip_ms = self._integral(ufl.dot(self.jump, tau) ** 2) / length
         change_ms = self._integral(ufl.inner(T.vector - t0, T.vector - t0)) / length
         # the nodal relative increment: w on the core (ψ = x⊥ there)
-        V = self.problem.V
+        V = self.w.function_space
         owned = self._core_dofs[self._core_dofs < V.dofmap.index_map.size_local]
-        w = self.problem.w.x.array.reshape(-1, 2)[owned]
+        w = self.w.x.array.reshape(-1, 2)[owned]
         x = V.tabulate_dof_coordinates()[owned, :2]
         tangent = np.column_stack([-x[:, 1], x[:, 0]]) / np.linalg.norm(x, axis=1)[:, None]
         slip_max = np.max(np.abs(np.sum(w * tangent, axis=1)), initial=0.0)
-        d = self.problem.d
+        d = self.d
         return {
             "open_fraction": self._integral(T.open()) / length,
             "slip_fraction": self._integral(T.slipping()) / length,
             "wall_inadmissible_start_fraction": self._integral(outside) / length,
             "wall_slip_rms_over_d": float(np.sqrt(slip_ms)) / d,
-            "wall_slip_max_over_d": self.problem.mesh.comm.allreduce(float(slip_max), op=MPI.MAX)
-            / d,
+            "wall_slip_max_over_d": self.mesh.comm.allreduce(float(slip_max), op=MPI.MAX) / d,
             "wall_traction_change_rms_kpa": 1e3 * float(np.sqrt(change_ms)),
         }
 
@@ -366,15 +392,14 @@ class FrictionalWall:
         new = [(target, solve.solve().x.array.copy()) for target, solve in self._projections]
         for target, values in new:
             target.x.array[:] = values
-        self.opening.x.array[:] = np.maximum(
-            self.opening.x.array, 0.0
-        )  # the projection's undershoot
+        # the projection's undershoot
+        self.opening.x.array[:] = np.maximum(self.opening.x.array, 0.0)
 
-    def _projection(self, target: dolfinx.fem.Function, value) -> LinearSolve:
+    def _projection(self, target: dolfinx.fem.Function, value: Any) -> LinearProblem:
         space = target.function_space
         result = dolfinx.fem.Function(space)
         p, q = ufl.TrialFunction(space), ufl.TestFunction(space)
-        fdim = self.problem.mesh.topology.dim - 1
+        fdim = self.mesh.topology.dim - 1
         on_core = dolfinx.fem.locate_dofs_topological(space, fdim, self._core_facets)
         blocks = space.dofmap.index_map.size_local + space.dofmap.index_map.num_ghosts
         elsewhere = np.setdiff1d(np.arange(blocks, dtype=np.int32), on_core)
@@ -386,18 +411,37 @@ class FrictionalWall:
         )
         # the zero cell term gives the matrix the pattern of the whole space, so that the rows off
         # the core hold the unit diagonal of their condition (a ds form alone has no entries there)
-        pattern = (
-            dolfinx.fem.Constant(self.problem.mesh, 0.0)
-            * ufl.inner(p, q)
-            * ufl.dx(domain=self.problem.mesh)
-        )
-        return LinearSolve(
+        pattern = dolfinx.fem.Constant(self.mesh, 0.0) * ufl.inner(p, q) * ufl.dx(domain=self.mesh)
+        return direct_linear_problem(
             ufl.inner(p, q) * self.ds + pattern, ufl.inner(value, q) * self.ds, result, bcs=[bc]
         )
 
     def destroy(self) -> None:
+        """Free the projections' PETSc objects now (collective)."""
         for _, solve in self._projections or []:
-            solve.destroy()
+            destroy_linear_problem(solve)
+
+
+def _wall_stress(parameters: CoreWall, medium: Hypoplastic) -> np.ndarray:
+    """σ_w of Eq. (9.3), 3×3 MPa: the given one, or the medium's when it is a Constant."""
+    if parameters.stress is not None:
+        return np.asarray(parameters.stress, dtype=float)
+    if not isinstance(medium.sigma, dolfinx.fem.Constant):
+        # a quadrature field of the state cannot be evaluated on facets
+        raise TypeError("a frictional core on a medium whose stress is a field needs wall_stress")
+    return np.asarray(medium.sigma.value, dtype=float)
+
+
+def _wall_void_ratio(parameters: CoreWall, medium: Hypoplastic) -> float:
+    """The void ratio the wall's stiffness (Eq. 9.7) is taken at: the given one, or the medium's
+    when it is a Constant."""
+    if parameters.void_ratio is not None:
+        return parameters.void_ratio
+    if not isinstance(medium.e, dolfinx.fem.Constant):
+        raise TypeError(
+            "a frictional core on a medium whose void ratio is a field needs wall_void_ratio"
+        )
+    return float(medium.e.value)
 
 
 def _set_line_search(snes: PETSc.SNES, kind: str) -> None:

@@ -80,8 +80,8 @@ def check_linear_solver(solver: object, medium: str = "hypoplastic", core: str =
     if solver == "iterative" and core == "frictional":
         # measured: case A, δ = 30°, h = 0.1: no convergence in 300 GMRES iterations at γ₀ = 100
         raise InputError(
-            "solver iterative is for the bonded core: the frictional wall's Nitsche terms stall its "
-            "GMRES; use --solver direct",
+            "solver iterative is for the bonded core: the frictional wall's Nitsche terms stall "
+            "its GMRES; use --solver direct",
             "solver",
         )
     return solver

@@ -1,10 +1,10 @@
 """One load step of the medium around a free rigid core (docs/model.md §2–3, Eqs. 6–10).
 
 Unknowns: the increment ``Δu = w + ω ψ`` (P2) with ``w = d τ`` on the outer ellipse and ``w = 0``
-on the core, the medium's extra scalars (the nonlocal λ, or the pressure), the core's rotation increment
-``ω`` in a real (global) space.  ``ψ`` is a fixed field equal to the rigid rotation ``(−x2, x1)``
-on the core and zero on the outer boundary, so ``Δu = ω(−x2, x1)`` on the core (Eq. 9).  Testing
-with ``v + μ ψ`` makes the ``μ``-equation
+on the core, the medium's extra scalars (the nonlocal λ, or the pressure), the core's rotation
+increment ``ω`` in a real (global) space.  ``ψ`` is a fixed field equal to the rigid rotation
+``(−x2, x1)`` on the core and zero on the outer boundary, so ``Δu = ω(−x2, x1)`` on the core
+(Eq. 9).  Testing with ``v + μ ψ`` makes the ``μ``-equation
 
     ∫ Δσ : ∇ψ dx = ∮_core x × (Δσ n) ds = M = 0     (Eq. 10)
 
@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import dolfinx
 import dolfinx.fem.petsc
@@ -31,9 +31,8 @@ from petsc4py import PETSc
 from hypoflow.fe.geometry import CORE, OUTER, EllipseWithCore, outer_tangent
 from hypoflow.fe.interface import (
     CONTACT_QUADRATURE_DEGREE,
-    NITSCHE_GAMMA0,
     WALL_LINE_SEARCHES,
-    CoreInterface,
+    CoreWall,
     FrictionalWall,
     check_interface,
 )
@@ -43,14 +42,16 @@ from hypoflow.fe.realspace import real_functionspace
 from hypoflow.fe.solver import (
     DEFAULT_NEWTON_SCHEME,
     BlockedNonlinearProblem,
-    LinearSolve,
     NewtonReport,
+    destroy_linear_problem,
+    direct_linear_problem,
     jacobian_blocks,
 )
 from hypoflow.homogeneous.kepler import kepler_velocity
 from hypoflow.support.errors import InputError, check_range
 
 __all__ = [
+    "BONDED",
     "QUADRATURE_DEGREE",
     "CoreProblem",
     "INTERFACE_KEYS",
@@ -63,6 +64,9 @@ __all__ = [
 #: Degree of the cell quadrature of every form: the points where the law is evaluated and where
 #: the load-step driver keeps the state (:mod:`hypoflow.evolution.state`).
 QUADRATURE_DEGREE = 4
+
+#: the bonded core of the paper's Eq. (9), the problem's default interface
+BONDED = CoreWall()
 
 Loading = Literal["constant-speed", "kepler"]
 Lift = Literal["harmonic", "boundary"]
@@ -90,12 +94,14 @@ class StepResult:
 
     @property
     def reduction_coefficient(self) -> float:
-        """``k = ω · (steps per cycle) / 2π``: core revolutions per loading cycle (docs/model.md §6)."""
+        """``k = ω · (steps per cycle) / 2π``: core revolutions per loading cycle (docs/model.md
+        §6)."""
         return self.omega * self.cycle_steps / (2 * math.pi)
 
     @property
     def lag_deg_per_cycle(self) -> float:
-        """How far the core falls behind one revolution per loading cycle, degrees (< 0: it leads)."""
+        """How far the core falls behind one revolution per loading cycle, degrees (< 0: it
+        leads)."""
         return 360.0 * (1.0 - self.reduction_coefficient)
 
 
@@ -121,7 +127,8 @@ class CoreProblem:
 
     ``medium`` is built on ``mesh`` (see :func:`hypoflow.fe.media`); ``loading`` is Eq. (8), the
     constant-speed tangential increment ``d τ``, or Eq. (1), the Kepler field
-    ``(d/b)(−(a/b) x2, (b/a) x1)``; ``lift`` chooses ψ (results must not depend on it).
+    ``(d/b)(−(a/b) x2, (b/a) x1)``; ``lift`` chooses ψ (results must not depend on it); ``wall``
+    is the interface at the core (Eq. 9, or the frictional wall of docs/model.md §9).
     Without a core (``geometry.r_over_b is None``) there is no ω.
     """
 
@@ -137,17 +144,12 @@ class CoreProblem:
         petsc_options: dict | None = None,
         rtol: float = 1e-10,
         atol: float = 0.0,
-        core: CoreInterface = "bonded",
-        wall_friction_deg: float | None = None,
-        wall_stress: np.ndarray | None = None,
-        wall_void_ratio: float | None = None,
-        nitsche_gamma0: float = NITSCHE_GAMMA0,
-        wall_medium: Medium | None = None,
+        wall: CoreWall = BONDED,
         newton_scheme: str = DEFAULT_NEWTON_SCHEME,
         linear_solver: str = DEFAULT_LINEAR_SOLVER,
     ) -> None:
         self.mesh, self.geometry, self.medium = mesh, geometry, medium
-        check_linear_solver(linear_solver, medium.name, core)
+        check_linear_solver(linear_solver, medium.name, wall.interface)
         self._facet_tags = facet_tags
         self.d = check_range("d", d, gt=0.0)
         if loading not in ("constant-speed", "kepler"):
@@ -155,80 +157,129 @@ class CoreProblem:
         self.loading = loading
         self.has_core = geometry.r_over_b is not None
         self.wall_friction_deg = check_interface(
-            core, wall_friction_deg, medium.name, self.has_core
+            wall.interface, wall.friction_deg, medium.name, self.has_core
         )
-        self.core = core
+        self.core = wall.interface
         self.wall: FrictionalWall | None = None
+        self._lift: tuple | None = None
+        self._create_unknowns()
+        bcs = self._boundary_conditions(lift)
+        F = self._residual(wall)
+        self.problem = self._newton(
+            F,
+            bcs,
+            lift,
+            petsc_options=dict(petsc_options or {}),
+            rtol=rtol,
+            atol=atol,
+            newton_scheme=newton_scheme,
+            linear_solver=linear_solver,
+        )
+        self.dofs = sum(
+            u.function_space.dofmap.index_map.size_global * u.function_space.dofmap.index_map_bs
+            for u in self.unknowns
+        )
 
-        self.V = dolfinx.fem.functionspace(mesh, ("Lagrange", 2, (2,)))
+    # -- construction
+    def _create_unknowns(self) -> None:
+        """``w`` (P2), the medium's extra fields, and with a core ω in a real space; the
+        increment Δu = w + ω ψ (Eq. 9) is :attr:`du` once ψ is built."""
+        self.V = dolfinx.fem.functionspace(self.mesh, ("Lagrange", 2, (2,)))
         self.w = dolfinx.fem.Function(self.V, name="w")
         self.extras = [
-            dolfinx.fem.Function(dolfinx.fem.functionspace(mesh, element), name=name)
-            for name, element in medium.extra_fields(mesh)
+            dolfinx.fem.Function(dolfinx.fem.functionspace(self.mesh, element), name=name)
+            for name, element in self.medium.extra_fields(self.mesh)
         ]
-        v = ufl.TestFunction(self.V)
-        extra_tests = [ufl.TestFunction(f.function_space) for f in self.extras]
+        self.unknowns: list[dolfinx.fem.Function] = [self.w, *self.extras]
+        if self.has_core:
+            self.omega = dolfinx.fem.Function(real_functionspace(self.mesh), name="omega")
+            self.unknowns.append(self.omega)
 
-        fdim = mesh.topology.dim - 1
-        outer_dofs = dolfinx.fem.locate_dofs_topological(self.V, fdim, facet_tags.find(OUTER))
+    def _boundary_conditions(self, lift: Lift) -> list[dolfinx.fem.DirichletBC]:
+        """``w`` = the loading on the outer ellipse (Eq. 8 or Eq. 1) and, on the bonded core,
+        ``w = 0`` (Eq. 9: the frictional wall's ``w`` is the relative increment there); ψ and
+        Δu = w + ω ψ."""
+        fdim = self.mesh.topology.dim - 1
+        outer_dofs = dolfinx.fem.locate_dofs_topological(self.V, fdim, self._facet_tags.find(OUTER))
         self.g = dolfinx.fem.Function(self.V, name="outer_increment")
         self.g.interpolate(self._outer_increment)
         bcs = [dolfinx.fem.dirichletbc(self.g, outer_dofs)]
-        self._lift: tuple | None = None
-
-        du = self.w
-        unknowns = [self.w, *self.extras]
+        self.du = self.w
         if self.has_core:
-            core_dofs = dolfinx.fem.locate_dofs_topological(self.V, fdim, facet_tags.find(CORE))
-            if core == "bonded":  # Eq. (9); the frictional wall's w is the relative increment there
-                bcs.append(dolfinx.fem.dirichletbc(np.zeros(2), core_dofs, self.V))
-            self.psi = self._rotation_lift(lift, outer_dofs, core_dofs)
-            R = real_functionspace(mesh)
-            self.omega = dolfinx.fem.Function(R, name="omega")
-            mu = ufl.TestFunction(R)
-            du = self.w + self.omega * self.psi
-            unknowns.append(self.omega)
-        self.du = du
-        self.grad_du = ufl.grad(du)
+            self._core_dofs = dolfinx.fem.locate_dofs_topological(
+                self.V, fdim, self._facet_tags.find(CORE)
+            )
+            if self.core == "bonded":
+                bcs.append(dolfinx.fem.dirichletbc(np.zeros(2), self._core_dofs, self.V))
+            self.psi = self._rotation_lift(lift, outer_dofs, self._core_dofs)
+            self.du = self.w + self.omega * self.psi
+        self.grad_du = ufl.grad(self.du)
+        return bcs
 
-        sigma = medium.stress(self.grad_du, self.extras)
-        dx = ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": QUADRATURE_DEGREE})
+    def _residual(self, wall: CoreWall) -> list[ufl.Form]:
+        """Equilibrium tested with v, the medium's own equations, and the μ-equation: the zero
+        moment of Eq. (10) for the bonded core; for the frictional one the contact traction on
+        the core (Eq. 9.8) and its zero moment (Eq. 9.9)."""
+        v = ufl.TestFunction(self.V)
+        extra_tests = [ufl.TestFunction(f.function_space) for f in self.extras]
+        sigma = self.medium.stress(self.grad_du, self.extras)
+        dx = ufl.Measure("dx", domain=self.mesh, metadata={"quadrature_degree": QUADRATURE_DEGREE})
         F = [ufl.inner(sigma, ufl.grad(v)) * dx]
-        F += [r * dx for r in medium.extra_residuals(self.grad_du, self.extras, extra_tests)]
-        if self.has_core and core == "bonded":
-            F.append(ufl.inner(sigma, ufl.grad(self.psi)) * mu * dx)
-        elif self.has_core:
-            # the medium's law about a state that can be evaluated on the core's facets (a state of
-            # cell quadrature points cannot: the driver passes its DG1 image, docs/model.md §9)
-            wall_dsigma = (
-                sigma if wall_medium is None else wall_medium.stress(self.grad_du, self.extras)
-            )
-            self.wall = FrictionalWall(
-                self,
-                facet_tags,
-                wall_dsigma,
-                core_dofs,
-                self.wall_friction_deg,
-                nitsche_gamma0,
-                wall_stress,
-                wall_void_ratio,
-            )
-            T, ds_core = self.wall.traction.vector, self.wall.ds
-            # Eq. (9.8): the traction change T − t⁰ acts on the medium instead of the condition w = 0
-            F[0] = F[0] - ufl.inner(T - self.wall.t0, v) * ds_core
-            # Eq. (9.9): the zero moment of the contact traction on the core
-            F.append(ufl.inner(T, self.wall.x_perp) * mu * ds_core)
+        F += [r * dx for r in self.medium.extra_residuals(self.grad_du, self.extras, extra_tests)]
+        if not self.has_core:
+            return F
+        mu = ufl.TestFunction(self.omega.function_space)
+        if self.core == "bonded":
+            return [*F, ufl.inner(sigma, ufl.grad(self.psi)) * mu * dx]
+        self.wall = self._frictional_wall(wall, sigma)
+        T, ds_core = self.wall.traction.vector, self.wall.ds
+        # Eq. (9.8): the traction change T − t⁰ acts on the medium instead of the condition w = 0
+        F[0] = F[0] - ufl.inner(T - self.wall.t0, v) * ds_core
+        # Eq. (9.9): the zero moment of the contact traction on the core
+        return [*F, ufl.inner(T, self.wall.x_perp) * mu * ds_core]
+
+    def _frictional_wall(self, wall: CoreWall, sigma: Any) -> FrictionalWall:
+        """The wall of docs/model.md §9 on the core, about the medium's ``sigma`` or, when the
+        state is a field of cell quadrature points (which cannot be evaluated on the core's
+        facets), about the driver's DG1 image of it, ``wall.medium``."""
+        dsigma = sigma if wall.medium is None else wall.medium.stress(self.grad_du, self.extras)
+        return FrictionalWall(
+            wall,
+            self.medium,
+            self._facet_tags,
+            self._core_dofs,
+            self.w,
+            self.omega,
+            self.du,
+            dsigma,
+            self.d,
+        )
+
+    def _newton(
+        self,
+        F: list[ufl.Form],
+        bcs: list[dolfinx.fem.DirichletBC],
+        lift: Lift,
+        *,
+        petsc_options: dict,
+        rtol: float,
+        atol: float,
+        newton_scheme: str,
+        linear_solver: str,
+    ) -> BlockedNonlinearProblem:
+        """Newton on the residuals ``F`` (Eqs. 11–12), the ω coupling confined to the cells of
+        the ``boundary`` lift."""
         J = None
         if self.has_core and lift == "boundary":
-            F, J = _confine_rotation_coupling(F, unknowns, self._lift_support())
-        options = dict(petsc_options or {})
-        if medium.name == "viscous":
+            F, J = _confine_rotation_coupling(F, self.unknowns, self._lift_support())
+        options = petsc_options
+        if self.medium.name == "viscous":
             # singular but consistent (the pressure's constant): MUMPS' null-pivot detection
             # together with the null space attached to the matrix
             options = {"mat_mumps_icntl_24": 1, "mat_mumps_icntl_25": 0, **options}
-        self.problem = BlockedNonlinearProblem(
+        problem = BlockedNonlinearProblem(
             F,
-            unknowns,
+            self.unknowns,
             bcs=bcs,
             J=J,
             petsc_options=options,
@@ -237,15 +288,12 @@ class CoreProblem:
             newton_scheme=newton_scheme,
             linear_solver=linear_solver,
         )
-        if medium.name == "viscous":
-            self.problem.A.setNullSpace(self._pressure_nullspace(unknowns))
+        if self.medium.name == "viscous":
+            problem.A.setNullSpace(self._pressure_nullspace(problem.b))
         if self.wall is not None and "snes_linesearch_type" not in options:
             # the line searches the wall's stages try in turn (a user's choice is kept alone)
             self.wall.line_searches = WALL_LINE_SEARCHES
-        self.dofs = sum(
-            u.function_space.dofmap.index_map.size_global * u.function_space.dofmap.index_map_bs
-            for u in unknowns
-        )
+        return problem
 
     # -- boundary data
     def _outer_increment(self, x: np.ndarray) -> np.ndarray:
@@ -276,7 +324,7 @@ class CoreProblem:
             zero = dolfinx.fem.dirichletbc(np.zeros(2), outer_dofs, self.V)
             p, t = ufl.TrialFunction(self.V), ufl.TestFunction(self.V)
             f = dolfinx.fem.Constant(self.mesh, np.zeros(2))
-            laplace = LinearSolve(
+            laplace = direct_linear_problem(
                 ufl.inner(ufl.grad(p), ufl.grad(t)) * ufl.dx,
                 ufl.inner(f, t) * ufl.dx,
                 psi,
@@ -313,10 +361,11 @@ class CoreProblem:
             laplace.solve()
 
     def destroy(self) -> None:
-        """Free the PETSc objects now; every rank at the same point (see :mod:`hypoflow.fe.solver`)."""
+        """Free the PETSc objects now; every rank at the same point (see
+        :mod:`hypoflow.fe.solver`)."""
         self.problem.destroy()
         if self._lift is not None and self._lift[2] is not None:
-            self._lift[2].destroy()
+            destroy_linear_problem(self._lift[2])
         if self.wall is not None:
             self.wall.destroy()
 
@@ -330,28 +379,31 @@ class CoreProblem:
         if self.has_core:
             self._update_lift(self.psi)
 
-    def _pressure_nullspace(self, unknowns) -> PETSc.NullSpace:
-        """The constant pressure: the viscous problem's only null vector (all velocities given)."""
-        null = self.problem.b.duplicate()
+    def _pressure_nullspace(self, like: PETSc.Vec) -> PETSc.NullSpace:
+        """The constant pressure: the viscous problem's only null vector (all velocities given),
+        a vector of the blocked layout of ``like``."""
+        null = like.duplicate()
         null.set(0.0)
-        offset = unknowns[0].x.petsc_vec.getLocalSize()
-        n = unknowns[1].x.petsc_vec.getLocalSize()
+        offset = self.w.x.petsc_vec.getLocalSize()
+        n = self.extras[0].x.petsc_vec.getLocalSize()
         null.array[offset : offset + n] = 1.0
         null.normalize()
         return PETSc.NullSpace().create(vectors=[null], comm=self.mesh.comm)
 
     # -- solving
     def solve(self, what: str = "load step") -> StepResult:
-        report = self.problem.solve(what) if self.wall is None else self.wall.solve(what)
+        if self.wall is None:
+            report = self.problem.solve(what)
+        else:
+            report = self.wall.solve(self.problem, what)
         return StepResult(
             omega=self.omega_value, d=self.d, cycle_steps=self.cycle_steps, newton=report
         )
 
     def increment(self, into: dolfinx.fem.Function | None = None) -> dolfinx.fem.Function:
         """Δu = w + ω ψ as a P2 function (``into``, or a new one)."""
-        du = (
-            dolfinx.fem.Function(self.V, name="du") if into is None else into
-        )  # the name the field files carry
+        # "du": the name the field files carry
+        du = dolfinx.fem.Function(self.V, name="du") if into is None else into
         du.x.array[:] = self.w.x.array
         if self.has_core:
             du.x.array[:] += self.omega_value * self.psi.x.array
@@ -359,7 +411,7 @@ class CoreProblem:
 
     def reset_unknowns(self) -> None:
         """Zero every unknown: the next solve starts as the first step did."""
-        for f in [self.w, *self.extras] + ([self.omega] if self.has_core else []):
+        for f in self.unknowns:
             f.x.array[:] = 0.0
 
     @property
@@ -375,25 +427,22 @@ class CoreProblem:
         Independent of the μ-equation (a different integral over different points); with n the
         normal pointing out of the medium, i.e. into the core.
         """
+        x = ufl.SpatialCoordinate(self.mesh)
+        n = ufl.FacetNormal(self.mesh)
+        if self.wall is not None:
+            # not the contact law's own quadrature (CONTACT_QUADRATURE_DEGREE): an independent
+            # check
+            degree = 2 * CONTACT_QUADRATURE_DEGREE
+            t = self.wall.traction.vector
+        else:
+            degree = 6
+            t = ufl.dot(self.medium.stress(self.grad_du, self.extras), n)
         ds = ufl.Measure(
             "ds",
             domain=self.mesh,
             subdomain_data=self._facet_tags,
-            metadata={"quadrature_degree": 6},
+            metadata={"quadrature_degree": degree},
         )
-        x = ufl.SpatialCoordinate(self.mesh)
-        n = ufl.FacetNormal(self.mesh)
-        if self.wall is not None:
-            # not the contact law's own quadrature (CONTACT_QUADRATURE_DEGREE): an independent check
-            ds = ufl.Measure(
-                "ds",
-                domain=self.mesh,
-                subdomain_data=self._facet_tags,
-                metadata={"quadrature_degree": 2 * CONTACT_QUADRATURE_DEGREE},
-            )
-            t = self.wall.traction.vector
-        else:
-            t = ufl.dot(self.medium.stress(self.grad_du, self.extras), n)
         moment = dolfinx.fem.assemble_scalar(
             dolfinx.fem.form((x[0] * t[1] - x[1] * t[0]) * ds(CORE))
         )
@@ -429,12 +478,12 @@ def _confine_rotation_coupling(
     """The residuals and Jacobian blocks with the ω row and column's cell integrals over
     ``support`` alone.
 
-    With the ``boundary`` lift, ∇ψ vanishes off ``support``, and so does every cell integrand of the
-    μ-equation and of the derivatives by ω: integrating them over all cells changes no value but
-    gives the matrix a dense row and column (the real space's degree of freedom is in every cell's
-    dofmap).  That dense pair made MUMPS' analysis cost twice a numeric factorisation (docs/results.md
-    "Where one solve's time goes"); over ``support`` the row and column have the core's few entries.
-    Facet integrals (the frictional wall's) are kept as they are."""
+    With the ``boundary`` lift, ∇ψ vanishes off ``support``, and so does every cell integrand of
+    the μ-equation and of the derivatives by ω: integrating them over all cells changes no value
+    but gives the matrix a dense row and column (the real space's degree of freedom is in every
+    cell's dofmap).  That dense pair made MUMPS' analysis cost twice a numeric factorisation
+    (docs/results.md "Where one solve's time goes"); over ``support`` the row and column have the
+    core's few entries.  Facet integrals (the frictional wall's) are kept as they are."""
 
     def confined(form):
         return ufl.Form(

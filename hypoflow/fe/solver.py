@@ -5,12 +5,14 @@
 petsc_options=...)`` so that moving to 0.10 is small; with 0.9 it assembles with
 ``assemble_vector_block`` / ``assemble_matrix_block``.
 
-:class:`LinearSolve` is the linear counterpart (auxiliary fields: the rotation lift, projections).
+:func:`direct_linear_problem` is the linear counterpart (auxiliary fields: the rotation lift,
+projections), a ``dolfinx.fem.petsc.LinearProblem`` by MUMPS LU.
 
-Both own their PETSc objects and free them in ``destroy()``, which every rank must call at the
-same point: freeing MUMPS is collective, and left to Python's object lifetimes it can happen at
-different moments on different ranks (an exception caught on one rank only keeps its caller's
-frame, and the objects there, alive until the cyclic collector runs): a hang under mpirun.
+Both own PETSc objects, freed by ``destroy()`` and :func:`destroy_linear_problem`, which every
+rank must call at the same point: freeing MUMPS is collective, and left to Python's object
+lifetimes it can happen at different moments on different ranks (an exception caught on one rank
+only keeps its caller's frame, and the objects there, alive until the cyclic collector runs): a
+hang under mpirun.
 
 Convergence is measured in the max norm of the residual, as in the paper (``max_i |F_i| < ε``):
 converged when ``‖F‖∞ ≤ max(atol, rtol ‖F₀‖∞)``, with ``F₀`` the residual of the zero guess
@@ -61,7 +63,7 @@ from hypoflow.support.errors import ConvergenceError, InputError
 
 __all__ = [
     "BlockedNonlinearProblem",
-    "LinearSolve",
+    "DIRECT_LU_OPTIONS",
     "NewtonReport",
     "DEFAULT_PETSC_OPTIONS",
     "NEWTON_SCHEMES",
@@ -69,6 +71,8 @@ __all__ = [
     "REFACTOR_AFTER_KRYLOV_ITS",
     "check_newton_scheme",
     "check_petsc_options",
+    "destroy_linear_problem",
+    "direct_linear_problem",
     "jacobian_blocks",
     "unused_petsc_options",
 ]
@@ -247,9 +251,8 @@ class BlockedNonlinearProblem:
         self.comm = comm
         self.snes = PETSc.SNES().create(comm)
         self.snes.setOptionsPrefix(petsc_options_prefix)
-        self._krylov: str | None = (
-            None  # the KSP's type under the direct solver: set per solve (_set_krylov)
-        )
+        # the KSP's type under the direct solver: set per solve (_set_krylov)
+        self._krylov: str | None = None
         # the user's options first, so that the linear solver's defaults below know them
         for key, value in DEFAULT_PETSC_OPTIONS.items():
             default_option(petsc_options_prefix + key, value)
@@ -401,8 +404,9 @@ class BlockedNonlinearProblem:
         ksp = self.snes.getKSP()
         self.fallback = (
             f"{what}: the iterative linear solve did not converge (KSP reason "
-            f"{int(ksp.getConvergedReason())} after {ksp.getIterationNumber()} iterations at Newton "
-            f"iteration {self._report.iterations}); the direct solver (MUMPS LU) from here on"
+            f"{int(ksp.getConvergedReason())} after {ksp.getIterationNumber()} iterations at "
+            f"Newton iteration {self._report.iterations}); the direct solver (MUMPS LU) from here "
+            "on"
         )
         if self.comm.rank == 0:
             print(f"hypoflow: warning: {self.fallback}", file=sys.stderr)
@@ -426,7 +430,7 @@ class BlockedNonlinearProblem:
         self._functions_to_vec(self.x)
         self._F(self.snes, self.x, self.b)
         reference = self.b.norm(PETSc.NormType.NORM_INFINITY)
-        for ui, values in zip(self.u, saved):
+        for ui, values in zip(self.u, saved, strict=True):
             ui.x.array[:] = values
         return float(reference)
 
@@ -449,43 +453,31 @@ class BlockedNonlinearProblem:
             obj.destroy()
 
 
-class LinearSolve:
-    """``a(u, v) = L(v)`` with Dirichlet ``bcs``, by MUMPS LU; reassembled at every solve (the
-    coefficients or the mesh may have changed), compiled once."""
+#: MUMPS LU for the auxiliary linear problems (the rotation lift, the wall's and the state's
+#: projections)
+DIRECT_LU_OPTIONS: dict[str, object] = {
+    "ksp_type": "preonly",
+    "pc_type": "lu",
+    "pc_factor_mat_solver_type": "mumps",
+}
 
-    def __init__(
-        self,
-        a: ufl.Form,
-        L: ufl.Form,
-        u: dolfinx.fem.Function,
-        bcs: Sequence[dolfinx.fem.DirichletBC] = (),
-    ) -> None:
-        self.a, self.L = dolfinx.fem.form(a), dolfinx.fem.form(L)
-        self.u, self.bcs = u, list(bcs)
-        self.A = dolfinx.fem.petsc.create_matrix(self.a)
-        self.b = dolfinx.fem.petsc.create_vector(self.L)
-        self.ksp = PETSc.KSP().create(u.function_space.mesh.comm)
-        self.ksp.setOperators(self.A)
-        self.ksp.setType("preonly")
-        self.ksp.getPC().setType("lu")
-        self.ksp.getPC().setFactorSolverType("mumps")
 
-    def solve(self) -> dolfinx.fem.Function:
-        self.A.zeroEntries()
-        dolfinx.fem.petsc.assemble_matrix(self.A, self.a, bcs=self.bcs)
-        self.A.assemble()
-        with self.b.localForm() as b_local:
-            b_local.set(0.0)
-        dolfinx.fem.petsc.assemble_vector(self.b, self.L)
-        dolfinx.fem.petsc.apply_lifting(self.b, [self.a], bcs=[self.bcs])
-        self.b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        dolfinx.fem.petsc.set_bc(self.b, self.bcs)
-        self.ksp.setOperators(self.A)  # the pattern is fixed; a new factorisation each solve
-        self.ksp.solve(self.b, self.u.x.petsc_vec)
-        self.u.x.scatter_forward()
-        return self.u
+def direct_linear_problem(
+    a: ufl.Form,
+    L: ufl.Form,
+    u: dolfinx.fem.Function,
+    bcs: Sequence[dolfinx.fem.DirichletBC] = (),
+) -> dolfinx.fem.petsc.LinearProblem:
+    """``a(u, v) = L(v)`` with Dirichlet ``bcs`` by MUMPS LU, compiled once; every
+    ``solve()`` assembles the matrix again and factorises it (the coefficients or the mesh may
+    have changed since the last).  Free it with :func:`destroy_linear_problem`."""
+    return dolfinx.fem.petsc.LinearProblem(
+        a, L, bcs=list(bcs), u=u, petsc_options=dict(DIRECT_LU_OPTIONS)
+    )
 
-    def destroy(self) -> None:
-        """Free the PETSc objects now (collective)."""
-        for obj in (self.ksp, self.A, self.b):
-            obj.destroy()
+
+def destroy_linear_problem(problem: dolfinx.fem.petsc.LinearProblem) -> None:
+    """Free ``problem``'s PETSc objects now, on every rank at the same point (collective; see the
+    module docstring), not when Python drops it."""
+    for obj in (problem.solver, problem.A, problem.b):
+        obj.destroy()

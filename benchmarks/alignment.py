@@ -111,7 +111,7 @@ def measure(case: str, label: str, fields: dict, h: float) -> dict:
             m = alignment_map(problem)  # the run's summary keeps the means only
         elif turned is None:
             solved = solve_case(params)
-            problem, s, m = solved.problem, solved.summary, solved.alignment
+            problem, s, m = solved.problem, solved.summary.as_json(), solved.alignment
         else:
             problem, s, m = solve_turned(params, turned)
     except HypoflowError as exc:
@@ -164,7 +164,7 @@ def solve_turned(params: CaseParameters, deg: float) -> tuple:
     mesh, _, facets = build_mesh(params.geometry(), MPI.COMM_WORLD)
     problem = make_problem(params, mesh, facets, turn(initial_state(params), deg))
     summary, _, alignment = summarise(params, problem, problem.solve())
-    return problem, summary, alignment
+    return problem, summary.as_json(), alignment
 
 
 def _f(value, digits: int = 2) -> str:

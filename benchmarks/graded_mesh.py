@@ -20,7 +20,7 @@ from hypoflow.fe.case import CaseParameters, solve_case
 
 def _k(params: CaseParameters) -> dict:
     case = solve_case(params)
-    s = case.summary
+    s = case.summary.as_json()
     case.problem.destroy()
     return {
         "h": s["h"],

@@ -42,7 +42,8 @@ def solve(h: float, delta: float | None, d: float = 0.01) -> dict:
     except ConvergenceError as exc:
         return {"h": h, "d": d, "failed": str(exc)[:160]}
     case.problem.destroy()
-    return {k: case.summary[k] for k in KEYS}
+    s = case.summary.as_json()
+    return {k: s[k] for k in KEYS}
 
 
 def main() -> None:

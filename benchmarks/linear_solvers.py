@@ -65,7 +65,7 @@ def one(h: float, solver: str, l_over_b: float, petsc: str = "") -> dict:
     result = problem.solve()
     wall = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
     peak_mb = _status_mb("VmHWM")
-    summary, _, _ = summarise(p, problem, result)
+    summary = summarise(p, problem, result)[0].as_json()
     snes_s = comm.allreduce(PETSc.Log.Event("SNESSolve").getPerfInfo()["time"], op=MPI.MAX)
     record = {
         "h": h,

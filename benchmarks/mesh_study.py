@@ -46,7 +46,7 @@ def main() -> None:
                     a_over_b=a_over_b, r_over_b=r_over_b, medium=medium, h=h, h_core=h / 4
                 )
                 try:
-                    s = solve_case(params).summary
+                    s = solve_case(params).summary.as_json()
                 except ConvergenceError as exc:
                     s = {"h": h, "h_core": h / 4, "newton_iterations": f"failed: {str(exc)[:60]}"}
                 row = {"case": name, "medium": medium, **{k: s.get(k) for k in COLUMNS[2:]}}

@@ -67,7 +67,7 @@ def measure(h: float, l_over_b: float, variant: str = "") -> dict:
     case = solve_case(CaseParameters(h=h, h_core=h / 4, l_over_b=l_over_b, petsc_options=options))
     wall = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
     after = _events()
-    s = case.summary
+    s = case.summary.as_json()
     factors = case.problem.problem.snes.getKSP().getPC().getFactorMatrix()
     mumps_mb = float(factors.getMumpsInfog(22))
     case.problem.destroy()

@@ -76,7 +76,7 @@ def main() -> None:
                 )
                 try:
                     solved = solve_case(params)
-                    s = solved.summary
+                    s = solved.summary.as_json()
                     runs.append(
                         {
                             k: s[k]

@@ -141,7 +141,7 @@ assert abs(k_iterative - k) < 1e-9
 
 # %%
 case = solve_case(CaseParameters(a_over_b=1.1, r_over_b=0.21, h=0.1, d=d, l_over_b=0.05), comm)
-k_driver = case.summary["reduction_coefficient"]
+k_driver = case.summary.reduction_coefficient
 du_field = case.problem.increment()
 case.problem.destroy()
 if comm.rank == 0:

@@ -44,7 +44,7 @@ media = {
 results = {}
 for label, medium in media.items():
     case = solve_case(CaseParameters(a_over_b=1.1, r_over_b=0.21, h=0.1, h_core=0.025, **medium))
-    results[label] = case.summary
+    results[label] = case.summary.as_json()
     plot_increment(case, f"core_{label.split()[0]}_du.png")
     case.problem.destroy()  # collective: every rank frees the solvers here
 

@@ -82,7 +82,7 @@ for law in (paper, sand):
         )
 for law in ("khw95", "vw96"):
     case = solve_case(CaseParameters(law=law, h=0.2, l_over_b=0.05))
-    s = case.summary
+    s = case.summary.as_json()
     case.problem.destroy()
     if root:
         print(

@@ -69,10 +69,10 @@ def test_first_step_is_the_single_solve() -> None:
     record = driver.step()
     single = solve_case(p)
     assert record.reduction_coefficient == pytest.approx(
-        single.summary["reduction_coefficient"], rel=1e-10
+        single.summary.reduction_coefficient, rel=1e-10
     )
-    assert record.newton_iterations == single.summary["newton_iterations"]
-    assert record.steadiness_max == pytest.approx(single.summary["steadiness_max"], rel=1e-8)
+    assert record.newton_iterations == single.summary.newton_iterations
+    assert record.steadiness_max == pytest.approx(single.summary.steadiness_max, rel=1e-8)
     single.problem.destroy()
     driver.destroy()
 
@@ -281,7 +281,7 @@ def test_failed_warm_start_is_redone_from_zero() -> None:
     """A warm start that fails (here: a guess of NaN) is solved again from zero, as exact Newton:
     the cold solve's k, and the report says so."""
     case = solve_case(CaseParameters(h=0.2, l_over_b=0.05))
-    k = case.summary["reduction_coefficient"]
+    k = case.summary.reduction_coefficient
     for u in case.problem.problem.u:
         u.x.array[:] = np.nan
     result = case.problem.solve()

@@ -73,7 +73,7 @@ def test_k_converges_for_fixed_length() -> None:
     order above 1; the Richardson error estimate is printed (README: the full study)."""
     hs = [0.1, 0.07, 0.05]
     runs = [solve_case(CaseParameters(h=h, h_core=h / 4, l_over_b=0.1)).summary for h in hs]
-    k = [r["reduction_coefficient"] for r in runs]
+    k = [r.reduction_coefficient for r in runs]
     print(f"l/b = 0.1, case A: k = {k}")
     extrapolated = richardson(hs, k)  # raises unless monotone and contracting
     print(
@@ -82,8 +82,8 @@ def test_k_converges_for_fixed_length() -> None:
     assert extrapolated.order > 1.0
     # and Newton is quadratic: some local order of the residual history reaches 1.8
     for r in runs:
-        assert r["newton_iterations"] <= 7
-        assert max(newton_orders(r["newton_residuals"])) > 1.8, r["newton_residuals"]
+        assert r.newton_iterations <= 7
+        assert max(newton_orders(r.newton_residuals)) > 1.8, r.newton_residuals
 
 
 def test_small_length_limit() -> None:
@@ -91,9 +91,9 @@ def test_small_length_limit() -> None:
     projection λ; that limit differs from the pointwise local law by the projection error, which
     the ill-posed local problem amplifies (README: 4e-4 at h = 0.15, 3e-3 at h = 0.07)."""
     base = dict(h=0.15, h_core=0.04)
-    local = solve_case(CaseParameters(**base)).summary["reduction_coefficient"]
+    local = solve_case(CaseParameters(**base)).summary.reduction_coefficient
     k = [
-        solve_case(CaseParameters(**base, l_over_b=ell)).summary["reduction_coefficient"]
+        solve_case(CaseParameters(**base, l_over_b=ell)).summary.reduction_coefficient
         for ell in (1e-2, 1e-3, 1e-4, 1e-5)
     ]
     steps = np.abs(np.diff(k))

@@ -109,9 +109,9 @@ def test_limit_circle_hypoplastic(case_a_coarse) -> None:
     from hypoflow.fe.case import CaseParameters, solve_case
 
     k = {
-        ab: solve_case(CaseParameters(a_over_b=ab, h=0.15, h_core=0.04)).summary[
-            "reduction_coefficient"
-        ]
+        ab: solve_case(
+            CaseParameters(a_over_b=ab, h=0.15, h_core=0.04)
+        ).summary.reduction_coefficient
         for ab in (1.01, 1.1)
     }
     assert abs(k[1.01] - 1) < 0.1 * abs(k[1.1] - 1), k
@@ -123,9 +123,9 @@ def test_viscous_limit_is_quadratic() -> None:
 
     lag = [
         1
-        - solve_case(CaseParameters(a_over_b=ab, medium="viscous", h=0.15, h_core=0.04)).summary[
-            "reduction_coefficient"
-        ]
+        - solve_case(
+            CaseParameters(a_over_b=ab, medium="viscous", h=0.15, h_core=0.04)
+        ).summary.reduction_coefficient
         for ab in (1.01, 1.02, 1.04)
     ]
     orders = np.log2(np.array(lag[1:]) / np.array(lag[:-1]))
@@ -139,9 +139,9 @@ def test_viscous_k_converges_under_refinement() -> None:
     from hypoflow.fe.case import CaseParameters, solve_case
 
     k = [
-        solve_case(CaseParameters(medium="viscous", h=h, h_core=h / 4)).summary[
-            "reduction_coefficient"
-        ]
+        solve_case(
+            CaseParameters(medium="viscous", h=h, h_core=h / 4)
+        ).summary.reduction_coefficient
         for h in (0.1, 0.05, 0.025)
     ]
     differences = np.abs(np.diff(k))
@@ -156,9 +156,9 @@ def test_regularisation_does_not_change_k() -> None:
     from hypoflow.fe.case import CaseParameters, solve_case
 
     k = [
-        solve_case(CaseParameters(h=0.15, h_core=0.04, delta_over_d=delta)).summary[
-            "reduction_coefficient"
-        ]
+        solve_case(
+            CaseParameters(h=0.15, h_core=0.04, delta_over_d=delta)
+        ).summary.reduction_coefficient
         for delta in (1e-8, 1e-6, 1e-4)
     ]
     assert abs(k[0] - k[1]) < 1e-9

@@ -232,7 +232,7 @@ def _solve(args: argparse.Namespace) -> int:
             write_case(case, target)
     finally:
         case.problem.destroy()
-    s = case.summary
+    s = case.summary.as_json()
     if params.medium == "hypoplastic" and params.l_over_b == 0:
         _warn(
             "solve",

@@ -4,7 +4,7 @@ initial state → medium → load step → diagnostics.  What ``hypoflow solve``
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from functools import cached_property
 from typing import Any, Literal
 
@@ -34,6 +34,7 @@ __all__ = [
     "STUDY_CASES",
     "CaseParameters",
     "SolvedCase",
+    "StepSummary",
     "case_keys",
     "initial_state",
     "make_problem",
@@ -229,19 +230,83 @@ class CaseParameters:
         return h_band, min(DEFAULT_BAND_WIDTH_OVER_L * self.l_over_b, MAX_DEFAULT_BAND_WIDTH)
 
 
+@dataclass(frozen=True)
+class StepSummary:
+    """The numbers of one solved load step, the keys of ``hypoflow solve --json`` in order
+    (:meth:`as_json`): the case and what it was computed on (:func:`case_keys`), the core's
+    rotation and k (docs/model.md §6), Newton's cost, the steadiness and ellipticity of the
+    increment (§4), the moment on the core, the wall (§9, :meth:`CoreProblem.interface_report`),
+    the alignment of the stress with D (§11) and the wall time of the solve."""
+
+    a_over_b: float
+    r_over_b: float | None
+    medium: str
+    l_over_b: float | None
+    initial: str | None
+    law: str | None
+    material: str | None
+    void_ratio0: float | None
+    sigma33_kpa: float | None
+    loading: str
+    h: float
+    h_core: float | None
+    h_band: float | None
+    band_width: float | None
+    d: float
+    perimeter: float
+    dofs: int
+    cells: int
+    ranks: int
+    # without a core there is no ω, k or lag (None, not the 0 and 360° they would compute to)
+    reduction_coefficient: float | None
+    lag_deg_per_cycle: float | None
+    omega: float | None
+    newton_iterations: int
+    newton_residuals: list[float]
+    # the linear solver that gave the answer (the iterative one may fall back to the direct)
+    solver: str
+    linear_iterations: int
+    converged: bool
+    steadiness_max: float | None
+    steadiness_median: float | None
+    ellipticity_lost_fraction: float | None
+    core_moment: float | None
+    core: str | None
+    wall_friction_deg: float | None
+    open_fraction: float | None
+    slip_fraction: float | None
+    wall_inadmissible_start_fraction: float | None
+    wall_slip_rms_over_d: float | None
+    wall_slip_max_over_d: float | None
+    wall_traction_change_rms_kpa: float | None
+    alignment_deg: dict[str, float | None]
+    alignment_defined_fraction: dict[str, float]
+    # the whole solve, slowest rank (:func:`solve_case`); None for a step that was not timed alone
+    wall_s: float | None = None
+
+    def as_json(self) -> dict[str, Any]:
+        """The summary as ``hypoflow solve --json`` prints it: every field in order, ``wall_s``
+        only when the step was timed."""
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        if self.wall_s is None:
+            del values["wall_s"]
+        return values
+
+
 @dataclass
 class SolvedCase:
     parameters: CaseParameters
     problem: CoreProblem
     initial_state: HomogeneousState | None
     ellipticity: EllipticityMap | None
-    summary: dict
+    summary: StepSummary
     alignment: AlignmentMap  # per cell (docs/model.md §11), written by hypoflow.output.case_files
 
 
 def initial_state(p: CaseParameters) -> HomogeneousState | None:
     """The homogeneous state the medium starts from (docs/model.md §5): the law's steady state,
-    the paper's Eq. (14), or an isotropic state σ = σ33 I with e = ``void_ratio0``; the liquid has none."""
+    the paper's Eq. (14), or an isotropic state σ = σ33 I with e = ``void_ratio0``; the liquid has
+    none."""
     if p.medium != "hypoplastic":
         return None
     sigma33 = p.sigma33_kpa * 1e-3
@@ -349,41 +414,35 @@ def summarise(
     problem: CoreProblem,
     result: StepResult,
     ellipticity_points: np.ndarray | None = None,
-) -> tuple[dict, EllipticityMap | None, AlignmentMap]:
-    """The numbers of the step just solved (the keys of ``hypoflow solve --json``; collective),
-    and the per-cell maps they are the means of.
-    ``core_moment`` needs the stress on the core's facets: it is None when the state is a
-    quadrature field (``ellipticity_points`` given), which lives at cell points only."""
-    mesh, comm = problem.mesh, problem.mesh.comm
+) -> tuple[StepSummary, EllipticityMap | None, AlignmentMap]:
+    """The numbers of the step just solved (collective), and the per-cell maps they are the
+    means of.  ``core_moment`` needs the stress on the core's facets: it is None when the state
+    is a quadrature field (``ellipticity_points`` given), which lives at cell points only."""
     alignment = alignment_map(problem)  # the angles of the alignment hypothesis (docs/model.md §11)
-    summary = {
-        **case_keys(p, problem),
-        # without a core there is no ω, k or lag (None, not the 0 and 360° they would compute to)
-        "reduction_coefficient": result.reduction_coefficient if problem.has_core else None,
-        "lag_deg_per_cycle": result.lag_deg_per_cycle if problem.has_core else None,
-        "omega": result.omega if problem.has_core else None,
-        "newton_iterations": result.newton.iterations,
-        "newton_residuals": result.newton.residuals,
-        "solver": result.newton.linear_solver,  # the one that gave the answer (iterative may fall back)
-        "linear_iterations": result.newton.linear_iterations,
-        "converged": result.newton.converged,
-        "steadiness_max": None,
-        "steadiness_median": None,
-        "ellipticity_lost_fraction": None,
-        "core_moment": problem.core_moment()
-        if ellipticity_points is None or p.medium != "hypoplastic"
-        else None,
-        **problem.interface_report(),
-        **alignment_means(alignment),
-    }
-    ellipticity = None
+    steady, ellipticity = None, None
     if p.medium == "hypoplastic":
         sigma33 = p.sigma33_kpa * 1e-3
         steady = steadiness(problem, sigma33)
         ellipticity = ellipticity_map(problem, sigma33, points=ellipticity_points)
-        summary["steadiness_max"] = steady.max
-        summary["steadiness_median"] = steady.median
-        summary["ellipticity_lost_fraction"] = ellipticity.lost_fraction
+    on_facets = ellipticity_points is None or p.medium != "hypoplastic"
+    core = problem.has_core
+    summary = StepSummary(
+        **case_keys(p, problem),
+        reduction_coefficient=result.reduction_coefficient if core else None,
+        lag_deg_per_cycle=result.lag_deg_per_cycle if core else None,
+        omega=result.omega if core else None,
+        newton_iterations=result.newton.iterations,
+        newton_residuals=result.newton.residuals,
+        solver=result.newton.linear_solver,
+        linear_iterations=result.newton.linear_iterations,
+        converged=result.newton.converged,
+        steadiness_max=None if steady is None else steady.max,
+        steadiness_median=None if steady is None else steady.median,
+        ellipticity_lost_fraction=None if ellipticity is None else ellipticity.lost_fraction,
+        core_moment=problem.core_moment() if on_facets else None,
+        **problem.interface_report(),
+        **alignment_means(alignment),
+    )
     return summary, ellipticity, alignment
 
 
@@ -395,5 +454,5 @@ def solve_case(p: CaseParameters, comm: MPI.Comm = MPI.COMM_WORLD) -> SolvedCase
     problem = make_problem(p, mesh, facets, state)
     result = problem.solve()
     summary, ellipticity, alignment = summarise(p, problem, result)
-    summary["wall_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
-    return SolvedCase(p, problem, state, ellipticity, summary, alignment)
+    wall_s = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
+    return SolvedCase(p, problem, state, ellipticity, replace(summary, wall_s=wall_s), alignment)

@@ -129,7 +129,7 @@ def _draw_increment(case: SolvedCase, path: Path, gathered: list) -> None:
     ax.fill(g.r * np.cos(t), g.r * np.sin(t), color="0.6")
     s = case.summary
     ax.set_title(
-        f"{s['medium']}, a/b = {g.a_over_b:g}, r/b = {g.r_over_b:g}: k = {s['reduction_coefficient']:.5f}"
+        f"{s.medium}, a/b = {g.a_over_b:g}, r/b = {g.r_over_b:g}: k = {s.reduction_coefficient:.5f}"
     )
     ax.set_aspect("equal")
     fig.savefig(path, dpi=110, bbox_inches="tight")
@@ -149,4 +149,4 @@ def write_case(case: SolvedCase, out: Path | ResultDirectory) -> None:
         _fields(case, du, partial)
         plot_increment(case, partial / "du.png", du)
         render_pictures(render_case, case, partial, du)
-        on_rank0(comm, write_json, partial / "summary.json", case.summary)
+        on_rank0(comm, write_json, partial / "summary.json", case.summary.as_json())

@@ -438,7 +438,7 @@ def render_case(
     problem = case.problem
     mesh, comm = problem.mesh, problem.mesh.comm
     label = _case_label(case.parameters)
-    k = case.summary.get("reduction_coefficient")
+    k = case.summary.reduction_coefficient
     k_text = f", k = {k:.5f}" if k is not None else ""
 
     du = problem.increment() if du is None else du

@@ -136,7 +136,7 @@ def run_paper(
                 finally:
                     case.problem.destroy()
                 g = p.geometry()
-                row = {"case": name, **solve_columns(case.summary)}
+                row = {"case": name, **solve_columns(case.summary.as_json())}
                 for result in results.values():
                     row.update(result.table_row(g.a, g.b))
                 row.update(wall_s=time.perf_counter() - start, error=None)

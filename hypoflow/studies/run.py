@@ -407,9 +407,10 @@ def _summary(
             )
     else:
         points = driver.state.points if driver.state is not None else None
-        summary, _, _ = summarise(p, driver.problem, driver.last, ellipticity_points=points)
+        step, _, _ = summarise(p, driver.problem, driver.last, ellipticity_points=points)
         if driver.last_interface is not None:  # the wall as the last step left it, not recomputed
-            summary.update(driver.last_interface)
+            step = dataclasses.replace(step, **driver.last_interface)
+        summary = step.as_json()
     last = records[-1] if records else {}
     # the steadiness of the last step is that of its increment about the state *before* it was
     # promoted (the step log's value); recomputed now it would mix the new state and the old Δu

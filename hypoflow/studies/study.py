@@ -168,7 +168,7 @@ def follow_points(
     bar.close()
     wall = comm.allreduce(time.perf_counter() - begin, op=MPI.MAX)
     return TrajectoryResult(
-        case.summary,
+        case.summary.as_json(),
         start,
         snapshots,
         core_angle,

@@ -70,7 +70,7 @@ def sweep_rows(
             except HypoflowError as exc:
                 row.update(reduction_coefficient=None, error=str(exc))
             else:
-                s = case.summary
+                s = case.summary.as_json()
                 case.problem.destroy()
                 row.update(
                     {

@@ -43,7 +43,12 @@ def main() -> None:
         for medium in args.media:
             for h in args.h:
                 params = CaseParameters(
-                    a_over_b=a_over_b, r_over_b=r_over_b, medium=medium, h=h, h_core=h / 4
+                    a_over_b=a_over_b,
+                    r_over_b=r_over_b,
+                    medium=medium,
+                    h=h,
+                    h_core=h / 4,
+                    l_over_b=0.0,
                 )
                 try:
                     s = solve_case(params).summary

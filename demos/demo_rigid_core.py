@@ -38,7 +38,7 @@ from hypoflow.output.case_files import plot_increment
 rank = MPI.COMM_WORLD.rank
 media = {
     "viscous": dict(medium="viscous"),
-    "hypoplastic": dict(medium="hypoplastic"),
+    "hypoplastic": dict(medium="hypoplastic", l_over_b=0.0),
     "nonlocal l/b=0.05": dict(medium="hypoplastic", l_over_b=0.05),
 }
 results = {}

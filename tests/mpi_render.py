@@ -20,7 +20,7 @@ def main(directory: Path) -> None:
     paths = render.render_case(case, directory / "case")
     case.problem.destroy()
     result = run(
-        CaseParameters(h=0.25, h_core=0.08),
+        CaseParameters(h=0.25, h_core=0.08, l_over_b=0.0),
         RunControls(steps=1),
         directory / "run",
         comm=comm,

@@ -20,7 +20,9 @@ from hypoflow.fe.geometry import build_mesh
 from hypoflow.studies.run import run
 from hypoflow.support.errors import InputError
 
-KEPLER = CaseParameters(a_over_b=1.1, r_over_b=None, h=0.25, loading="kepler", newton_rtol=1e-13)
+KEPLER = CaseParameters(
+    a_over_b=1.1, r_over_b=None, h=0.25, l_over_b=0.0, loading="kepler", newton_rtol=1e-13
+)
 
 
 def driver_for(p: CaseParameters, frame: str) -> LoadStepDriver:

@@ -91,7 +91,7 @@ def test_small_length_limit() -> None:
     projection λ; that limit differs from the pointwise local law by the projection error, which
     the ill-posed local problem amplifies (README: 4e-4 at h = 0.15, 3e-3 at h = 0.07)."""
     base = dict(h=0.15, h_core=0.04)
-    local = solve_case(CaseParameters(**base)).summary["reduction_coefficient"]
+    local = solve_case(CaseParameters(**base, l_over_b=0.0)).summary["reduction_coefficient"]
     k = [
         solve_case(CaseParameters(**base, l_over_b=ell)).summary["reduction_coefficient"]
         for ell in (1e-2, 1e-3, 1e-4, 1e-5)

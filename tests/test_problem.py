@@ -109,7 +109,7 @@ def test_limit_circle_hypoplastic(case_a_coarse) -> None:
     from hypoflow.fe.case import CaseParameters, solve_case
 
     k = {
-        ab: solve_case(CaseParameters(a_over_b=ab, h=0.15, h_core=0.04)).summary[
+        ab: solve_case(CaseParameters(a_over_b=ab, h=0.15, h_core=0.04, l_over_b=0.0)).summary[
             "reduction_coefficient"
         ]
         for ab in (1.01, 1.1)
@@ -156,7 +156,7 @@ def test_regularisation_does_not_change_k() -> None:
     from hypoflow.fe.case import CaseParameters, solve_case
 
     k = [
-        solve_case(CaseParameters(h=0.15, h_core=0.04, delta_over_d=delta)).summary[
+        solve_case(CaseParameters(h=0.15, h_core=0.04, l_over_b=0.0, delta_over_d=delta)).summary[
             "reduction_coefficient"
         ]
         for delta in (1e-8, 1e-6, 1e-4)

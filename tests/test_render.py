@@ -62,7 +62,12 @@ def test_render_case(tmp_path: Path, medium: str, l_over_b: float, names: list[s
 
 
 def test_render_run_state(tmp_path: Path) -> None:
-    result = run(CaseParameters(**SMALL), RunControls(steps=1), tmp_path / "run", progress=False)
+    result = run(
+        CaseParameters(**SMALL, l_over_b=0.0),
+        RunControls(steps=1),
+        tmp_path / "run",
+        progress=False,
+    )
     try:
         paths = render_run_state(result.driver, result.out)
     finally:

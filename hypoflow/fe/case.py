@@ -6,7 +6,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import dolfinx
 import numpy as np
@@ -16,7 +16,7 @@ from hypoflow.fe.alignment import AlignmentMap, alignment_map, alignment_means
 from hypoflow.fe.diagnostics import EllipticityMap, ellipticity_map, steadiness
 from hypoflow.fe.geometry import EllipseWithCore, build_mesh
 from hypoflow.fe.interface import CoreInterface, check_interface
-from hypoflow.fe.linear_solver import DEFAULT_LINEAR_SOLVER, check_linear_solver
+from hypoflow.fe.linear_solver import DEFAULT_LINEAR_SOLVER, LINEAR_SOLVERS, check_linear_solver
 from hypoflow.fe.media import Hypoplastic, Viscous
 from hypoflow.fe.problem import CoreProblem, Loading, StepResult
 from hypoflow.fe.solver import DEFAULT_NEWTON_SCHEME, check_newton_scheme
@@ -32,6 +32,7 @@ from hypoflow.support.errors import InputError, check_range
 
 __all__ = [
     "STUDY_CASES",
+    "DEFAULT_L_OVER_B",
     "CaseParameters",
     "SolvedCase",
     "case_keys",
@@ -57,48 +58,127 @@ DEFAULT_BAND_WIDTH_OVER_L = 20.0
 MAX_DEFAULT_BAND_WIDTH = 0.4
 
 
+#: the internal length ℓ/b of the hypoplastic medium when none is given: the regularised medium,
+#: whose k does not depend on the mesh (the local law, ℓ = 0, is not strongly elliptic at the
+#: steady state; docs/model.md §7)
+DEFAULT_L_OVER_B = 0.05
+
+
+def _option(
+    default: Any,
+    help: str,
+    default_text: str | None = None,
+    choices: tuple[str, ...] | None = None,
+) -> Any:
+    """A field that is also an option of ``hypoflow solve``, ``run`` and ``sweep``: its help in
+    the parameters' own names (the command shows them as its options), what a default of None
+    means, and the values it takes."""
+    metadata = {"help": help, "default_text": default_text, "choices": choices}
+    return field(default=default, metadata={k: v for k, v in metadata.items() if v is not None})
+
+
 @dataclass(frozen=True)
 class CaseParameters:
-    a_over_b: float = 1.1
-    r_over_b: float = 0.21
-    medium: MediumName = "hypoplastic"
-    h: float = 0.1
-    h_core: float | None = None  # default h/4
-    h_band: float | None = (
-        None  # element size in a band around the core; None: l/2 when band_width is given
+    """The parameters of one case; the single source of their defaults, for Python and for the
+    command line alike.  The fields with a help text are the options of ``hypoflow solve``,
+    ``run`` and ``sweep`` (``law`` and ``material`` are shared with the other commands, which
+    describe them); ``newton_scheme`` and ``petsc_options`` are set from Python or by
+    ``-hypoflow_*``.  A field left at None is resolved in ``__post_init__``: ``l_over_b`` to
+    :data:`DEFAULT_L_OVER_B` for the hypoplastic medium (0 for the viscous one, which has no
+    internal length), ``law`` to the material's (khw95 without one)."""
+
+    a_over_b: float = _option(
+        1.1,
+        "ellipse axis ratio a/b: >= 1.001 for the hypoplastic medium from its steady state, "
+        ">= 1 otherwise",
     )
-    band_width: float | None = (
-        None  # the band's width / b; None: no band, or DEFAULT_BAND_WIDTH_OVER_L l with h_band
+    r_over_b: float | None = _option(0.21, "core radius / b, in (0, 1); 'none': no core")
+    medium: MediumName = _option("hypoplastic", "the medium", choices=get_args(MediumName))
+    h: float = _option(0.1, "bulk element size / b, in (0, (1 - r/b)/2]")
+    h_core: float | None = _option(
+        None, "element size on the core / b, in (0, 2 pi (r/b) / 12]", "h/4"
     )
-    d: float = 0.01
-    initial: Initial = "steady"
-    sigma33_kpa: float = -20.0
-    delta_over_d: float = 1e-6  # regularisation of ‖D‖, relative to the increment d/b
-    l_over_b: float = 0.0  # internal length ℓ/b of the nonlocal hypoplastic medium; 0: local law
-    loading: Loading = "constant-speed"
-    newton_rtol: float = 1e-10
-    newton_atol: float = 0.0
-    newton_scheme: str = (
-        DEFAULT_NEWTON_SCHEME  # hypoflow.fe.solver: "reuse" (warm start, kept LU) or "fresh"
+    h_band: float | None = _option(
+        None,
+        "element size / b in a band around the core, in (0, h] (docs/model.md §3 Meshes)",
+        "no band; l/2 when band_width is given",
     )
-    solver: str = (
-        DEFAULT_LINEAR_SOLVER  # hypoflow.fe.linear_solver: "direct" (MUMPS LU) or "iterative"
+    band_width: float | None = _option(
+        None,
+        "width / b of that band from the core, in (0, 1 - r/b)",
+        "no band; 20 l (at most 0.4) when h_band is given",
+    )
+    d: float = _option(0.01, "loading parameter: boundary increment / b, in (0, 1]")
+    initial: Initial = _option(
+        "steady",
+        "initial state: the law's computed steady state, the paper's Eq. (14) literally (KHW "
+        "law), or isotropic, sigma = sigma33 I with e = void_ratio0",
+        choices=get_args(Initial),
+    )
+    sigma33_kpa: float = _option(-20.0, "out-of-plane stress, kPa, in [-100000, -0.01]")
+    # δ must stay small against the increments (docs/model.md §1): k moves by 2e-4 at 1e-2
+    delta_over_d: float = _option(1e-6, "regularisation of ||D||, relative to d/b, in (0, 0.1]")
+    l_over_b: float | None = _option(
+        None,
+        "internal length l/b of the regularised hypoplastic medium, in [0, 1); 0: the paper's "
+        "local law (k then depends on the mesh)",
+        f"{DEFAULT_L_OVER_B:g} for the hypoplastic medium",
+    )
+    loading: Loading = _option(
+        "constant-speed",
+        "Eq. (8), or the ideal Kepler condition, Eq. (1)",
+        choices=get_args(Loading),
+    )
+    newton_rtol: float = _option(1e-10, "stop when max|F| <= rtol max|F0|, in [0, 1)")
+    newton_atol: float = _option(
+        0.0, "or when max|F| <= atol, in [0, 1e-6] (the paper: 1e-9 with newton_rtol 0)"
+    )
+    # hypoflow.fe.solver: "reuse" (warm start, kept LU) or "fresh"
+    newton_scheme: str = DEFAULT_NEWTON_SCHEME
+    solver: str = _option(
+        DEFAULT_LINEAR_SOLVER,
+        "the linear solver of the Newton systems: MUMPS LU, or GMRES with a field-split "
+        "algebraic multigrid preconditioner (the hypoplastic medium with the bonded core; "
+        "docs/model.md §4)",
+        choices=LINEAR_SOLVERS,
     )
     petsc_options: dict = field(default_factory=dict)
-    max_cells: int = DEFAULT_MAX_CELLS  # a guard against meshes the machine cannot hold
-    core: CoreInterface = "bonded"  # the interface at the core (docs/model.md §9)
-    wall_friction_deg: float | None = None  # δ of the frictional core, in (0, 90) degrees
-    law: str | None = (
-        None  # hypoflow.laws: "khw95" (the paper's) or "vw96"; None: the material's, else khw95
+    # a guard against meshes the machine cannot hold
+    max_cells: int = _option(
+        DEFAULT_MAX_CELLS,
+        "refuse a mesh estimated above this many cells (about 7 unknowns a cell), >= 1",
     )
-    material: str | None = None  # a packaged parameter set or a .toml file; None: the law's default
-    void_ratio0: float | None = None  # e of the isotropic start (initial "isotropic")
+    core: CoreInterface = _option(
+        "bonded",
+        "the interface at the core: bonded (Eq. 9) or frictional contact (docs/model.md §9; the "
+        "hypoplastic medium with a core; in 'run' the paper frame)",
+        choices=get_args(CoreInterface),
+    )
+    wall_friction_deg: float | None = _option(
+        None,
+        "wall friction angle delta of the frictional core, degrees, in (0, 90)",
+        "none; required with core frictional",
+    )
+    # hypoflow.laws: "khw95" (the paper's) or "vw96"; None: the material's, else khw95
+    law: str | None = None
+    # a packaged parameter set or a .toml file; None: the law's default
+    material: str | None = None
+    void_ratio0: float | None = _option(
+        None,
+        "void ratio of the isotropic start (initial isotropic), inside the law's domain (vw96: "
+        "between e_d and e_i at the pressure)",
+        "none; required with initial isotropic",
+    )
 
     def __post_init__(self) -> None:
+        if self.l_over_b is None:
+            length = DEFAULT_L_OVER_B if self.medium == "hypoplastic" else 0.0
+            object.__setattr__(self, "l_over_b", length)
         check_range("a_over_b", self.a_over_b, ge=1.0)
         if self.medium == "hypoplastic" and self.initial == "steady":
             check_steady_a_over_b(self.a_over_b)
-        # a step moves the boundary by d b; beyond one b a step is no increment (and 1e308 overflows)
+        # a step moves the boundary by d b; beyond one b a step is no increment (and 1e308
+        # overflows)
         check_range("d", self.d, gt=0.0, le=1.0)
         check_sigma33_kpa(self.sigma33_kpa)
         # δ must stay small against the increments (docs/model.md §1): k moves by 2e-4 at 1e-2
@@ -137,8 +217,8 @@ class CaseParameters:
         if cells > self.max_cells:
             raise InputError(
                 f"max_cells: h = {self.h:g} and h_core = {geometry.core_size:g} would make about "
-                f"{cells:,} cells, above the cap of {self.max_cells:,} (about 7 unknowns a cell); raise "
-                "max_cells if the machine holds that many",
+                f"{cells:,} cells, above the cap of {self.max_cells:,} (about 7 unknowns a cell); "
+                "raise max_cells if the machine holds that many",
                 "max_cells",
             )
 
@@ -175,7 +255,8 @@ class CaseParameters:
         if self.initial == "isotropic":
             if self.void_ratio0 is None:
                 raise InputError(
-                    "void_ratio0 is required with initial 'isotropic' (the void ratio of the start)",
+                    "void_ratio0 is required with initial 'isotropic' (the void ratio of the "
+                    "start)",
                     "void_ratio0",
                 )
             law.check_state(3 * self.sigma33_kpa * 1e-3, self.void_ratio0, "void_ratio0")
@@ -213,8 +294,8 @@ class CaseParameters:
             return None, 0.0
         if self.h_band is None and self.l_over_b == 0:
             raise InputError(
-                "band_width without h_band needs an internal length (l_over_b > 0), from which h_band "
-                "= l/2 is taken; give h_band",
+                "band_width without h_band needs an internal length (l_over_b > 0), from which "
+                "h_band = l/2 is taken; give h_band",
                 "h_band",
             )
         h_band = self.h_band if self.h_band is not None else 0.5 * self.l_over_b

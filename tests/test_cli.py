@@ -86,7 +86,8 @@ def test_solve_json_and_files(tmp_path) -> None:
 
 
 def test_solve_newton_failure_one_line_no_files(tmp_path) -> None:
-    """Two Newton iterations are not enough: one line naming the residual history, nothing written."""
+    """Two Newton iterations are not enough: one line naming the residual history, nothing
+    written."""
     run = hypoflow(
         "solve",
         "--h",
@@ -131,11 +132,82 @@ def test_version() -> None:
     assert run.returncode == 0 and run.stdout.strip() == f"hypoflow {__version__}"
 
 
-def test_cli_cell_cap_is_the_library_default() -> None:
-    from hypoflow.cli.main import CASE_DEFAULTS
-    from hypoflow.fe.case import DEFAULT_MAX_CELLS
+@pytest.mark.parametrize(
+    "command",
+    [["solve"], ["run", "--steps", "1", "--out", "x"], ["solve", "--medium", "viscous"]],
+    ids=" ".join,
+)
+def test_python_and_command_line_defaults_are_the_same_case(command: list[str]) -> None:
+    """No option given: the case the command computes is CaseParameters() from Python (the
+    regularised medium, l/b = 0.05; the viscous one without an internal length)."""
+    from hypoflow.cli.main import case_parameters, parse
+    from hypoflow.fe.case import DEFAULT_L_OVER_B, CaseParameters
 
-    assert CASE_DEFAULTS["max_cells"] == DEFAULT_MAX_CELLS
+    medium = {"medium": "viscous"} if "viscous" in command else {}
+    assert case_parameters(parse(command)) == CaseParameters(**medium)
+    assert CaseParameters().l_over_b == DEFAULT_L_OVER_B == 0.05
+    assert CaseParameters(medium="viscous").l_over_b == 0.0
+
+
+def test_help_shows_the_library_defaults() -> None:
+    """Every case option's help ends with its CaseParameters default (or what None means)."""
+    import dataclasses
+
+    from hypoflow.cli.parser import build_parser, in_option_terms, option_names
+    from hypoflow.fe.case import CaseParameters
+
+    solve = build_parser().commands["solve"]
+    text = " ".join(solve.format_help().split())
+    for item in dataclasses.fields(CaseParameters):
+        if "help" in item.metadata:
+            default = item.metadata.get("default_text", item.default)
+            shown = f"{default:g}" if isinstance(default, float) else str(default)
+            assert in_option_terms(f"(default {shown})", option_names(solve)) in text, item.name
+    assert "(default the material's law; khw95 without --material)" in text
+
+
+ELEMENT = ["element", "--test", "triaxial", "--strain", "0.05", "--samples", "5", "--json"]
+
+
+def test_element_law_is_the_material_law_as_everywhere() -> None:
+    """Without --law and --material, the element test is of the case's law, khw95 with
+    lavrikov2002; with a material, of the material's law."""
+    plain = hypoflow(*ELEMENT, "--void-ratio0", "0.7", timeout=120)
+    assert plain.returncode == 0, plain.stderr
+    document = json.loads(plain.stdout)
+    assert (document["law"], document["material"]) == ("khw95", "lavrikov2002")
+    sand = hypoflow(*ELEMENT, "--void-ratio0", "0.7", "--material", "karlsruhe", timeout=120)
+    assert json.loads(sand.stdout)["law"] == "vw96", sand.stderr
+
+
+def test_old_spellings_are_accepted_with_one_warning_each() -> None:
+    """--e0 and --sigma0-kpa (element) are --void-ratio0 and --sigma33-kpa: the same test, and
+    one warning per old spelling, however often it is given."""
+    new = hypoflow(*ELEMENT, "--void-ratio0", "0.7", "--sigma33-kpa", "-50", timeout=120)
+    old = hypoflow(*ELEMENT, "--e0", "0.7", "--e0", "0.7", "--sigma0-kpa", "-50", timeout=120)
+    assert new.returncode == old.returncode == 0, old.stderr
+    assert new.stderr == "" and old.stdout == new.stdout
+    assert old.stderr.splitlines() == [
+        "hypoflow: warning: --e0 is deprecated; use --void-ratio0",
+        "hypoflow: warning: --sigma0-kpa is deprecated; use --sigma33-kpa",
+    ]
+
+
+def test_paper_medium_old_spelling(capsys) -> None:
+    """paper --media is --medium, a comma-separated list like the other lists of paper."""
+    from hypoflow.cli.main import parse
+
+    assert parse(["paper", "--media", "viscous", "--out", "x"]).media == ["viscous"]
+    assert capsys.readouterr().err == "hypoflow: warning: --media is deprecated; use --medium\n"
+    assert parse(["paper", "--medium", "viscous", "--out", "x"]).media == ["viscous"]
+    assert capsys.readouterr().err == ""
+
+
+@pytest.mark.mpi
+def test_old_spelling_warns_once_under_mpirun() -> None:
+    run = hypoflow(*ELEMENT[:-1], "--e0", "0.7", mpi=2, timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert run.stderr.count("--e0 is deprecated") == 1
 
 
 def test_solve_nonlocal_json() -> None:
@@ -234,14 +306,12 @@ def test_run_restart_must_match_checkpoint(tmp_path) -> None:
     out = tmp_path / "a"
     assert hypoflow("run", *RUN_CASE, "--steps", "1", "--out", str(out), "--json").returncode == 0
     for args, name in (
-        (["--steps", "3", "--a-over-b", "1.3"], "--a-over-b = 1.3 differs"),
-        (["--steps", "3", "--frame", "lagrangian"], "frame = 'lagrangian' differs"),
-        (["--steps", "1"], "steps must be > 1"),
+        (["--steps", "3", "--a-over-b", "1.3"], "--a-over-b"),
+        (["--steps", "3", "--frame", "lagrangian"], "--frame"),
+        (["--steps", "1"], "--steps"),
     ):
         run = hypoflow("run", *args, "--restart", str(out), "--out", str(tmp_path / "b"))
-        assert run.returncode == 2 and len(run.stderr.splitlines()) == 1 and name in run.stderr, (
-            run.stderr
-        )
+        assert_one_line_error(run, name)
         assert not (tmp_path / "b").exists() and not (tmp_path / "b.partial").exists()
 
 

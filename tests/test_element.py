@@ -281,9 +281,11 @@ def test_cli_end_to_end(tmp_path) -> None:
     out = tmp_path / "tx"
     run = hypoflow(
         "element",
+        "--material",
+        "karlsruhe",
         "--test",
         "triaxial",
-        "--e0",
+        "--void-ratio0",
         "0.6",
         "--strain",
         "0.2",
@@ -314,7 +316,8 @@ def test_cli_end_to_end(tmp_path) -> None:
         "e_c",
     ]
     assert set(columns) <= set(document["columns"]) and len(document["rows"]) == 21
-    assert document["law"] == "vw96" and document["material"] == "karlsruhe"  # the defaults
+    # the material's law
+    assert document["law"] == "vw96" and document["material"] == "karlsruhe"
     assert document["steps"] > 0 and document["evaluations"] >= document["steps"]
     assert document["rows"][-1]["eps11"] == pytest.approx(-0.2, abs=1e-15)
     names = {p.name for p in out.iterdir()}
@@ -328,8 +331,8 @@ def test_cli_end_to_end(tmp_path) -> None:
 
 
 BAD_ELEMENT_INPUT = [
-    (["--e0", "0.45"], "--e0 must be in (e_d, e_i) = (0.4976, 0.9389)"),
-    (["--e0", "0.95"], "--e0 must be in (e_d, e_i) = (0.4976, 0.9389)"),
+    (["--void-ratio0", "0.45"], "--void-ratio0 must be in (e_d, e_i) = (0.4976, 0.9389)"),
+    (["--void-ratio0", "0.95"], "--void-ratio0 must be in (e_d, e_i) = (0.4976, 0.9389)"),
     (["--test", "shear"], "argument --test: invalid choice"),
     (["--strain", "0"], "--strain must be in [1e-08, 3] for the triaxial test"),
     (["--strain", "-0.1"], "--strain must be in [1e-08, 3]"),
@@ -338,21 +341,24 @@ BAD_ELEMENT_INPUT = [
         "--strain must be in [1e-08, 3]",
     ),  # LSODA's first step would underflow
     (["--strain", "nan"], "--strain must be"),
-    (["--sigma0-kpa", "100"], "--sigma0-kpa must be in [-100000, -0.1]"),
+    (["--sigma33-kpa", "100"], "--sigma33-kpa must be in [-100000, -0.1]"),
     (["--tol", "0"], "--tol must be in [1e-12, 0.01]"),
     (["--tol", "1e-300"], "--tol must be in [1e-12, 0.01]"),
     (["--law", "mohr"], "argument --law: invalid choice: 'mohr' (choose from khw95, vw96)"),
     (["--material", "sand"], "--material must be one of"),
     (["--law", "vw96", "--material", "lavrikov2002"], "--material 'lavrikov2002' is for law khw95"),
-    (["--law", "khw95", "--e0", "1.2"], "--e0 1.2 is too loose"),
+    (["--law", "khw95", "--void-ratio0", "1.2"], "--void-ratio0 1.2 is too loose"),
     # inside KHW's domain, but so loose that no lateral stretching holds the cell pressure
-    (["--law", "khw95", "--e0", "0.95"], "no stretching D22, D33 makes the held stress rates zero"),
+    (
+        ["--law", "khw95", "--void-ratio0", "0.95"],
+        "no stretching D22, D33 makes the held stress rates zero",
+    ),
     (["--samples", "1"], "--samples must be in [2, 100000]"),
     # the path, not the start, leaves the domain: refused after the work, still nothing written
-    (["--test", "isochoric-shear", "--e0", "0.9", "--strain", "10"], "at gamma = 0."),
+    (["--test", "isochoric-shear", "--void-ratio0", "0.9", "--strain", "10"], "at gamma = 0."),
     # the intergranular strain needs a material's table; a cyclic test an amplitude and not --strain
     (
-        ["--law", "khw95", "--e0", "0.7", "--intergranular"],
+        ["--law", "khw95", "--void-ratio0", "0.7", "--intergranular"],
         "--intergranular needs a material with an '[intergranular]' table (material 'lavrikov2002' has none)",
     ),
     (["--h0", "loading"], "--h0 is the initial intergranular strain: it needs --intergranular"),
@@ -377,7 +383,12 @@ BAD_ELEMENT_INPUT = [
     ids=[" ".join(str(x) for x in a) for a, _ in BAD_ELEMENT_INPUT],
 )
 def test_cli_bad_input(tmp_path, extra: list[str], message: str) -> None:
-    args: dict[str, str | None] = {"--test": "triaxial", "--e0": "0.6", "--strain": "0.2"}
+    args: dict[str, str | None] = {
+        "--law": "vw96",
+        "--test": "triaxial",
+        "--void-ratio0": "0.6",
+        "--strain": "0.2",
+    }
     flags = iter(extra)
     for flag in flags:
         args[flag] = None if flag == "--intergranular" else next(flags)
@@ -402,9 +413,11 @@ def test_cli_cyclic_with_intergranular_strain(tmp_path) -> None:
     out = tmp_path / "cyc"
     run = hypoflow(
         "element",
+        "--material",
+        "karlsruhe",
         "--test",
         "isochoric-shear",
-        "--e0",
+        "--void-ratio0",
         "0.7",
         "--cycles",
         "2",
@@ -435,4 +448,4 @@ def test_help_names_the_packaged_materials() -> None:
     text = " ".join(run.stdout.split())
     for name, law in material_names().items():
         assert name in text
-    assert "with no material vw96" in text
+    assert "the material's law; khw95 without --material" in text

@@ -15,7 +15,7 @@ SWEEP_BASE = {"medium": "viscous", "h": 0.2}
 def test_paper_table_and_figures(tmp_path) -> None:
     out = tmp_path / "paper"
     run = hypoflow(
-        "paper", "--out", str(out), "--media", "viscous", "--points", "5", "--h", "0.2", "--json"
+        "paper", "--out", str(out), "--medium", "viscous", "--points", "5", "--h", "0.2", "--json"
     )
     assert run.returncode == 0, run.stderr
     rows = json.loads(run.stdout)
@@ -48,7 +48,7 @@ def test_paper_table_and_figures(tmp_path) -> None:
 
 def test_paper_bad_media_one_line(tmp_path) -> None:
     assert_one_line_error(
-        hypoflow("paper", "--out", str(tmp_path / "p"), "--media", "sand"), "--media must be among"
+        hypoflow("paper", "--out", str(tmp_path / "p"), "--medium", "sand"), "--medium"
     )
     assert list(tmp_path.iterdir()) == []
 

@@ -110,7 +110,7 @@ def test_limit_circle_hypoplastic(case_a_coarse) -> None:
 
     k = {
         ab: solve_case(
-            CaseParameters(a_over_b=ab, h=0.15, h_core=0.04)
+            CaseParameters(a_over_b=ab, h=0.15, h_core=0.04, l_over_b=0.0)
         ).summary.reduction_coefficient
         for ab in (1.01, 1.1)
     }
@@ -157,7 +157,7 @@ def test_regularisation_does_not_change_k() -> None:
 
     k = [
         solve_case(
-            CaseParameters(h=0.15, h_core=0.04, delta_over_d=delta)
+            CaseParameters(h=0.15, h_core=0.04, l_over_b=0.0, delta_over_d=delta)
         ).summary.reduction_coefficient
         for delta in (1e-8, 1e-6, 1e-4)
     ]

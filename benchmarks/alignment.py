@@ -1,8 +1,8 @@
 """The alignment hypothesis (issue 12 §4): the core's lead or lag, k − 1, against the mean
 misalignment of the stress and the stretching, for the study's cases and every medium.
 
-    ./in-env python3 benchmarks/alignment.py --out results/alignment [--h 0.1] [--cases A B C]
-                                            [--only viscous KHW ...] [--table results/alignment/alignment.json]
+    ./in-env python3 benchmarks/alignment.py --out results/alignment [--h 0.1] [--cases A B C] \
+        [--only viscous KHW ...] [--table results/alignment/alignment.json]
 
 One load step per case and configuration (hypoflow.fe.case.solve_case, the first step from the
 configuration's initial state; for the ``run_steps`` rows the last step of a run of that many),
@@ -188,8 +188,9 @@ def table(rows: list[dict]) -> str:
             f"{_f(r[f'{n}_deg'])} / {_f(r[f'{n}_weighted_deg'])}" for n in ANGLE_KEYS
         )
         lines.append(
-            f"{head} ({r['dofs']:,}) | {r['k_minus_1']:+.3e} | {r['lag_deg_per_cycle']:+.3f} | {angles} | "
-            f"{_f(r['stress_defined_fraction'], 3)} / {_f(r['increment_defined_fraction'], 3)} |"
+            f"{head} ({r['dofs']:,}) | {r['k_minus_1']:+.3e} | {r['lag_deg_per_cycle']:+.3f} | "
+            f"{angles} | {_f(r['stress_defined_fraction'], 3)} / "
+            f"{_f(r['increment_defined_fraction'], 3)} |"
         )
     return "\n".join(lines)
 

@@ -61,7 +61,7 @@ CONFIGURATIONS: dict[str, list[str]] = {
 
 def run_one(name: str, options: list[str], cycles: float, d: float, extra: list[str]) -> dict:
     out = OUT / name
-    # the configuration's own options after the common ones: argparse keeps the last of a repeated option
+    # the configuration's own options after the common ones: argparse keeps the last one given
     command = [
         sys.executable,
         "-m",
@@ -106,8 +106,9 @@ def cause(s: dict) -> str:
     x1, x2 = stop["point"]
     angle = math.degrees(math.atan2(x2, x1))
     return (
-        f"{stop['quantity']} at r = {math.hypot(x1, x2):.3f}, {angle:.0f}°: tr σ {last['trace_kpa']:.1f} kPa, "
-        f"e {last['void_ratio']:.3f}, tr D/(d/b) {last['trace_d_over_d']:+.2f}, margin {last['plane_stress_margin']:.2f}"
+        f"{stop['quantity']} at r = {math.hypot(x1, x2):.3f}, {angle:.0f}°: tr σ "
+        f"{last['trace_kpa']:.1f} kPa, e {last['void_ratio']:.3f}, tr D/(d/b) "
+        f"{last['trace_d_over_d']:+.2f}, margin {last['plane_stress_margin']:.2f}"
     )
 
 
@@ -121,8 +122,8 @@ def main() -> None:
     rows = [run_one(name, CONFIGURATIONS[name], args.cycles, args.d, extra) for name in names]
     print(f"\nd = {args.d:g}, up to {args.cycles:g} cycles\n")
     print(
-        "| configuration | steps | n d / b | cycles | stopped: why | k last | core − boundary, evolving / frozen (°) "
-        "| steadiness median last | s/step (with start-up) |"
+        "| configuration | steps | n d / b | cycles | stopped: why | k last | core − boundary, "
+        "evolving / frozen (°) | steadiness median last | s/step (with start-up) |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
     for s in rows:
@@ -137,10 +138,10 @@ def main() -> None:
         median = s.get("steadiness_median")
         per_step = s["wall_s_total"] / max(s["steps"], 1)
         print(
-            f"| {s['name']} | {s['steps']} | {s['travel_over_b']:.3f} | {s['steps'] / s['steps_per_cycle']:.3f} "
-            f"| {cause(s)} | {'–' if k is None else f'{k:.6f}'} "
-            f"| {turned} "
-            f"| {median if median is None else f'{median:.3g}'} | {per_step:.3f} |"
+            f"| {s['name']} | {s['steps']} | {s['travel_over_b']:.3f} | "
+            f"{s['steps'] / s['steps_per_cycle']:.3f} | {cause(s)} | "
+            f"{'–' if k is None else f'{k:.6f}'} | {turned} | "
+            f"{median if median is None else f'{median:.3g}'} | {per_step:.3f} |"
         )
     (OUT / "table.json").write_text(json.dumps(rows, indent=1, default=str) + "\n")
 

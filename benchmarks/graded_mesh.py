@@ -101,7 +101,8 @@ def main() -> None:
     for r in sorted(rows, key=lambda r: r["dofs"]):
         band = f"{r['h_band']:g} | {r['band_width']:g}" if r["h_band"] is not None else "– | –"
         print(
-            f"| {r['mesh']} | {r['h']:g} | {band} | {r['dofs']:,} | {r['k']:.10f} | {abs(r['k'] - reference):.2e} |"
+            f"| {r['mesh']} | {r['h']:g} | {band} | {r['dofs']:,} | {r['k']:.10f} | "
+            f"{abs(r['k'] - reference):.2e} |"
         )
 
 

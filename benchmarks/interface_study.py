@@ -1,8 +1,8 @@
 """The frictional core (issue 11 §2, docs/model.md §9): k of case A (ℓ/b = 0.05) for wall friction
-angles δ (80°: the sticking limit) on three meshes (h_core = h/4) with the observed order and a Richardson estimate, beside
-the bonded core; the wall's open and slipping fractions, the slip, the traction jump and Newton's
-iterations; and, on one mesh, how k depends on the load step d (the first step also relaxes the
-initial traction outside the friction cone, which does not scale with d).
+angles δ (80°: the sticking limit) on three meshes (h_core = h/4) with the observed order and a
+Richardson estimate, beside the bonded core; the wall's open and slipping fractions, the slip, the
+traction jump and Newton's iterations; and, on one mesh, how k depends on the load step d (the first
+step also relaxes the initial traction outside the friction cone, which does not scale with d).
 
     ./in-env python3 benchmarks/interface_study.py --out results/interface_study
 """
@@ -84,8 +84,8 @@ def _delta(value: float | None) -> str:
 
 def tables(study: dict) -> str:
     lines = [
-        "| core | k on h = … (Newton it.) | order | k extrapolated ± error | lag °/cycle | open, slipping, "
-        "outside the cone at the start (finest) | slip max/d, jump RMS kPa (finest) |",
+        "| core | k on h = … (Newton it.) | order | k extrapolated ± error | lag °/cycle | open, "
+        "slipping, outside the cone at the start (finest) | slip max/d, jump RMS kPa (finest) |",
         "|---|---|---|---|---|---|---|",
     ]
     for r in study["meshes"]:
@@ -109,7 +109,8 @@ def tables(study: dict) -> str:
         else:
             wall = (
                 f"{finest['open_fraction']:.3f}, {finest['slip_fraction']:.3f}, "
-                f"{finest['wall_inadmissible_start_fraction']:.3f} | {finest['wall_slip_max_over_d']:.4f}, "
+                f"{finest['wall_inadmissible_start_fraction']:.3f} | "
+                f"{finest['wall_slip_max_over_d']:.4f}, "
                 f"{finest['wall_traction_change_rms_kpa']:.2f}"
             )
         lines.append(f"| {_delta(r['wall_friction_deg'])} | {runs} | {middle} | {wall} |")
@@ -124,8 +125,9 @@ def tables(study: dict) -> str:
                 lines.append(f"| {_delta(r['wall_friction_deg'])} | {r['d']:g} | failed | | | | |")
                 continue
             lines.append(
-                f"| {_delta(r['wall_friction_deg'])} | {r['d']:g} | {r['reduction_coefficient']:.7f} | "
-                f"{r['newton_iterations']} | {r['slip_fraction']:.3f} | {r['wall_slip_max_over_d']:.4f} | "
+                f"| {_delta(r['wall_friction_deg'])} | {r['d']:g} | "
+                f"{r['reduction_coefficient']:.7f} | {r['newton_iterations']} | "
+                f"{r['slip_fraction']:.3f} | {r['wall_slip_max_over_d']:.4f} | "
                 f"{r['wall_traction_change_rms_kpa']:.2f} |"
             )
     return "\n".join(lines)

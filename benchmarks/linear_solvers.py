@@ -1,6 +1,7 @@
 """MUMPS against the iterative solver on growing meshes, 1 and 2 ranks (issue 13 §2).
 
-    ./in-env python3 benchmarks/linear_solvers.py [--h 0.0205 0.0105] [--ranks 1 2] [--l-over-b 0.05]
+    ./in-env python3 benchmarks/linear_solvers.py [--h 0.0205 0.0105] [--ranks 1 2] \
+        [--l-over-b 0.05]
     ./in-env python3 benchmarks/linear_solvers.py --h 0.0052 --solvers iterative --ranks 1 2
 
 One `hypoflow solve` step of case A (from the steady state, from zero) per mesh, solver and rank
@@ -151,8 +152,8 @@ def table(records: list[dict]) -> str:
     """Per mesh and solver: iterations, seconds and memory on each rank count, with the speed-up
     and memory per DOF."""
     lines = [
-        "| h | DOFs | solver | ranks | Newton | GMRES / Newton | k | SNESSolve s | speed-up | solve MB | "
-        "solve kB / DOF | process MB |",
+        "| h | DOFs | solver | ranks | Newton | GMRES / Newton | k | SNESSolve s | speed-up | "
+        "solve MB | solve kB / DOF | process MB |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     serial = {
@@ -175,9 +176,10 @@ def table(records: list[dict]) -> str:
         base = serial.get((r["h"], r["requested"]))
         speedup = f"{base / r['snes_s']:.2f}" if base and r["ranks"] > 1 else "–"
         lines.append(
-            f"| {r['h']:g} | {r['dofs']:,} | {r['solver']} | {r['ranks']} | {r['newton_iterations']} | "
-            f"{gmres} | {r['k']:.7f} | {r['snes_s']:.2f} | {speedup} | {r['solve_mb']:,.0f} | "
-            f"{1e3 * r['solve_mb'] / r['dofs']:.2f} | {r['process_mb']:,.0f} |"
+            f"| {r['h']:g} | {r['dofs']:,} | {r['solver']} | {r['ranks']} | "
+            f"{r['newton_iterations']} | {gmres} | {r['k']:.7f} | {r['snes_s']:.2f} | {speedup} | "
+            f"{r['solve_mb']:,.0f} | {1e3 * r['solve_mb'] / r['dofs']:.2f} | "
+            f"{r['process_mb']:,.0f} |"
         )
     return "\n".join(lines)
 

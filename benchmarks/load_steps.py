@@ -48,11 +48,12 @@ def print_logs(logs: dict[str, list[dict]]) -> None:
     for p, q in zip(logs["paper"], logs["lagrangian"]):
         print(
             f"| {p['step']} | {p['reduction_coefficient']:.6f} | {q['reduction_coefficient']:.6f} "
-            f"| {p['steadiness_max']:.3g} / {q['steadiness_max']:.3g} "
-            f"| {p['steadiness_median']:.3g} / {q['steadiness_median']:.3g} "
-            f"| {p['void_ratio_min']:.4f}..{p['void_ratio_max']:.4f} | {q['void_ratio_min']:.4f}..{q['void_ratio_max']:.4f} "
-            f"| {p['trace_abs_min_kpa']:.2f} / {q['trace_abs_min_kpa']:.2f} "
-            f"| {p['newton_iterations']} / {q['newton_iterations']} |"
+            f"| {p['steadiness_max']:.3g} / {q['steadiness_max']:.3g} | "
+            f"{p['steadiness_median']:.3g} / {q['steadiness_median']:.3g} | "
+            f"{p['void_ratio_min']:.4f}..{p['void_ratio_max']:.4f} | "
+            f"{q['void_ratio_min']:.4f}..{q['void_ratio_max']:.4f} | {p['trace_abs_min_kpa']:.2f} "
+            f"/ {q['trace_abs_min_kpa']:.2f} | {p['newton_iterations']} / {q['newton_iterations']} "
+            "|"
         )
 
 
@@ -114,8 +115,8 @@ def until_failure(max_steps: int) -> None:
         calm = f"{calmest['steadiness_median']:.3f} ({calmest['step'] * d:.3f})" if calmest else "–"
         wall = MPI.COMM_WORLD.allreduce(time.perf_counter() - start, op=MPI.MAX)
         print(
-            f"| {frame} | {h:g} | {d:g} | {l_over_b:g} | {done} | {why} | {where} | {done * d:.3f} | {k:.6f} "
-            f"| {calm} | {wall:.1f} |",
+            f"| {frame} | {h:g} | {d:g} | {l_over_b:g} | {done} | {why} | {where} | {done * d:.3f} "
+            f"| {k:.6f} | {calm} | {wall:.1f} |",
             flush=True,
         )
 

@@ -1,5 +1,5 @@
-"""Mesh study of one load step for the study cases (docs/model.md §6): k, lag, Newton, DOFs, wall time,
-ellipticity lost; writes CSV and a Markdown table (the README's).
+"""Mesh study of one load step for the study cases (docs/model.md §6): k, lag, Newton, DOFs, wall
+time, ellipticity lost; writes CSV and a Markdown table (the README's).
 
     ./in-env python3 benchmarks/mesh_study.py --out results/mesh_study
 """
@@ -61,13 +61,14 @@ def main() -> None:
         return "–" if v is None or isinstance(v, str) else format(v, spec)
 
     lines = [
-        "| case | medium | h / h_core | DOFs | k | lag °/cycle | Newton it. | wall s | ellipticity lost | steadiness max / median |",
+        "| case | medium | h / h_core | DOFs | k | lag °/cycle | Newton it. | wall s | "
+        "ellipticity lost | steadiness max / median |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['case']} | {r['medium']} | {r['h']:g} / {r['h_core']:g} | {fmt(r['dofs'], 'd')} | "
-            f"{fmt(r['reduction_coefficient'], '.6f')} | {fmt(r['lag_deg_per_cycle'], '+.3f')} | "
+            f"| {r['case']} | {r['medium']} | {r['h']:g} / {r['h_core']:g} | {fmt(r['dofs'], 'd')} "
+            f"| {fmt(r['reduction_coefficient'], '.6f')} | {fmt(r['lag_deg_per_cycle'], '+.3f')} | "
             f"{r['newton_iterations']} | {fmt(r['wall_s'], '.1f')} | "
             f"{fmt(r['ellipticity_lost_fraction'] and 100 * r['ellipticity_lost_fraction'], '.1f')}"
             f"{'' if r['ellipticity_lost_fraction'] is None else ' %'} | "

@@ -59,8 +59,8 @@ def main() -> None:
             if comm.rank == 0:
                 its = result.newton.iterations
                 print(
-                    f"h = {h:g}, {name:>18}: {problem.dofs:7d} DOFs, {comm.size} rank(s): {its} Newton "
-                    f"iterations, {wall:.2f} s, {wall / max(its, 1):.2f} s/iteration, k = "
+                    f"h = {h:g}, {name:>18}: {problem.dofs:7d} DOFs, {comm.size} rank(s): {its} "
+                    f"Newton iterations, {wall:.2f} s, {wall / max(its, 1):.2f} s/iteration, k = "
                     f"{result.reduction_coefficient:.6f}",
                     flush=True,
                 )

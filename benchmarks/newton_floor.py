@@ -52,7 +52,8 @@ def _events() -> dict[str, dict[str, float]]:
 
 
 def _mumps_options(variant: str) -> dict[str, str]:
-    """``"icntl_7=5,cntl_7=1e-10"`` → ``{"mat_mumps_icntl_7": "5", "mat_mumps_cntl_7": "1e-10"}``."""
+    """``"icntl_7=5,cntl_7=1e-10"`` → ``{"mat_mumps_icntl_7": "5", "mat_mumps_cntl_7":
+    "1e-10"}``."""
     pairs = [item.split("=", 1) for item in variant.split(",") if item]
     return {f"mat_mumps_{key}": value for key, value in pairs}
 
@@ -119,20 +120,21 @@ def main() -> None:
         print(json.dumps(rows, indent=1))
         return
     print(
-        "| h | DOFs | ranks | MUMPS options | Newton | k | s/iteration | floor (Jacobian + numeric LU) | ratio "
-        "(without symbolic) | symbolic LU (count, s) | numeric LU (count, s) | residuals (count, s) "
-        "| triangular solves (count, s) | MUMPS MB | solve wall s |"
+        "| h | DOFs | ranks | MUMPS options | Newton | k | s/iteration | floor (Jacobian + "
+        "numeric LU) | ratio (without symbolic) | symbolic LU (count, s) | numeric LU (count, s) "
+        "| residuals (count, s) | triangular solves (count, s) | MUMPS MB | solve wall s |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         e = r["events"]
         cell = lambda name: f"{e[name]['count']}, {e[name]['time']:.3f}"  # noqa: E731
         print(
-            f"| {r['h']:g} | {r['dofs']:,} | {r['ranks']} | {r['mumps'] or 'defaults'} | {r['newton_iterations']} | "
-            f"{r['k']:.7f} | {r['iteration_s']:.3f} | {r['floor_s']:.3f} | {r['iteration_over_floor']:.2f} "
+            f"| {r['h']:g} | {r['dofs']:,} | {r['ranks']} | {r['mumps'] or 'defaults'} | "
+            f"{r['newton_iterations']} | {r['k']:.7f} | {r['iteration_s']:.3f} | "
+            f"{r['floor_s']:.3f} | {r['iteration_over_floor']:.2f} "
             f"({r['iteration_over_floor_without_symbolic']:.2f}) | {cell('MatLUFactorSym')} | "
-            f"{cell('MatLUFactorNum')} | {cell('SNESFunctionEval')} | {cell('MatSolve')} | {r['mumps_mb']:,.0f} | "
-            f"{r['wall_s']:.2f} |"
+            f"{cell('MatLUFactorNum')} | {cell('SNESFunctionEval')} | {cell('MatSolve')} | "
+            f"{r['mumps_mb']:,.0f} | {r['wall_s']:.2f} |"
         )
 
 

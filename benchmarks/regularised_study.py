@@ -2,8 +2,8 @@
 internal lengths ℓ/b on a sequence of meshes, with the observed order and a Richardson estimate.
 
     ./in-env python3 benchmarks/regularised_study.py --out results/regularised_study
-    ./in-env python3 benchmarks/regularised_study.py --law vw96 --material karlsruhe --l-over-b 0.05 \
-        --h 0.1 0.07 0.05 0.035 --out results/regularised_study_vw96
+    ./in-env python3 benchmarks/regularised_study.py --law vw96 --material karlsruhe \
+        --l-over-b 0.05 --h 0.1 0.07 0.05 0.035 --out results/regularised_study_vw96
 
 On graded meshes (issue 13: a band of width W around the core meshed at h_band = F h, the whole
 family refined together, so that Richardson's h is any of its sizes):
@@ -118,7 +118,8 @@ def table(records: list[dict]) -> str:
     """One row per case and ℓ: k on each mesh (h, or h/h_band on a graded mesh), the observed order
     and the extrapolated k."""
     lines = [
-        "| case | law | ℓ/b | k on h = … (DOFs, Newton it., s) | order | k extrapolated ± error | lag °/cycle |",
+        "| case | law | ℓ/b | k on h = … (DOFs, Newton it., s) | order | k extrapolated ± error | "
+        "lag °/cycle |",
         "|---|---|---|---|---|---|---|",
     ]
     for r in records:

@@ -131,8 +131,8 @@ def measure(
 
 def print_table(results: list[dict]) -> None:
     print(
-        "| h | DOFs | ranks | scheme | s/step (mean, median) | cpu s/step | numeric LU/step | symbolic LU/step "
-        "| Newton it./step | GMRES it./step | fresh/this, s |"
+        "| h | DOFs | ranks | scheme | s/step (mean, median) | cpu s/step | numeric LU/step | "
+        "symbolic LU/step | Newton it./step | GMRES it./step | fresh/this, s |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for res in results:
@@ -142,16 +142,16 @@ def print_table(results: list[dict]) -> None:
                 continue
             ratio = f"{fresh / s['s_per_step']:.2f}" if fresh else "–"
             print(
-                f"| {res['h']:g} | {res['dofs']:,} | {res['ranks']} | {name} | {s['s_per_step']:.3f}, "
-                f"{s['s_per_step_median']:.3f} | {s['cpu_s_per_step']:.3f} | {s['numeric_lu_per_step']:.2f} | "
-                f"{s['symbolic_lu_per_step']:.2f} | {s['newton_per_step']:.2f} | {s['gmres_per_step']:.1f} | "
-                f"{ratio} |"
+                f"| {res['h']:g} | {res['dofs']:,} | {res['ranks']} | {name} | "
+                f"{s['s_per_step']:.3f}, {s['s_per_step_median']:.3f} | {s['cpu_s_per_step']:.3f} "
+                f"| {s['numeric_lu_per_step']:.2f} | {s['symbolic_lu_per_step']:.2f} | "
+                f"{s['newton_per_step']:.2f} | {s['gmres_per_step']:.1f} | {ratio} |"
             )
     for res in results:
         note = f"; stopped early: {res['stopped']}" if res["stopped"] else ""
         print(
-            f"h = {res['h']:g}: {res['steps_measured']} steps measured after 1 warm-up step, max |k_fresh - "
-            f"k_reuse| = {res['max_k_difference_fresh_reuse']:.2e}{note}"
+            f"h = {res['h']:g}: {res['steps_measured']} steps measured after 1 warm-up step, max "
+            f"|k_fresh - k_reuse| = {res['max_k_difference_fresh_reuse']:.2e}{note}"
         )
 
 

@@ -92,8 +92,8 @@ def main() -> None:
         vectorised = (time.perf_counter() - start) / 200
         naive = naive_steps(unit, problem.d, few, 20)
         print(
-            f"\n100 points, Euler, one step: vectorised {1e3 * vectorised:.3f} ms, naive per-point loop "
-            f"{1e3 * naive:.3f} ms: ratio {naive / vectorised:.1f}"
+            f"\n100 points, Euler, one step: vectorised {1e3 * vectorised:.3f} ms, naive per-point "
+            f"loop {1e3 * naive:.3f} ms: ratio {naive / vectorised:.1f}"
         )
     case.problem.destroy()
 

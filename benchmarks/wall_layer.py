@@ -53,7 +53,8 @@ def main() -> None:
     mesh = problem.mesh
     tree = dolfinx.geometry.bb_tree(mesh, mesh.topology.dim)
     print(
-        f"{args.law}, {result.summary['steps']} steps of d = {args.d:g}: k = {result.summary['reduction_coefficient']:.6f}"
+        f"{args.law}, {result.summary['steps']} steps of d = {args.d:g}: k = "
+        f"{result.summary['reduction_coefficient']:.6f}"
     )
     for angle in args.angles:
         c, s = np.cos(np.radians(angle)), np.sin(np.radians(angle))
@@ -66,9 +67,10 @@ def main() -> None:
         D_polar = R.T @ np.array([[v[0], v[2]], [v[2], v[1]]]) @ R / p.d
         sigma_polar = R.T @ np.array([[v[4], v[6]], [v[6], v[5]]]) @ R * 1e3
         print(
-            f"  {angle:6.0f}°: D_rr {D_polar[0, 0]:+.3f} D_tt {D_polar[1, 1]:+.3f} D_rt {D_polar[0, 1]:+.3f} "
-            f"D33 {v[3] / p.d:+.3f} tr D {(v[0] + v[1] + v[3]) / p.d:+.3f} (per d/b) | sigma_rr {sigma_polar[0, 0]:.1f} "
-            f"sigma_tt {sigma_polar[1, 1]:.1f} sigma_rt {sigma_polar[0, 1]:.1f} kPa | e {v[7]:.3f}"
+            f"  {angle:6.0f}°: D_rr {D_polar[0, 0]:+.3f} D_tt {D_polar[1, 1]:+.3f} D_rt "
+            f"{D_polar[0, 1]:+.3f} D33 {v[3] / p.d:+.3f} tr D {(v[0] + v[1] + v[3]) / p.d:+.3f} "
+            f"(per d/b) | sigma_rr {sigma_polar[0, 0]:.1f} sigma_tt {sigma_polar[1, 1]:.1f} "
+            f"sigma_rt {sigma_polar[0, 1]:.1f} kPa | e {v[7]:.3f}"
         )
     driver.destroy()
 

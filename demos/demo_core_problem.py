@@ -51,12 +51,12 @@ medium = Hypoplastic.from_state(mesh, state, delta=1e-6 * d, length=0.05 * geome
 # %% [markdown]
 # ## Unknowns
 #
-# $\Delta u = w + \omega\psi$: $w$ (P2) is $d\tau$ on the ellipse and $0$ on the core, $\psi$
-# is the rigid rotation $(-x_2, x_1)$ on the core's degrees of freedom and $0$ elsewhere, and
-# $\omega$ lives in a real space (one number shared by all ranks).  The medium adds its own
-# field $\lambda$.  The out-of-plane strain $\Delta\varepsilon_{33}$ is no unknown: the
-# plane-stress condition $\Delta\sigma_{33} = \alpha + \beta\Delta\varepsilon_{33} + \gamma\lambda = 0$
-# gives it at every point, inside `medium.stress` (§2, Eqs. 2.1–2.2).
+# $\Delta u = w + \omega\psi$: $w$ (P2) is $d\tau$ on the ellipse and $0$ on the core, $\psi$ is the
+# rigid rotation $(-x_2, x_1)$ on the core's degrees of freedom and $0$ elsewhere, and $\omega$
+# lives in a real space (one number shared by all ranks).  The medium adds its own field $\lambda$.
+# The out-of-plane strain $\Delta\varepsilon_{33}$ is no unknown: the plane-stress condition
+# $\Delta\sigma_{33} = \alpha + \beta\Delta\varepsilon_{33} + \gamma\lambda = 0$ gives it at every
+# point, inside `medium.stress` (§2, Eqs. 2.1–2.2).
 
 # %%
 V = dolfinx.fem.functionspace(mesh, ("Lagrange", 2, (2,)))
@@ -147,8 +147,8 @@ case.problem.destroy()
 if comm.rank == 0:
     print(f"built here: k = {k:.8f} ({report.iterations} Newton iterations): {pace(360 * (1 - k))}")
     print(
-        f"iterative:  k = {k_iterative:.8f} ({iterative.iterations} Newton, {iterative.linear_iterations} GMRES "
-        "iterations)"
+        f"iterative:  k = {k_iterative:.8f} ({iterative.iterations} Newton, "
+        f"{iterative.linear_iterations} GMRES iterations)"
     )
     print(f"solve_case: k = {k_driver:.8f}; difference {abs(k - k_driver):.1e}")
 assert abs(k - k_driver) < 1e-6

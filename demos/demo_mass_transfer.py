@@ -60,9 +60,10 @@ for label, (result, geometry) in followed.items():
     if rank == 0:
         k = result.summary["reduction_coefficient"]
         print(
-            f"{label:>17}: k = {k:.6f}; after 3 cycles the core is {math.degrees(result.core_angle[3]) - 3 * 360:+.2f}"
-            f" deg from a full turn; points at {angles.min():+.2f} .. {angles.max():+.2f} deg; "
-            f"{result.counts.lost} lost, {result.steps} steps in {result.trajectory_wall_s:.2f} s"
+            f"{label:>17}: k = {k:.6f}; after 3 cycles the core is "
+            f"{math.degrees(result.core_angle[3]) - 3 * 360:+.2f} deg from a full turn; points at "
+            f"{angles.min():+.2f} .. {angles.max():+.2f} deg; {result.counts.lost} lost, "
+            f"{result.steps} steps in {result.trajectory_wall_s:.2f} s"
         )
 
 # %% [markdown]

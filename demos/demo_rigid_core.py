@@ -67,13 +67,12 @@ if rank == 0:
 # ## Is the step well posed?
 #
 # The local law at the steady state is not strongly elliptic (see the steady-state demo).  In the
-# solved step hypoflow measures, per cell, $\min_n \det A(n)$ of the plane-stress-condensed
-# tangent: where it is $\le 0$, shear bands can form, and $k$ then depends on the mesh.
-# The nonlocal medium replaces $\|D\|$ by $\lambda$ with $\lambda - \ell^2\Delta\lambda = \|D\|$:
-# waves much shorter than $\ell$ see only the linear and spin terms, which are elliptic, and
-# its $k$ converges under refinement (README).
-# The steadiness $\max|\Delta\tilde\sigma / \tilde d|$ (docs/model.md §4) says how far the step is from
-# leaving the state unchanged; the paper reports 0.07.
+# solved step hypoflow measures, per cell, $\min_n \det A(n)$ of the plane-stress-condensed tangent:
+# where it is $\le 0$, shear bands can form, and $k$ then depends on the mesh. The nonlocal medium
+# replaces $\|D\|$ by $\lambda$ with $\lambda - \ell^2\Delta\lambda = \|D\|$: waves much shorter
+# than $\ell$ see only the linear and spin terms, which are elliptic, and its $k$ converges under
+# refinement (README). The steadiness $\max|\Delta\tilde\sigma / \tilde d|$ (docs/model.md §4) says
+# how far the step is from leaving the state unchanged; the paper reports 0.07.
 
 # %%
 if rank == 0:

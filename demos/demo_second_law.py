@@ -76,9 +76,9 @@ for law in (paper, sand):
     state = solve_steady_state(1.1, -0.020, law=law).state
     if root:
         print(
-            f"{law.law} steady state: sigma11, sigma22, sigma12 = "
-            f"{state.sigma11_mpa / -0.02:.4f}, {state.sigma22_mpa / -0.02:.4f}, {state.sigma12_mpa / -0.02:.4f} "
-            f"sigma33, e = {state.void_ratio:.5f}"
+            f"{law.law} steady state: sigma11, sigma22, sigma12 = {state.sigma11_mpa / -0.02:.4f}, "
+            f"{state.sigma22_mpa / -0.02:.4f}, {state.sigma12_mpa / -0.02:.4f} sigma33, e = "
+            f"{state.void_ratio:.5f}"
         )
 for law in ("khw95", "vw96"):
     case = solve_case(CaseParameters(law=law, h=0.2, l_over_b=0.05))
@@ -86,8 +86,9 @@ for law in ("khw95", "vw96"):
     case.problem.destroy()
     if root:
         print(
-            f"{law}: k = {s['reduction_coefficient']:.6f} ({s['dofs']} DOFs); misalignment of the state with D "
-            f"{s['alignment_deg']['state']:.2f} deg, of the increment {s['alignment_deg']['increment']:.2f} deg"
+            f"{law}: k = {s['reduction_coefficient']:.6f} ({s['dofs']} DOFs); misalignment of the "
+            f"state with D {s['alignment_deg']['state']:.2f} deg, of the increment "
+            f"{s['alignment_deg']['increment']:.2f} deg"
         )
 
 # %%

@@ -111,6 +111,7 @@ print(
 for ab in (1.01, 1.05, 1.1, 1.3):
     st = solve_steady_state(ab, sigma33)
     print(
-        f"a/b = {ab:4.2f}: e = {st.state.void_ratio:.5f}, min det A/sigma33^2 = {st.ellipticity_min_det:9.1f}"
+        f"a/b = {ab:4.2f}: e = {st.state.void_ratio:.5f}, min det A/sigma33^2 = "
+        f"{st.ellipticity_min_det:9.1f}"
     )
 assert steady.residual < 1e-12

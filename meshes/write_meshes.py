@@ -1,5 +1,5 @@
-"""Write the meshes of the study cases (docs/model.md §6) for ParaView, from the one geometry definition
-in :mod:`hypoflow.fe.geometry`.
+"""Write the meshes of the study cases (docs/model.md §6) for ParaView, from the one geometry
+definition in :mod:`hypoflow.fe.geometry`.
 
     ./in-env python3 meshes/write_meshes.py --h 0.05 --out results/meshes
     ./in-env mpirun -n 2 python3 meshes/write_meshes.py          # built on rank 0, distributed

@@ -202,5 +202,5 @@ def test_serial_equals_two_ranks() -> None:
     assert parallel.keys() == serial.keys()
     for medium, means in serial.items():
         for key, value in means.items():
-            # the step itself agrees to Newton's tolerance between the two runs (k: 1e-10, test_mpi.py)
+            # the step itself agrees to Newton's tolerance in both runs (k: 1e-10, test_mpi.py)
             assert parallel[medium][key] == pytest.approx(value, rel=1e-8, abs=1e-12), (medium, key)

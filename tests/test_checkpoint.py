@@ -176,7 +176,8 @@ MANIFEST_DAMAGE = {
     "files wrong": (lambda m: _edit(m, files={"mesh.bp": {"data.0": "big"}}), "'files' must map"),
     "no step": (
         lambda m: _edit(m, checkpoints=[0, 1, 2, 3, 9]),
-        "checkpoint step 9 in {run}/checkpoints is damaged (step_000009 does not exist); step 3 is intact",
+        "checkpoint step 9 in {run}/checkpoints is damaged (step_000009 does not exist); step 3 "
+        "is intact",
     ),
     "empty": (lambda m: _edit(m, checkpoints=[]), "has no complete checkpoint"),
 }

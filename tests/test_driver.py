@@ -1,5 +1,5 @@
-"""The load-step driver (Eq. 13): the exact steady Kepler flow, frames, restart, compiled-once forms,
-and what a failed step leaves behind."""
+"""The load-step driver (Eq. 13): the exact steady Kepler flow, frames, restart, compiled-once
+forms, and what a failed step leaves behind."""
 
 from __future__ import annotations
 

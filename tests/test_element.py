@@ -1,5 +1,6 @@
-"""Element tests (hypoflow/homogeneous/element.py, `hypoflow element`): properties of the laws and of the driver,
-not curves.  The numbers quoted are those measured when the tests were written (docs/element_tests.md)."""
+"""Element tests (hypoflow/homogeneous/element.py, `hypoflow element`): properties of the laws and
+of the driver, not curves.  The numbers quoted are those measured when the tests were written
+(docs/element_tests.md)."""
 
 from __future__ import annotations
 
@@ -149,9 +150,9 @@ def test_rate_independence(karlsruhe) -> None:
 
 
 def test_tolerance_controls_the_steps_and_the_error(karlsruhe) -> None:
-    """Halving tol changes the table by less than a few tol (measured at tol 1e-6, ε11 = −0.3: 1.7e-6
-    of the largest stress, 7e-7 in e: the global error of some 90 steps each within rtol), and
-    takes more steps; a loose tol changes it by much more."""
+    """Halving tol changes the table by less than a few tol (measured at tol 1e-6, ε11 = −0.3:
+    1.7e-6 of the largest stress, 7e-7 in e: the global error of some 90 steps each within rtol),
+    and takes more steps; a loose tol changes it by much more."""
     runs = {
         tol: element_test(karlsruhe, "triaxial", 0.6, SIGMA0, 0.3, tol=tol)
         for tol in (1e-6, 5e-7, 1e-3)
@@ -353,7 +354,8 @@ BAD_ELEMENT_INPUT = [
     # the intergranular strain needs a material's table; a cyclic test an amplitude and not --strain
     (
         ["--law", "khw95", "--e0", "0.7", "--intergranular"],
-        "--intergranular needs a material with an '[intergranular]' table (material 'lavrikov2002' has none)",
+        "--intergranular needs a material with an '[intergranular]' table (material "
+        "'lavrikov2002' has none)",
     ),
     (["--h0", "loading"], "--h0 is the initial intergranular strain: it needs --intergranular"),
     (["--cycles", "3", "--amplitude", "1e-3"], "--strain is the end of a monotonic test"),

@@ -1,5 +1,5 @@
-"""The geometry (docs/model.md §3): area, boundary lengths, tags, refinement towards the core, the band
-of a graded mesh, bad input."""
+"""The geometry (docs/model.md §3): area, boundary lengths, tags, refinement towards the core, the
+band of a graded mesh, bad input."""
 
 from __future__ import annotations
 

@@ -213,8 +213,8 @@ def test_bad_interface_input(args, message, tmp_path) -> None:
 
 def test_run_with_the_frictional_core_and_its_restart(tmp_path) -> None:
     """`hypoflow run` with a slipping wall: its first step is `hypoflow solve` (the wall reads the
-    state's DG1 image, exact for the homogeneous start), σ33 stays put at every point, and a
-    restart from step 1 reproduces steps 2–3 (the checkpoint holds the wall's traction and opening)."""
+    state's DG1 image, exact for the homogeneous start), σ33 stays put at every point, and a restart
+    from step 1 reproduces steps 2–3 (the checkpoint holds the wall's traction and opening)."""
     common = ["--h", "0.3", "--core", "frictional", "--wall-friction-deg", "30", "--json"]
     single = json.loads(hypoflow("solve", *common, cwd=tmp_path, timeout=300).stdout)
     whole = hypoflow(
@@ -240,7 +240,7 @@ def test_run_with_the_frictional_core_and_its_restart(tmp_path) -> None:
         s["slip_fraction"] == log[-1]["slip_fraction"]
         and s["open_fraction"] == log[-1]["open_fraction"]
     )
-    # the same checkpoint steps: a step after a checkpoint starts Newton from zero, as a restart does
+    # the same checkpoint steps: a step after a checkpoint starts Newton from zero, as restarts do
     again = hypoflow(
         "run",
         "--steps",

@@ -36,7 +36,10 @@ def _layer(module: str) -> int | None:
 
 
 MODULES = _modules()
-GRAPH = {name: {m for m in _imports(path) if m in MODULES and m != name} for name, path in MODULES.items()}
+GRAPH = {
+    name: {m for m in _imports(path) if m in MODULES and m != name}
+    for name, path in MODULES.items()
+}
 
 
 def test_every_module_is_in_a_layer():
@@ -53,7 +56,9 @@ def test_imports_point_down(module):
 
 def test_no_import_cycles():
     # a module imported by its own subpackage's __init__ is a dependency of the package, not a cycle
-    edges = {name: {m for m in deps if not name.startswith(m + ".")} for name, deps in GRAPH.items()}
+    edges = {
+        name: {m for m in deps if not name.startswith(m + ".")} for name, deps in GRAPH.items()
+    }
     state: dict[str, int] = {}
 
     def visit(name: str, path: list[str]) -> list[str] | None:

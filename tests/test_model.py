@@ -1,4 +1,5 @@
-"""The hypoplastic law (docs/model.md §1, Eqs. 3–5): invariants and evaluation paths of the one definition."""
+"""The hypoplastic law (docs/model.md §1, Eqs. 3–5): invariants and evaluation paths of the one
+definition."""
 
 from __future__ import annotations
 
@@ -114,7 +115,8 @@ def test_spin_convention_corotates_stress(params, anisotropic_state) -> None:
 
 
 def test_plane_stress_reduction(params, anisotropic_state, rng) -> None:
-    """Given in-plane L, Δε33 from Δσ33 = 0 does give Δσ33 = 0; and ‖D‖ makes Δε33 nonlinear in L."""
+    """Given in-plane L, Δε33 from Δσ33 = 0 does give Δσ33 = 0; and ‖D‖ makes Δε33 nonlinear in
+    L."""
     for _ in range(5):
         L = rng.normal(size=(2, 2))
         d33 = plane_stress_d33(anisotropic_state, L, params)

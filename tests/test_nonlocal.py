@@ -77,7 +77,8 @@ def test_k_converges_for_fixed_length() -> None:
     print(f"l/b = 0.1, case A: k = {k}")
     extrapolated = richardson(hs, k)  # raises unless monotone and contracting
     print(
-        f"observed order {extrapolated.order:.2f}, k = {extrapolated.value:.7f} +- {extrapolated.error:.1e}"
+        f"observed order {extrapolated.order:.2f}, k = {extrapolated.value:.7f} +- "
+        f"{extrapolated.error:.1e}"
     )
     assert extrapolated.order > 1.0
     # and Newton is quadratic: some local order of the residual history reaches 1.8

@@ -1,4 +1,5 @@
-"""One load step around the core (docs/model.md §2–4): exact solutions, limits and invariants on small meshes."""
+"""One load step around the core (docs/model.md §2–4): exact solutions, limits and invariants on
+small meshes."""
 
 from __future__ import annotations
 
@@ -72,7 +73,8 @@ def case_a_coarse():
 
 
 def test_viscous_circle_k_is_one() -> None:
-    """In a circle the constant-speed loading is a rigid rotation; the liquid turns with it: k = 1."""
+    """In a circle the constant-speed loading is a rigid rotation; the liquid turns with it: k =
+    1."""
     g = EllipseWithCore(1.0, 0.21, h=0.15, h_core=0.04)
     mesh, _, facets = build_mesh(g)
     result = CoreProblem(mesh, facets, g, Viscous(), d=0.01).solve()

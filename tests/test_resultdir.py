@@ -1,5 +1,5 @@
-"""What a command may replace or remove where its results go (hypoflow.support.resultdir), and a run that
-the user stops with Ctrl-C."""
+"""What a command may replace or remove where its results go (hypoflow.support.resultdir), and a run
+that the user stops with Ctrl-C."""
 
 from __future__ import annotations
 

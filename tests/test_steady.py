@@ -50,7 +50,8 @@ def test_steady_residual_is_round_off(steady) -> None:
     ],
 )
 def test_flow_forgets_its_history(steady, start) -> None:
-    """The homogeneous flow with σ33 fixed drives different admissible states to the Newton state."""
+    """The homogeneous flow with σ33 fixed drives different admissible states to the Newton
+    state."""
     history = homogeneous_flow(start, 1.1, strain=8.0, samples=9)
     assert _distance(history.states[0], steady.state) > 1e-2
     assert _distance(history.states[-1], steady.state) < 1e-8
@@ -89,7 +90,8 @@ def test_state_against_paper_eq14(steady) -> None:
 
 
 def test_opposite_spin_swaps_normal_stresses(steady, monkeypatch) -> None:
-    """With W of the opposite sign (Lᵀ for L) σ11 and σ22 trade places exactly: the paper's order."""
+    """With W of the opposite sign (Lᵀ for L) σ11 and σ22 trade places exactly: the paper's
+    order."""
     import hypoflow.homogeneous.steady as module
 
     monkeypatch.setattr(module, "kepler_direction", lambda ab: kepler_direction(ab).T)
@@ -100,7 +102,8 @@ def test_opposite_spin_swaps_normal_stresses(steady, monkeypatch) -> None:
 
 
 def test_tangent_paths_agree(steady, params) -> None:
-    """∂Δσ/∂L by ufl.diff, compiled by DOLFINx, equals the complex-step derivative of the NumPy path."""
+    """∂Δσ/∂L by ufl.diff, compiled by DOLFINx, equals the complex-step derivative of the NumPy
+    path."""
     s = steady.state
     L = kepler_direction(1.1)
     d33 = 0.013

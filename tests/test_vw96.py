@@ -244,7 +244,8 @@ def _karlsruhe_file(tmp_path, **changes) -> str:
 
 
 def test_material_file(tmp_path) -> None:
-    """A user's file of the packaged form gives the same law; ranges and the ordering are checked."""
+    """A user's file of the packaged form gives the same law; ranges and the ordering are
+    checked."""
     mine = load_law("vw96", _karlsruhe_file(tmp_path))
     # named by its path (its own name key could be that of a packaged set)
     assert mine.material == str(tmp_path / "mine.toml") and mine.constants()["h_s_mpa"] == 5800.0

@@ -354,7 +354,8 @@ class CheckpointStore:
             self.manifest["checkpoints"] = self.manifest["checkpoints"][-KEEP_CHECKPOINTS:]
             for old in pruned:
                 self.manifest["files"].pop(self._step_dir(old).name, None)
-        self._save_manifest()  # before the old directories go: a crash in between leaves only debris
+        # before the old directories go: a crash in between leaves only debris
+        self._save_manifest()
 
         def prune() -> None:
             for old in pruned:

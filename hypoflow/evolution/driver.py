@@ -1,11 +1,12 @@
 """The load-step driver: Eq. (13) iterated, each step the problem of :mod:`hypoflow.fe.problem`
 solved from the current state (docs/model.md §4).
 
-One step: Newton for (Δu[, λ], ω) (Δε33 condensed at every point, docs/model.md §2) with the
-state as coefficients of the forms compiled once; then Δσ, Δe at the quadrature points; the candidate state σ + Δσ, e + Δe checked
-(tr σ < 0, e > 0 everywhere); only then promoted, ``σ ← σ + Δσ, e ← e + Δe, u ← u + Δu``, and
-in the Lagrangian frame the mesh moved by Δu (:mod:`hypoflow.evolution.frames`).  A step that fails
-(Newton, or an inadmissible state) changes nothing.
+One step: Newton for (Δu[, λ], ω) (Δε33 condensed at every point, docs/model.md §2) with the state
+as coefficients of the forms compiled once; then Δσ, Δe at the quadrature points; the candidate
+state σ + Δσ, e + Δe checked (tr σ < 0, e > 0 everywhere); only then promoted, ``σ ← σ + Δσ, e ← e +
+Δe, u ← u + Δu``, and in the Lagrangian frame the mesh moved by Δu
+(:mod:`hypoflow.evolution.frames`).  A step that fails (Newton, or an inadmissible state) changes
+nothing.
 
 Where a step's Newton starts (docs/model.md §4 "Cost of a step"): with the ``reuse`` scheme
 (the default, :mod:`hypoflow.fe.solver`) from the last step's unknowns, which are the answer once
@@ -158,14 +159,14 @@ class LoadStepDriver:
         self.wall_state: StateProjection | None = None
         if p.core == "frictional" and frame != "paper":
             raise InputError(
-                "core 'frictional' runs in the paper frame only (in the lagrangian frame the wall's "
-                "traction would have to move with the mesh)",
+                "core 'frictional' runs in the paper frame only (in the lagrangian frame the "
+                "wall's traction would have to move with the mesh)",
                 "frame",
             )
         if self.initial is not None:
             self.state = MaterialState(mesh)
             self.state.set_homogeneous(self.initial)
-            # the frictional wall reads the state on the core's facets: its DG1 image, updated with it
+            # the frictional wall reads the state on the core's facets: its DG1 image, kept current
             self.wall_state = StateProjection(self.state) if p.core == "frictional" else None
             wall = None
             if self.wall_state is not None:
@@ -206,7 +207,8 @@ class LoadStepDriver:
         return self.problem.mesh
 
     def destroy(self) -> None:
-        """Free the PETSc objects now; every rank at the same point (see :mod:`hypoflow.fe.solver`)."""
+        """Free the PETSc objects now; every rank at the same point (see
+        :mod:`hypoflow.fe.solver`)."""
         self.problem.destroy()
         if self.wall_state is not None:
             self.wall_state.destroy()
@@ -273,8 +275,9 @@ class LoadStepDriver:
                     n,
                     margin,
                     "plane_stress_margin",
-                    f"cannot start: in the state after step {n - 1} the plane-stress condition has no unique "
-                    f"root, 1 - |gamma|/|beta| = {margin.value:.3g} (must be > 0; docs/model.md §2)",
+                    f"cannot start: in the state after step {n - 1} the plane-stress condition has "
+                    f"no unique root, 1 - |gamma|/|beta| = {margin.value:.3g} (must be > 0; "
+                    "docs/model.md §2)",
                 )
         if self._cold_next or not self.warm_start:
             self.problem.reset_unknowns()
@@ -298,7 +301,7 @@ class LoadStepDriver:
             check = self.increment.check()
             if not check.admissible:
                 self._inadmissible(n, check)
-            # docs/model.md §4, from the Δσ just evaluated at the state's points (the forms' quadrature)
+            # docs/model.md §4, from the Δσ just evaluated at the state's points (forms' quadrature)
             p = self.parameters
             steadiness = steadiness_of(
                 owned_values(self.increment.dsigma)[:, :3],
@@ -349,23 +352,24 @@ class LoadStepDriver:
                 n,
                 check.max_trace,
                 "trace",
-                f"the state left the admissible range: tr sigma = {check.max_trace.value * 1e3:+.4g} kPa (must be < 0)",
+                "the state left the admissible range: tr sigma = "
+                f"{check.max_trace.value * 1e3:+.4g} kPa (must be < 0)",
             )
         if check.min_void_ratio.value <= 0:
             self._stop(
                 n,
                 check.min_void_ratio,
                 "void_ratio",
-                f"the state left the admissible range: void ratio e = {check.min_void_ratio.value:.4g} "
-                "(must be > 0)",
+                "the state left the admissible range: void ratio e = "
+                f"{check.min_void_ratio.value:.4g} (must be > 0)",
             )
         law = self.problem.medium.law
         self._stop(
             n,
             check.min_domain_margin,
             "law_domain",
-            f"the state left the domain of the law ({law.law}: {law.domain}): {check.domain_detail}, margin "
-            f"{check.min_domain_margin.value:.4g} (must be > 0)",
+            f"the state left the domain of the law ({law.law}: {law.domain}): "
+            f"{check.domain_detail}, margin {check.min_domain_margin.value:.4g} (must be > 0)",
         )
 
     def _stop(self, n: int, where: WorstPoint, quantity: str, what: str) -> None:

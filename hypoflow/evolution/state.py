@@ -171,7 +171,8 @@ class StateIncrement:
 
     def plane_stress_margin(self) -> np.ndarray:
         """``1 − |γ|/|β|`` of the current state at the owned points, in the state's dof order
-        (docs/model.md §2): where it is ≤ 0, Δσ33 = 0 has no unique root and a step cannot be posed."""
+        (docs/model.md §2): where it is ≤ 0, Δσ33 = 0 has no unique root and a step cannot be
+        posed."""
         cells = np.arange(self.n_owned, dtype=np.int32)
         margin = np.empty(len(cells) * len(self.state.points))
         margin[self.state.void_ratio.function_space.dofmap.list[cells].ravel()] = self._margin.eval(

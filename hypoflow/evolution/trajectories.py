@@ -1,10 +1,11 @@
-"""Material points carried by the steady increment field (docs/model.md §6): directional mass transfer.
+"""Material points carried by the steady increment field (docs/model.md §6): directional mass
+transfer.
 
-As the paper does, the increment Δu of a solved load step is taken as the steady flow, one load
-step per integration step: ``x_{n+1} = x_n + Δu(x_n)`` (explicit Euler, the paper's), or the classical
+As the paper does, the increment Δu of a solved load step is taken as the steady flow, one load step
+per integration step: ``x_{n+1} = x_n + Δu(x_n)`` (explicit Euler, the paper's), or the classical
 RK4 on ``dx/dn = Δu(x)``.  The field is given per unit of the loading parameter, ``U = Δu / d``, so
-the step size d is a parameter of the integration (Δu is linear in d for the liquid, and
-homogeneous of degree 1 for the rate-independent law with δ ∝ d).
+the step size d is a parameter of the integration (Δu is linear in d for the liquid, and homogeneous
+of degree 1 for the rate-independent law with δ ∝ d).
 
 Points are distributed: each rank integrates the points in its own cells.  They are located once
 per evaluation for the whole array (bounding-box collisions, then colliding cells) and the field is
@@ -49,7 +50,8 @@ INTEGRATORS: tuple[str, ...] = ("euler", "rk4")
 
 
 def major_semi_axis_points(geometry: EllipseWithCore, count: int) -> np.ndarray:
-    """``count`` points evenly on the major semi-axis x1 ∈ [r, a], x2 = 0 (docs/model.md §6), ends included."""
+    """``count`` points evenly on the major semi-axis x1 ∈ [r, a], x2 = 0 (docs/model.md §6), ends
+    included."""
     start = geometry.r if geometry.r_over_b is not None else 0.0
     x = np.zeros((count, 2))
     x[:, 0] = np.linspace(start, geometry.a, count)
@@ -233,7 +235,8 @@ class Tracers:
         return received, moving.take(owner < 0)
 
     def _settle_unfound(self, unfound: _Owned) -> None:
-        """Points no rank's cells contain: in the core, or lost (they stay on the rank that had them)."""
+        """Points no rank's cells contain: in the core, or lost (they stay on the rank that had
+        them)."""
         inside_core = self._in_core(unfound.x)
         unfound.on_core |= inside_core
         newly_lost = ~unfound.on_core & ~unfound.lost

@@ -1,4 +1,5 @@
-"""Coaxiality of stress and stretching in a solved load step (issue 12 §4, the alignment hypothesis).
+"""Coaxiality of stress and stretching in a solved load step (issue 12 §4, the alignment
+hypothesis).
 
 Lavrikov (2002) argues that whether the free core leads or lags the loading (k > 1 or k < 1,
 docs/model.md §6) depends on whether the stress and the strain rate are *aligned* (coaxial), as
@@ -35,9 +36,10 @@ order reversed (σ* ∝ −D*).
 
 Where the angle is evaluated: at the cell quadrature points of the forms
 (:data:`hypoflow.fe.problem.QUADRATURE_DEGREE`), the points where the law is evaluated and where a
-run keeps its state (a quadrature field can be evaluated nowhere else, :mod:`hypoflow.evolution.state`).
-The angle is computed per point (not of cell-averaged tensors, which would mix directions) and
-averaged over the cell with the quadrature weights times |det J| (curved cells): the DG0 maps.
+run keeps its state (a quadrature field can be evaluated nowhere else,
+:mod:`hypoflow.evolution.state`). The angle is computed per point (not of cell-averaged tensors,
+which would mix directions) and averaged over the cell with the quadrature weights times |det J|
+(curved cells): the DG0 maps.
 
 Where an angle is undefined: a deviator that vanishes (an isotropic stress point, D ≈ 0 in a
 part that moves rigidly, or Δσ ≈ 0 where the state is steady) has no principal axes, and near

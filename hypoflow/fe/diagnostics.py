@@ -1,4 +1,5 @@
-"""What a solved load step says about the medium: steadiness (docs/model.md §4) and strong ellipticity.
+"""What a solved load step says about the medium: steadiness (docs/model.md §4) and strong
+ellipticity.
 
 Both are evaluated from the UFL expressions of the law itself, compiled once per problem as
 :class:`dolfinx.fem.Expression` and evaluated at points of every local cell.
@@ -79,10 +80,11 @@ def ellipticity_map(
     ``points`` (reference coordinates; default the midpoint, and the state's quadrature points
     when the state is a quadrature field, which can be evaluated nowhere else).
 
-    The tangent is ``dΔσ/d∇Δu`` with the spin terms, linearised about the solved increment,
-    and Δε33 condensed by the plane-stress condition (as in :func:`hypoflow.homogeneous.plane.condensed_tangent`,
-    here from ``ufl.diff`` of the same law).  For the nonlocal medium this is the local
-    tangent, i.e. its limit for waves much longer than ℓ: where it is lost, ℓ decides.
+    The tangent is ``dΔσ/d∇Δu`` with the spin terms, linearised about the solved increment, and Δε33
+    condensed by the plane-stress condition (as in
+    :func:`hypoflow.homogeneous.plane.condensed_tangent`, here from ``ufl.diff`` of the same law).
+    For the nonlocal medium this is the local tangent, i.e. its limit for waves much longer than ℓ:
+    where it is lost, ℓ decides.
     """
     medium = problem.medium
     if not isinstance(medium, Hypoplastic):

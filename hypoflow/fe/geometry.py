@@ -1,4 +1,5 @@
-"""The domain (docs/model.md §3): the ellipse x1²/a² + x2²/b² ≤ 1 minus the concentric core disc of radius r.
+"""The domain (docs/model.md §3): the ellipse x1²/a² + x2²/b² ≤ 1 minus the concentric core disc of
+radius r.
 
 One definition, built with the gmsh Python API on rank 0 and distributed by
 :mod:`dolfinx.io.gmshio`.  The element size grows from ``h_core`` on the core to ``h`` in the bulk
@@ -175,7 +176,8 @@ class EllipseWithCore:
 def _threshold(
     distance: np.ndarray, size_min: float, size_max: float, dist_min: float, dist_max: float
 ) -> np.ndarray:
-    """gmsh's Threshold field: ``size_min`` up to ``dist_min``, linear to ``size_max`` at ``dist_max``."""
+    """gmsh's Threshold field: ``size_min`` up to ``dist_min``, linear to ``size_max`` at
+    ``dist_max``."""
     t = np.clip((distance - dist_min) / (dist_max - dist_min), 0.0, 1.0)
     return size_min + t * (size_max - size_min)
 

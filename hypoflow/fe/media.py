@@ -1,10 +1,11 @@
 """The media that fill the cylinder: what each contributes to the incremental problem.
 
-A medium gives the in-plane stress increment of an increment gradient and extra scalar fields
-with their equations: for the nonlocal hypoplastic medium the field λ that replaces ‖D‖, for the
-viscous liquid its pressure with incompressibility.  The hypoplastic medium's out-of-plane strain
-Δε33 is not an unknown: the plane-stress condition Δσ33 = 0 fixes it at every point in closed form
-(docs/model.md §2), inside the forms.  The problem (:mod:`hypoflow.fe.problem`) is the same for both.
+A medium gives the in-plane stress increment of an increment gradient and extra scalar fields with
+their equations: for the nonlocal hypoplastic medium the field λ that replaces ‖D‖, for the viscous
+liquid its pressure with incompressibility.  The hypoplastic medium's out-of-plane strain Δε33 is
+not an unknown: the plane-stress condition Δσ33 = 0 fixes it at every point in closed form
+(docs/model.md §2), inside the forms.  The problem (:mod:`hypoflow.fe.problem`) is the same for
+both.
 """
 
 from __future__ import annotations
@@ -51,7 +52,8 @@ def _in_plane(A: Any) -> Any:
 
 @dataclass
 class Hypoplastic:
-    """A hypoplastic law of :mod:`hypoflow.laws` (KHW-1995 by default) about the state (σ, e), unchanged.
+    """A hypoplastic law of :mod:`hypoflow.laws` (KHW-1995 by default) about the state (σ, e),
+    unchanged.
 
     ``sigma`` is the 3×3 initial stress and ``e`` the void ratio (UFL: Constants or Functions,
     MPa); ``delta`` regularises ‖D‖ (docs/model.md §1).  Δε33 is the closed-form root of
@@ -99,17 +101,20 @@ class Hypoplastic:
 
     def d33(self, grad_du: Any, extras: Sequence[Any]) -> Any:
         """Δε33 from ``Δσ33 = 0`` at the point (docs/model.md §2, Eqs. 2.1–2.2): with λ given the
-        condition is linear, ``Δε33 = −(α + γλ)/β``; with the local ‖D‖ it is the closed-form root."""
+        condition is linear, ``Δε33 = −(α + γλ)/β``; with the local ‖D‖ it is the closed-form
+        root."""
         return plane_stress_root(
             self.sigma, self.e, grad_du, self.law, UFL, self.delta, self.norm_field(extras)
         )
 
     def plane_stress_margin(self) -> Any:
-        """``1 − |γ|/|β|`` of the state (UFL): > 0 where Δσ33 = 0 has one root (docs/model.md §2)."""
+        """``1 − |γ|/|β|`` of the state (UFL): > 0 where Δσ33 = 0 has one root (docs/model.md
+        §2)."""
         return plane_stress_margin(self.sigma, self.e, self.law, UFL)
 
     def increment(self, grad_du: Any, d33: Any, norm: Any = None) -> Any:
-        """Full 3×3 ``Δσ`` of Eq. (7) for a given Δε33; ``norm`` replaces the local ‖D‖ when given."""
+        """Full 3×3 ``Δσ`` of Eq. (7) for a given Δε33; ``norm`` replaces the local ‖D‖ when
+        given."""
         return stress_increment(self.sigma, self.e, grad_du, d33, self.law, UFL, self.delta, norm)
 
     def full_increment(self, grad_du: Any, extras: Sequence[Any]) -> Any:

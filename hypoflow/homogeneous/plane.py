@@ -1,4 +1,5 @@
-"""Plane reduction of the law (docs/model.md §2, Eqs. 6–7) and the incremental tangent of homogeneous states.
+"""Plane reduction of the law (docs/model.md §2, Eqs. 6–7) and the incremental tangent of
+homogeneous states.
 
 In-plane increments ``Δu = (Δu1, Δu2)`` give the in-plane gradient ``L = ∇Δu`` (2×2); the
 out-of-plane strain increment ``Δε33`` is fixed by the plane-stress condition ``Δσ33 = 0`` at
@@ -45,7 +46,8 @@ def stress_tensor(s11: Any, s22: Any, s12: Any, s33: Any, alg: Algebra) -> Any:
 
 
 def kinematics(L: Any, d33: Any, alg: Algebra) -> tuple[Any, Any]:
-    """``D = sym L`` with ``D33 = Δε33`` and ``W = skew L`` as 3×3 tensors, ``L`` the in-plane gradient."""
+    """``D = sym L`` with ``D33 = Δε33`` and ``W = skew L`` as 3×3 tensors, ``L`` the in-plane
+    gradient."""
     d12 = (L[0, 1] + L[1, 0]) / 2
     w12 = (L[0, 1] - L[1, 0]) / 2
     D = alg.as_matrix([[L[0, 0], d12, 0], [d12, L[1, 1], 0], [0, 0, d33]])
@@ -69,7 +71,8 @@ class HomogeneousState:
         trace = self.sigma11_mpa + self.sigma22_mpa + self.sigma33_mpa
         if trace >= 0:
             raise InputError(
-                f"stress trace must be < 0 (compressive; tension is positive) (got {trace * 1e3:g} kPa)",
+                f"stress trace must be < 0 (compressive; tension is positive) (got {trace * 1e3:g} "
+                "kPa)",
                 "sigma",
             )
         if self.void_ratio <= 0:

@@ -1,11 +1,11 @@
 """The homogeneous steady state of the medium under the Kepler flow (docs/model.md §5, Eq. 14).
 
-Under the homogeneous flow of the ellipse the stress and void ratio evolve by
-``Ṫ = H(T, e; D) + W T − T W`` and ``ė = (1 + e) tr D`` with ``σ33`` held fixed, so that
-``D33`` follows from the plane-stress condition ``Ṫ33 = 0`` (the same condition as in the
-boundary-value problem, docs/model.md §2).  The steady state is the fixed point: ``Ṫ = 0`` and ``ė = 0``;
-``ė = 0`` needs ``tr D = D33 = 0``, which leaves four equations ``Ṫ11 = Ṫ22 = Ṫ12 = Ṫ33 = 0`` for
-``σ11, σ22, σ12, e``.  The law is rate independent, so the state depends on a/b, not on the speed.
+Under the homogeneous flow of the ellipse the stress and void ratio evolve by ``Ṫ = H(T, e; D) + W T
+− T W`` and ``ė = (1 + e) tr D`` with ``σ33`` held fixed, so that ``D33`` follows from the
+plane-stress condition ``Ṫ33 = 0`` (the same condition as in the boundary-value problem,
+docs/model.md §2).  The steady state is the fixed point: ``Ṫ = 0`` and ``ė = 0``; ``ė = 0`` needs
+``tr D = D33 = 0``, which leaves four equations ``Ṫ11 = Ṫ22 = Ṫ12 = Ṫ33 = 0`` for ``σ11, σ22, σ12,
+e``.  The law is rate independent, so the state depends on a/b, not on the speed.
 """
 
 from __future__ import annotations
@@ -76,7 +76,8 @@ def _state(x: np.ndarray, sigma33_mpa: float) -> HomogeneousState:
 
 
 def _steady_equations(x: np.ndarray, sigma33_mpa: float, L: np.ndarray, law: Law) -> np.ndarray:
-    """``(Ṫ11, Ṫ22, Ṫ12, Ṫ33) / |σ33|`` at ``D33 = 0`` for the unknowns ``x = (σ11, σ22, σ12, e)``."""
+    """``(Ṫ11, Ṫ22, Ṫ12, Ṫ33) / |σ33|`` at ``D33 = 0`` for the unknowns ``x = (σ11, σ22, σ12,
+    e)``."""
     sigma = stress_tensor(x[0], x[1], x[2], sigma33_mpa, NUMPY)
     rate = stress_increment(sigma, x[3], L, 0.0, law, NUMPY)
     return np.array([rate[0, 0], rate[1, 1], rate[0, 1], rate[2, 2]]) / abs(sigma33_mpa)
@@ -157,7 +158,8 @@ def homogeneous_flow(
 
 
 def _check_law_defined(state: HomogeneousState, law: Law) -> None:
-    """:class:`InputError` where the law is not defined (e.g. KHW: ``tr(σ + S) ≥ 0``; vW96: e outside (e_d, e_i))."""
+    """:class:`InputError` where the law is not defined (e.g. KHW: ``tr(σ + S) ≥ 0``; vW96: e
+    outside (e_d, e_i))."""
     law.check_state(state.sigma11_mpa + state.sigma22_mpa + state.sigma33_mpa, state.void_ratio)
 
 
@@ -232,11 +234,11 @@ def solve_steady_state(
 ) -> SteadyState:
     """Newton on the four steady equations (docs/model.md §5), Jacobian by complex step of the law.
 
-    Without ``initial`` the start is the end of the homogeneous flow from an isotropic state
-    (``σ = σ33 I``, the law's reference void ratio: 0.7 for KHW, e_c(p) for vW96) over a strain of 1, which the flow drives close to the fixed point.
-    Converged when ``max |Ṫ_ij| / |σ33| < tol`` per unit ``‖D‖``, or when the Newton update is
-    at round-off (the terms of Eq. 3 are some hundred times ``|σ33|`` and cancel, so the
-    residual floor is about 1e-13).
+    Without ``initial`` the start is the end of the homogeneous flow from an isotropic state (``σ =
+    σ33 I``, the law's reference void ratio: 0.7 for KHW, e_c(p) for vW96) over a strain of 1, which
+    the flow drives close to the fixed point. Converged when ``max |Ṫ_ij| / |σ33| < tol`` per unit
+    ``‖D‖``, or when the Newton update is at round-off (the terms of Eq. 3 are some hundred times
+    ``|σ33|`` and cancel, so the residual floor is about 1e-13).
     """
     law = law or default_law()
     check_steady_a_over_b(a_over_b)

@@ -1,4 +1,5 @@
-"""The constitutive laws of hypoflow, one module each, with a common signature (docs/model.md §1, §10).
+"""The constitutive laws of hypoflow, one module each, with a common signature (docs/model.md §1,
+§10).
 
 * :mod:`hypoflow.laws.khw95`: Kolymbas, Herle & von Wolffersdorff (1995), the law of the paper;
 * :mod:`hypoflow.laws.vw96`: von Wolffersdorff (1996) with Bauer's (1996) compression law;

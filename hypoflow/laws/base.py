@@ -1,11 +1,11 @@
 """What every constitutive law shares: the kinematic pieces and the frame the rates live in.
 
-A law (:mod:`hypoflow.laws.khw95`, :mod:`hypoflow.laws.vw96`) is a frozen dataclass of its
-constants with one method that matters, ``objective_stress_rate(T, e, D, alg, delta, norm)``: the
-Jaumann rate of the Cauchy stress.  Everything else that hypoflow computes about a law, the stress
-increment in the fixed frame, the plane reduction, the tangent, the acoustic tensor and the steady
-state, is built here and in :mod:`hypoflow.homogeneous.plane` and :mod:`hypoflow.homogeneous.steady` from that one
-method, for either :class:`~hypoflow.laws.algebra.Algebra` (docs/model.md §1, §10).
+A law (:mod:`hypoflow.laws.khw95`, :mod:`hypoflow.laws.vw96`) is a frozen dataclass of its constants
+with one method that matters, ``objective_stress_rate(T, e, D, alg, delta, norm)``: the Jaumann rate
+of the Cauchy stress.  Everything else that hypoflow computes about a law, the stress increment in
+the fixed frame, the plane reduction, the tangent, the acoustic tensor and the steady state, is
+built here and in :mod:`hypoflow.homogeneous.plane` and :mod:`hypoflow.homogeneous.steady` from that
+one method, for either :class:`~hypoflow.laws.algebra.Algebra` (docs/model.md §1, §10).
 
 Both laws are of the form ``T° = L(T, e) : D + N(T, e) ‖D‖``: linear in ``D`` apart from one
 term proportional to ``‖D‖``.  The plane-stress condensation (docs/model.md §2) relies on that,
@@ -38,25 +38,31 @@ class Law(Protocol):
     def objective_stress_rate(
         self, T: Any, e: Any, D: Any, alg: Algebra, delta: float = 0.0, norm: Any = None
     ) -> Any:
-        """Jaumann stress rate ``T° = H(T, e; D)`` (3×3, MPa); ``norm`` replaces ``‖D‖`` when given."""
+        """Jaumann stress rate ``T° = H(T, e; D)`` (3×3, MPa); ``norm`` replaces ``‖D‖`` when
+        given."""
 
     def check_state(self, trace_mpa: float, void_ratio: float, name: str = "void_ratio") -> None:
-        """Raise :class:`~hypoflow.support.errors.InputError` (naming the parameter ``name``) outside the law's domain."""
+        """Raise :class:`~hypoflow.support.errors.InputError` (naming the parameter ``name``)
+        outside the law's domain."""
 
     def domain_margin(self, trace_mpa: Any, void_ratio: Any) -> Any:
-        """A dimensionless number > 0 inside the law's domain, ≤ 0 (or NaN) outside (NumPy arrays)."""
+        """A dimensionless number > 0 inside the law's domain, ≤ 0 (or NaN) outside (NumPy
+        arrays)."""
 
     def domain_violation(self, trace_mpa: float, void_ratio: float) -> str:
-        """In words, where a state stands against the domain (e.g. ``e = 0.9582 against e_i(p) = 0.9572``)."""
+        """In words, where a state stands against the domain (e.g. ``e = 0.9582 against e_i(p) =
+        0.9572``)."""
 
     def critical_void_ratio(self, trace_mpa: Any) -> Any:
         """``e_c(tr T)`` for a law with a critical state (NumPy), else None."""
 
     def stiffness_mpa(self, trace_mpa: float, void_ratio: float) -> float:
-        """The modulus of the term linear in D at an isotropic state of trace ``trace_mpa`` (MPa)."""
+        """The modulus of the term linear in D at an isotropic state of trace ``trace_mpa``
+        (MPa)."""
 
     def reference_void_ratio(self, trace_mpa: float) -> float:
-        """A void ratio inside the domain at ``trace_mpa``, where searches for steady states start."""
+        """A void ratio inside the domain at ``trace_mpa``, where searches for steady states
+        start."""
 
     def constants(self) -> dict[str, Any]:
         """The parameter set as data: law, material, source and the constants."""
@@ -89,5 +95,6 @@ def incremental_stress(
 
 
 def void_ratio_rate(e: Any, D: Any, alg: Algebra) -> Any:
-    """``ė = (1 + e) tr D`` (Eq. 4): incompressible grains; as an increment, ``Δe = (1 + e) tr D``."""
+    """``ė = (1 + e) tr D`` (Eq. 4): incompressible grains; as an increment, ``Δe = (1 + e) tr
+    D``."""
     return (1 + e) * alg.tr(D)

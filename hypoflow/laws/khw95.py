@@ -101,8 +101,9 @@ class KHW95:
         tr_ts = self.trace_with_back_stress(trace_mpa, void_ratio, NUMPY)
         if not tr_ts < 0:
             raise InputError(
-                f"{label} {void_ratio:g} is too loose for a stress of trace {trace_mpa * 1e3:g} kPa: the law "
-                f"needs tr(σ + S) < 0, with its back stress S (got {tr_ts * 1e3:+g} kPa)",
+                f"{label} {void_ratio:g} is too loose for a stress of trace {trace_mpa * 1e3:g} "
+                f"kPa: the law needs tr(σ + S) < 0, with its back stress S (got {tr_ts * 1e3:+g} "
+                "kPa)",
                 name,
             )
 
@@ -112,7 +113,10 @@ class KHW95:
 
     def domain_violation(self, trace_mpa: float, void_ratio: float) -> str:
         tr_ts = self.trace_with_back_stress(trace_mpa, void_ratio, NUMPY)
-        return f"tr(sigma + S) = {tr_ts * 1e3:+.4g} kPa at e = {void_ratio:.4g}, tr sigma = {trace_mpa * 1e3:.4g} kPa"
+        return (
+            f"tr(sigma + S) = {tr_ts * 1e3:+.4g} kPa at e = {void_ratio:.4g}, tr sigma = "
+            f"{trace_mpa * 1e3:.4g} kPa"
+        )
 
     def critical_void_ratio(self, trace_mpa: Any) -> None:
         """None: the KHW law has no critical state (its void ratio is not bounded)."""

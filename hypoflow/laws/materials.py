@@ -253,8 +253,8 @@ def load_intergranular(material: str | None, law: Law) -> Intergranular:
     if not values["m_R"] >= values["m_T"]:
         raise InputError(
             f"{where}: the stiffness multipliers must be ordered m_R >= m_T (got m_R = "
-            f"{values['m_R']:g}, m_T = {values['m_T']:g}): a reversal stiffens at least as much as a "
-            "90° turn",
+            f"{values['m_R']:g}, m_T = {values['m_T']:g}): a reversal stiffens at least as much as "
+            "a 90° turn",
             "material",
         )
     return Intergranular(law, **values)

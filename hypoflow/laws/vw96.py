@@ -1,8 +1,8 @@
 """Sand hypoplasticity of von Wolffersdorff (1996) with the compression law of Bauer (1996).
 
 Model: docs/model.md §10, Eqs. (10.1)–(10.7).  Tension is positive, stresses in MPa, and the law
-takes an :class:`~hypoflow.laws.algebra.Algebra` as the KHW law does (:mod:`hypoflow.laws.khw95`), so
-that the one definition serves UFL forms and NumPy/complex-step evaluation.
+takes an :class:`~hypoflow.laws.algebra.Algebra` as the KHW law does (:mod:`hypoflow.laws.khw95`),
+so that the one definition serves UFL forms and NumPy/complex-step evaluation.
 
 The constants are the eight of Herle & Gudehus (1999): the critical friction angle φ_c, the
 granular hardness h_s and exponent n of the compression law, the limit void ratios e_d0, e_c0,
@@ -49,9 +49,10 @@ class VW96:
     def __post_init__(self) -> None:
         if not self.barotropy_bracket > 0:
             raise InputError(
-                f"material {self.material or 'of vw96'}: the constants make f_b negative (Eq. 10.6: "
-                f"3 + a² − a√3 ((e_i0 − e_d0)/(e_c0 − e_d0))^α = {self.barotropy_bracket:.4g}, must be > 0): "
-                "isotropic compression would lower the pressure",
+                f"material {self.material or 'of vw96'}: the constants make f_b negative (Eq. "
+                "10.6: 3 + a² − a√3 ((e_i0 − e_d0)/(e_c0 − e_d0))^α = "
+                f"{self.barotropy_bracket:.4g}, must be > 0): isotropic compression would lower "
+                "the pressure",
                 "material",
             )
 
@@ -84,7 +85,8 @@ class VW96:
         return self.e_d0 * factor, self.e_c0 * factor, self.e_i0 * factor
 
     def barotropy_factor(self, trace: Any, alg: Algebra) -> Any:
-        """``f_b`` (Eq. 10.6): chosen so that isotropic compression from ``e_i`` stays on ``e_i(p)``.
+        """``f_b`` (Eq. 10.6): chosen so that isotropic compression from ``e_i`` stays on
+        ``e_i(p)``.
 
         ``f_b = (h_s/n) (e_i0/e_c0)^β (1 + e_i)/e_i (−tr T/h_s)^(1−n)
         [3 + a² − a √3 ((e_i0 − e_d0)/(e_c0 − e_d0))^α]^(−1)``.
@@ -105,8 +107,8 @@ class VW96:
     ) -> Any:
         """Jaumann stress rate of Eq. (10.1), 3×3:
 
-        ``T° = f_b f_e / tr T̂² [F² D + a² T̂ tr(T̂ D) + f_d a F (T̂ + T̂*) ‖D‖]``,
-        ``T̂ = T / tr T``, ``T̂* = T̂ − I/3``, ``f_e = (e_c/e)^β``, ``f_d = ((e − e_d)/(e_c − e_d))^α``.
+        ``T° = f_b f_e / tr T̂² [F² D + a² T̂ tr(T̂ D) + f_d a F (T̂ + T̂*) ‖D‖]``, ``T̂ = T / tr
+        T``, ``T̂* = T̂ − I/3``, ``f_e = (e_c/e)^β``, ``f_d = ((e − e_d)/(e_c − e_d))^α``.
         """
         I = alg.identity()
         trace = alg.tr(T)
@@ -159,7 +161,8 @@ class VW96:
             label = "void ratio" if name == "void_ratio" else name
             raise InputError(
                 f"{label} must be in (e_d, e_i) = ({e_d:.4g}, {e_i:.4g}) at a mean stress of "
-                f"{-trace_mpa / 3 * 1e3:g} kPa for {self.material or 'this sand'} (vw96; got {void_ratio!r})",
+                f"{-trace_mpa / 3 * 1e3:g} kPa for {self.material or 'this sand'} (vw96; got "
+                f"{void_ratio!r})",
                 name,
             )
 

@@ -1,8 +1,8 @@
 """Result files of a solved case: fields for ParaView, a PNG of Δu, and the summary as JSON.
 
 Everything is written into ``DIR.partial`` and renamed to ``DIR`` once complete
-(:class:`hypoflow.support.resultdir.ResultDirectory`), so an interrupted or failed command never leaves a
-result directory that looks finished.
+(:class:`hypoflow.support.resultdir.ResultDirectory`), so an interrupted or failed command never
+leaves a result directory that looks finished.
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ __all__ = ["plot_increment", "render_pictures", "write_case", "write_json"]
 
 
 def render_pictures(render, *args) -> list[Path]:
-    """``render(*args)`` (a collective function of :mod:`hypoflow.output.render`); without an X server
-    the result files go on without their pictures, with a warning (every rank meets the
+    """``render(*args)`` (a collective function of :mod:`hypoflow.output.render`); without an X
+    server the result files go on without their pictures, with a warning (every rank meets the
     :class:`RenderError` alike)."""
     try:
         return render(*args)
@@ -129,7 +129,8 @@ def _draw_increment(case: SolvedCase, path: Path, gathered: list) -> None:
     ax.fill(g.r * np.cos(t), g.r * np.sin(t), color="0.6")
     s = case.summary
     ax.set_title(
-        f"{s['medium']}, a/b = {g.a_over_b:g}, r/b = {g.r_over_b:g}: k = {s['reduction_coefficient']:.5f}"
+        f"{s['medium']}, a/b = {g.a_over_b:g}, r/b = {g.r_over_b:g}: k = "
+        f"{s['reduction_coefficient']:.5f}"
     )
     ax.set_aspect("equal")
     fig.savefig(path, dpi=110, bbox_inches="tight")

@@ -386,7 +386,8 @@ def _case_label(p: CaseParameters) -> str:
     case = f"case {names[0]}, " if names else ""
     nonlocal_ = p.medium == "hypoplastic" and p.l_over_b
     medium = p.medium + (f", ℓ/b = {p.l_over_b:g}" if nonlocal_ else "")
-    return f"{case}a/b = {p.a_over_b:g}, r/b = {'none' if p.r_over_b is None else format(p.r_over_b, 'g')}, {medium}, h = {p.h:g}"
+    r_over_b = "none" if p.r_over_b is None else format(p.r_over_b, "g")
+    return f"{case}a/b = {p.a_over_b:g}, r/b = {r_over_b}, {medium}, h = {p.h:g}"
 
 
 def _interpolated(expr: Any, V: dolfinx.fem.FunctionSpace) -> dolfinx.fem.Function:
@@ -530,12 +531,11 @@ def _extremes(pieces: list[_Piece], name: str) -> str:
 
 
 def render_run_state(driver: LoadStepDriver, directory: Path) -> list[Path]:
-    """PNGs of the state at the driver's current step, in ``directory`` (collective; rank 0
-    draws, every rank returns the paths): ``void_ratio.png`` (e) and ``trace_sigma.png``
-    (tr σ, kPa), the quadrature state L²-projected onto DG1
-    (:class:`hypoflow.evolution.state.StateProjection`), on the current mesh (moved, in the Lagrangian
-    frame).  The viscous medium has no state: returns ``[]``.  Raises :class:`RenderError` on
-    every rank if drawing fails."""
+    """PNGs of the state at the driver's current step, in ``directory`` (collective; rank 0 draws,
+    every rank returns the paths): ``void_ratio.png`` (e) and ``trace_sigma.png`` (tr σ, kPa), the
+    quadrature state L²-projected onto DG1 (:class:`hypoflow.evolution.state.StateProjection`), on
+    the current mesh (moved, in the Lagrangian frame).  The viscous medium has no state: returns
+    ``[]``.  Raises :class:`RenderError` on every rank if drawing fails."""
     if driver.state is None:
         return []
     from hypoflow.evolution.state import StateProjection

@@ -118,8 +118,9 @@ class TimeSeries:
         except Exception as exc:
             shutil.rmtree(folding, ignore_errors=True)
             return (
-                f"the steps of an interrupted restart in {leftover} could not be read ({type(exc).__name__}: "
-                f"{' '.join(str(exc).split())[:200]}); they are left out of {self.directory / name}"
+                f"the steps of an interrupted restart in {leftover} could not be read "
+                f"({type(exc).__name__}: {' '.join(str(exc).split())[:200]}); they are left out of "
+                f"{self.directory / name}"
             )
         finally:
             if self.earlier.resolve() == self.directory.resolve():
@@ -156,7 +157,8 @@ class TimeSeries:
                 except Exception as exc:  # rank 0 alone: never raise, the others wait below
                     warning = (
                         warning
-                        or f"{self.directory / name} could not be recorded ({type(exc).__name__}: {exc})"
+                        or f"{self.directory / name} could not be recorded ({type(exc).__name__}: "
+                        f"{exc})"
                     )
                 if warning is not None:
                     warnings.append(warning)
@@ -164,7 +166,8 @@ class TimeSeries:
         self.comm.bcast(warnings, root=0)  # the barrier: no rank goes on before the files are final
 
     def _merge(self, name: str) -> str | None:
-        """Rank 0: ``name`` = the earlier steps <= the restart step + the segment; a warning or None."""
+        """Rank 0: ``name`` = the earlier steps <= the restart step + the segment; a warning or
+        None."""
         final, segment = self.directory / name, self.directory / _sibling(name, "segment")
         merging = self.directory / _sibling(name, "merging")
         earlier = self._earlier[name]
@@ -182,7 +185,8 @@ class TimeSeries:
             except Exception as exc:  # the earlier series cannot be read: keep the segment alone
                 warning = (
                     f"the earlier series {earlier} could not be read ({type(exc).__name__}: "
-                    f"{' '.join(str(exc).split())[:200]}); {final} holds steps {self.restart_step} on only"
+                    f"{' '.join(str(exc).split())[:200]}); {final} holds steps {self.restart_step} "
+                    "on only"
                 )
                 shutil.rmtree(merging, ignore_errors=True)
                 merge_steps(None, self.restart_step, segment, merging)

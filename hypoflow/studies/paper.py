@@ -64,10 +64,11 @@ def run_paper(
     law: str = "khw95",
     material: str | None = None,
 ) -> list[dict]:
-    """The study (collective); returns the table's rows.  The hypoplastic medium is solved for
-    each internal length in ``l_over_b`` (0: the paper's local law), with the law ``law`` and its ``material``.  The points are followed
-    twice: with the paper's explicit Euler and with RK4 (columns ``…_euler``, ``…_rk4``; both
-    figures).  Every case and ``out`` are checked before any work."""
+    """The study (collective); returns the table's rows.  The hypoplastic medium is solved for each
+    internal length in ``l_over_b`` (0: the paper's local law), with the law ``law`` and its
+    ``material``.  The points are followed twice: with the paper's explicit Euler and with RK4
+    (columns ``…_euler``, ``…_rk4``; both figures).  Every case and ``out`` are checked before any
+    work."""
     check_range("points", points, ge=2, le=10_000)
     choices = media_variants(media, l_over_b)
     plan = [

@@ -154,12 +154,12 @@ def run(
     restart_step: int | None = None,
     track_points: int | None = None,
 ) -> RunResult:
-    """Run case ``p`` up to ``controls.steps`` steps (collective).  With ``restart`` (a run's
-    output or checkpoint directory), continue from its newest checkpoint, or that of
-    ``restart_step``; ``p`` and the frame must then be the stored ones (:func:`restart_parameters`).
-    ``out`` is checked before any work (:class:`~hypoflow.support.resultdir.ResultDirectory`;
-    ``overwrite`` to replace a result).  ``track_points``: follow that many points of the major
-    semi-axis through the evolving field and the frozen first step (:mod:`hypoflow.studies.tracking`)."""
+    """Run case ``p`` up to ``controls.steps`` steps (collective).  With ``restart`` (a run's output
+    or checkpoint directory), continue from its newest checkpoint, or that of ``restart_step``;
+    ``p`` and the frame must then be the stored ones (:func:`restart_parameters`). ``out`` is
+    checked before any work (:class:`~hypoflow.support.resultdir.ResultDirectory`; ``overwrite`` to
+    replace a result).  ``track_points``: follow that many points of the major semi-axis through the
+    evolving field and the frozen first step (:mod:`hypoflow.studies.tracking`)."""
     start = time.perf_counter()
     if track_points is not None:
         RunTracking.check(track_points, controls.frame)
@@ -186,8 +186,8 @@ def run(
         if controls.steps <= source_store.last_step and controls.cycles is not None:
             raise InputError(
                 f"cycles = {controls.cycles:g} makes {controls.steps} steps, not more than the "
-                f"{source_store.last_step} of the checkpoint in {source}: cycles count from the start "
-                "of the run",
+                f"{source_store.last_step} of the checkpoint in {source}: cycles count from the "
+                "start of the run",
                 "cycles",
             )
         if controls.steps <= source_store.last_step:
@@ -355,7 +355,8 @@ def _advance(
         raised.summary = summary
         raise raised from None
     except BaseException:
-        bar.close()  # a failure on this rank alone: closing the series is collective; the command aborts
+        # a failure on this rank alone: closing the series is collective; the command aborts
+        bar.close()
         raise
     bar.close()
     series.close()
@@ -451,7 +452,8 @@ def _summary(
 
 def _relative_core_angles(records: list[dict], steps_per_cycle: float) -> dict | None:
     """The core's angle relative to the boundary's after the last step, degrees (> 0: it leads),
-    turned by each step's own ω (evolving) and by the first step's ω frozen (the paper's picture)."""
+    turned by each step's own ω (evolving) and by the first step's ω frozen (the paper's
+    picture)."""
     if not records:
         return None
     if records[0]["step"] != 1:  # a step log that does not start at step 1
@@ -475,7 +477,10 @@ def _plot_run(records: list[dict], summary: dict, partial: Path) -> None:
     medium = summary["medium"] + (
         f", l/b = {summary['l_over_b']:g}" if summary.get("l_over_b") else ""
     )
-    title = f"{medium}, a/b = {summary['a_over_b']:g}, r/b = {summary['r_over_b']}, {summary['frame']} frame"
+    title = (
+        f"{medium}, a/b = {summary['a_over_b']:g}, r/b = {summary['r_over_b']}, {summary['frame']} "
+        "frame"
+    )
     plot_step_log(
         records, partial / "steadiness.png", title, has_core=summary["r_over_b"] is not None
     )

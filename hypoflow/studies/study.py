@@ -1,4 +1,5 @@
-"""The study of docs/model.md §6: each case and medium solved, its material points followed over cycles.
+"""The study of docs/model.md §6: each case and medium solved, its material points followed over
+cycles.
 
 One loading cycle is P/d steps (one revolution of a boundary point; 2π b/d for the Kepler
 condition); the core turns by ω per step, so after n steps its angle is n ω and the boundary's is
@@ -38,7 +39,8 @@ __all__ = [
 #: cycles after which the paper shows the points of each case (docs/model.md §6)
 PAPER_CYCLES: dict[str, tuple[int, ...]] = {"A": (3, 15), "B": (1,), "C": (6,)}
 
-#: the media of the study: the hypoplastic law (regularised with l/b > 0, the paper's with 0) and the liquid
+#: the media of the study: the hypoplastic law (regularised with l/b > 0, the paper's with 0) and
+#: the liquid
 MEDIA: tuple[str, ...] = ("hypoplastic", "viscous")
 #: a medium of the study: its name and, for the hypoplastic medium, its internal length l/b
 MediumChoice = tuple[str, float]

@@ -1,12 +1,12 @@
 """Material points carried through the evolving field of a run, beside the frozen first step
 (docs/model.md §6–7).
 
-`hypoflow paper` follows points through the increment field of one solved step, taken as steady
-(the paper's Fig. 4).  A run has the field of every step: here the same points are moved by each
-step's own increment, ``x ← x + Δu_n(x)`` with the core turning by that step's ω_n, and, in the same
-run, by the first step's field frozen, so that the two pictures differ only by the evolution of
-the state.  The machinery is the paper's (:class:`hypoflow.evolution.trajectories.Tracers`, explicit Euler).
-Only in the paper frame: in the Lagrangian frame the mesh itself moves with the material.
+`hypoflow paper` follows points through the increment field of one solved step, taken as steady (the
+paper's Fig. 4).  A run has the field of every step: here the same points are moved by each step's
+own increment, ``x ← x + Δu_n(x)`` with the core turning by that step's ω_n, and, in the same run,
+by the first step's field frozen, so that the two pictures differ only by the evolution of the
+state.  The machinery is the paper's (:class:`hypoflow.evolution.trajectories.Tracers`, explicit
+Euler). Only in the paper frame: in the Lagrangian frame the mesh itself moves with the material.
 """
 
 from __future__ import annotations

@@ -36,11 +36,11 @@ def on_rank0(
 ) -> T:
     """``work(*args, **kwargs)`` on rank 0, its result on every rank (collective).
 
-    A :class:`~hypoflow.support.errors.HypoflowError` raised by ``work`` is raised on every rank; any
-    ``OSError`` as a ``HypoflowError`` naming the path and the reason, any other exception as an
-    :class:`~hypoflow.support.errors.InternalError`.  With ``failure``, every error is instead raised as
-    ``failure(message)`` (e.g. a damaged file read is bad input, a picture that cannot be drawn
-    a warning)."""
+    A :class:`~hypoflow.support.errors.HypoflowError` raised by ``work`` is raised on every rank;
+    any ``OSError`` as a ``HypoflowError`` naming the path and the reason, any other exception as an
+    :class:`~hypoflow.support.errors.InternalError`.  With ``failure``, every error is instead
+    raised as ``failure(message)`` (e.g. a damaged file read is bad input, a picture that cannot be
+    drawn a warning)."""
     result, caught = None, None
     if comm.rank == 0:
         try:

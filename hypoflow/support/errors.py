@@ -1,4 +1,5 @@
-"""Errors that reach the user as one line: which parameter, what range is accepted, what was given."""
+"""Errors that reach the user as one line: which parameter, what range is accepted, what was
+given."""
 
 from __future__ import annotations
 
@@ -20,8 +21,8 @@ class HypoflowError(Exception):
     """An error the command line reports as one line with a non-zero exit status.
 
     Raised on every rank alike (input checks are made on every rank or broadcast from rank 0 by
-    :func:`hypoflow.support.collective.on_rank0`; SNES reasons are collective), so that the command can
-    print it once and every rank exits with the same status, none waiting for another.
+    :func:`hypoflow.support.collective.on_rank0`; SNES reasons are collective), so that the command
+    can print it once and every rank exits with the same status, none waiting for another.
     """
 
     exit_status = 2
@@ -37,8 +38,8 @@ class InputError(HypoflowError, ValueError):
 
 
 class InternalError(HypoflowError):
-    """A defect met on one rank and passed to all (:func:`hypoflow.support.collective.on_rank0`): reported
-    as such, with its own exit status, not as bad input."""
+    """A defect met on one rank and passed to all (:func:`hypoflow.support.collective.on_rank0`):
+    reported as such, with its own exit status, not as bad input."""
 
     exit_status = 3
 

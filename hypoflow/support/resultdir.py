@@ -22,7 +22,8 @@ then only when the user said so:
   its contents) is kept unless ``--overwrite``.
 
 All checks run on rank 0 before any work and their verdict is broadcast
-(:func:`hypoflow.support.collective.on_rank0`), so under ``mpirun`` a refusal ends every rank at once.
+(:func:`hypoflow.support.collective.on_rank0`), so under ``mpirun`` a refusal ends every rank at
+once.
 """
 
 from __future__ import annotations
@@ -192,8 +193,8 @@ class ResultDirectory:
                     f" and {len(foreign) - 3} more" if len(foreign) > 3 else ""
                 )
                 raise InputError(
-                    f"out {self.given!r} is an earlier hypoflow result, but holds files hypoflow did "
-                    f"not write ({shown}); move them away before --overwrite replaces it",
+                    f"out {self.given!r} is an earlier hypoflow result, but holds files hypoflow "
+                    f"did not write ({shown}); move them away before --overwrite replaces it",
                     "out",
                 )
         if self.partial.exists() and not self.keep_partial:
@@ -218,8 +219,8 @@ class ResultDirectory:
             )
         if _complete(partial) and not self.overwrite:
             raise InputError(
-                f"out: {partial} holds a complete hypoflow result that was not renamed; move it away, "
-                "or add --overwrite to discard it",
+                f"out: {partial} holds a complete hypoflow result that was not renamed; move it "
+                "away, or add --overwrite to discard it",
                 "out",
             )
         if _has_checkpoints(partial) and not self.overwrite:

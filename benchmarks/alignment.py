@@ -213,7 +213,7 @@ def plot(rows: list[dict], path: Path) -> None:
         "increment": "increment Δσ vs D",
     }
     fig, axes = plt.subplots(1, len(ANGLE_KEYS), figsize=(14, 4.8), sharey=True)
-    for ax, name in zip(axes, ANGLE_KEYS):
+    for ax, name in zip(axes, ANGLE_KEYS, strict=True):
         for r in rows:
             if "failed" in r or r[f"{name}_deg"] is None:
                 continue

@@ -45,7 +45,8 @@ def print_logs(logs: dict[str, list[dict]]) -> None:
         "| e min..max paper | e min..max lagr. | min abs tr σ kPa paper / lagr. | Newton |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
-    for p, q in zip(logs["paper"], logs["lagrangian"]):
+    # a frame that stops early (an inadmissible state) has the shorter log: the common steps
+    for p, q in zip(logs["paper"], logs["lagrangian"], strict=False):
         print(
             f"| {p['step']} | {p['reduction_coefficient']:.6f} | {q['reduction_coefficient']:.6f} "
             f"| {p['steadiness_max']:.3g} / {q['steadiness_max']:.3g} | "

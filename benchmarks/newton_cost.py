@@ -31,8 +31,8 @@ def main() -> None:
         g = EllipseWithCore(1.1, 0.21, h=h, h_core=h / 4)
         mesh, _, facets = build_mesh(g, comm)
         media = {
-            "local": lambda: Hypoplastic.from_state(mesh, state, delta=1e-6 * d),
-            f"nonlocal l/b={args.l_over_b:g}": lambda: Hypoplastic.from_state(
+            "local": lambda mesh=mesh: Hypoplastic.from_state(mesh, state, delta=1e-6 * d),
+            f"nonlocal l/b={args.l_over_b:g}": lambda mesh=mesh: Hypoplastic.from_state(
                 mesh, state, delta=1e-6 * d, length=args.l_over_b
             ),
             "viscous": Viscous,

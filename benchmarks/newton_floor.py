@@ -127,7 +127,10 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         e = r["events"]
-        cell = lambda name: f"{e[name]['count']}, {e[name]['time']:.3f}"  # noqa: E731
+
+        def cell(name: str, e: dict = e) -> str:
+            return f"{e[name]['count']}, {e[name]['time']:.3f}"
+
         print(
             f"| {r['h']:g} | {r['dofs']:,} | {r['ranks']} | {r['mumps'] or 'defaults'} | "
             f"{r['newton_iterations']} | {r['k']:.7f} | {r['iteration_s']:.3f} | "

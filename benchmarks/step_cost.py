@@ -110,7 +110,10 @@ def measure(
         )
     k_difference = (
         max(
-            (abs(a["k"] - b["k"]) for a, b in zip(rows["fresh"][:n], rows["reuse"][:n])),
+            (
+                abs(a["k"] - b["k"])
+                for a, b in zip(rows["fresh"][:n], rows["reuse"][:n], strict=True)
+            ),
             default=None,
         )
         if {"fresh", "reuse"} <= set(variants)

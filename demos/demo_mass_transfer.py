@@ -54,7 +54,7 @@ for label, medium in media.items():
 # is the mass transfer; the core's own angle is $3 \cdot 2\pi k$.
 
 # %%
-for label, (result, geometry) in followed.items():
+for label, (result, _geometry) in followed.items():
     end = result.snapshots[3]
     angles = np.degrees(np.unwrap(np.arctan2(end[:, 1], end[:, 0])))
     if rank == 0:
@@ -75,7 +75,7 @@ for label, (result, geometry) in followed.items():
 # %%
 if rank == 0:
     fig, axes = plt.subplots(1, 2, figsize=(10.4, 4.6))
-    for ax, (label, (result, geometry)) in zip(axes, followed.items()):
+    for ax, (label, (result, geometry)) in zip(axes, followed.items(), strict=True):
         draw_trajectories(
             ax, result, geometry, f"{label}: k = {result.summary['reduction_coefficient']:.4f}"
         )

@@ -65,7 +65,9 @@ def main(directory: Path) -> None:
         b = sorted_final_state(directory / f"rest_{frame}")
         report[frame] = {
             "state_difference": float(np.abs(a - b).max()),
-            "k_difference": max(abs(x - y) for x, y in zip(logs["whole"], logs["rest"])),
+            "k_difference": max(
+                abs(x - y) for x, y in zip(logs["whole"], logs["rest"], strict=True)
+            ),
             "k": logs["whole"],
         }
     if comm.rank == 0:

@@ -78,8 +78,8 @@ def test_misalignment_invariances(rng) -> None:
     assert np.all((angle >= 0) & (angle <= 90)) and angle.max() > 80 and angle.min() < 10
     for Q in (rotation(37.0), rotation(-112.0), np.array([[0.0, 1.0], [1.0, 0.0]])):
         assert np.allclose(misalignment_deg(Q @ A @ Q.T, Q @ B @ Q.T), angle, atol=1e-9)
-    I = np.eye(2)
-    assert np.allclose(misalignment_deg(3.0 * A - 5.0 * I, 0.2 * B + 7.0 * I), angle, atol=1e-9)
+    eye = np.eye(2)
+    assert np.allclose(misalignment_deg(3.0 * A - 5.0 * eye, 0.2 * B + 7.0 * eye), angle, atol=1e-9)
     assert np.allclose(misalignment_deg(-A, B), 90.0 - angle, atol=1e-9)
 
 

@@ -286,7 +286,7 @@ def assert_same_series(a: Path, b: Path) -> None:
     first, second = read_series(a), read_series(b)
     assert first[0] == second[0]  # the attributes (vtk.xml)
     assert [s["step"] for s in first[1:]] == [s["step"] for s in second[1:]]
-    for x, y in zip(first[1:], second[1:]):
+    for x, y in zip(first[1:], second[1:], strict=True):
         assert x.keys() == y.keys()
         for name in x:
             np.testing.assert_allclose(

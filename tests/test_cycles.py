@@ -56,7 +56,7 @@ def test_cycles_track_points_and_the_core_angle(tmp_path) -> None:
     )
     moved = [
         abs(e[0] - f[0]) + abs(e[1] - f[1])
-        for e, f in zip(points["evolving"]["end"], points["frozen_first_step"]["end"])
+        for e, f in zip(points["evolving"]["end"], points["frozen_first_step"]["end"], strict=True)
     ]
     assert max(moved) > 1e-6  # the state evolved: the fields differ
     for name in ("trajectories.png", "core_angle.png", "steadiness.png"):

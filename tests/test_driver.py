@@ -255,7 +255,7 @@ def test_reuse_scheme_is_the_fresh_one_at_fewer_factorisations() -> None:
         driver.destroy()
     fresh, reuse = runs["fresh"], runs["reuse"]
     # the same steps: k, and the state the steps leave
-    for (k_fresh, *_), (k_reuse, *_) in zip(fresh["steps"], reuse["steps"]):
+    for (k_fresh, *_), (k_reuse, *_) in zip(fresh["steps"], reuse["steps"], strict=True):
         assert abs(k_fresh - k_reuse) < 1e-12
     assert np.abs(fresh["sigma"] - reuse["sigma"]).max() < 1e-10 * 0.020
     assert np.abs(fresh["e"] - reuse["e"]).max() < 1e-12
@@ -271,7 +271,8 @@ def test_reuse_scheme_is_the_fresh_one_at_fewer_factorisations() -> None:
     warm = reuse["steps"][1:]
     assert not any(cold for *_, cold in warm)
     assert all(
-        its <= fresh_its for (_, its, *_), (_, fresh_its, *_) in zip(warm, fresh["steps"][1:])
+        its <= fresh_its
+        for (_, its, *_), (_, fresh_its, *_) in zip(warm, fresh["steps"][1:], strict=True)
     )
     assert sum(numeric for _, _, numeric, _ in warm) <= len(warm)
     assert sum(numeric for _, _, numeric, _ in fresh["steps"][1:]) >= 3 * len(warm)

@@ -435,6 +435,6 @@ def test_help_names_the_packaged_materials() -> None:
     run = hypoflow("element", "--help", timeout=60)
     assert run.returncode == 0
     text = " ".join(run.stdout.split())
-    for name, law in material_names().items():
+    for name in material_names():
         assert name in text
     assert "with no material vw96" in text

@@ -164,8 +164,8 @@ def test_complex_step_tangent(name: str) -> None:
         for k, (i, j) in enumerate(_SYM):
             D[i, j] = D[j, i] = d[k]
         for of_h in (
-            lambda x: igs.objective_stress_rate(T, e, x, D, NUMPY),
-            lambda x: igs.intergranular_strain_rate(x, D, NUMPY),
+            lambda x, D=D: igs.objective_stress_rate(T, e, x, D, NUMPY),
+            lambda x, D=D: igs.intergranular_strain_rate(x, D, NUMPY),
         ):
 
             def in_h(g: np.ndarray, of_h=of_h) -> np.ndarray:

@@ -144,7 +144,7 @@ def test_condensed_d33_is_the_only_root(params, anisotropic_state, rng, delta) -
             direct, rel=1e-13, abs=1e-13 * abs(beta)
         )
 
-        def s33(x: float) -> float:
+        def s33(x: float, L: np.ndarray = L) -> float:
             return stress_increment(sigma, e, L, x, params, NUMPY, delta)[2, 2]
 
         scale = 100 * np.abs(L).max()

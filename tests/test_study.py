@@ -91,7 +91,7 @@ def test_sweep_split_communicator_equals_serial(tmp_path) -> None:
     assert [(x["a_over_b"], x["r_over_b"]) for x in parallel] == [
         (x["a_over_b"], x["r_over_b"]) for x in serial
     ]
-    for p, s in zip(parallel, serial):
+    for p, s in zip(parallel, serial, strict=True):
         assert p["error"] == s["error"]
         if s["error"] is None:
             assert p["reduction_coefficient"] == pytest.approx(

@@ -246,7 +246,7 @@ class PointHistory:
     def path(self, index: int) -> list[dict]:
         """The rows of point ``index`` (this rank's numbering), oldest first."""
         return [
-            dict(zip(self.COLUMNS, (step, *(float(a[index]) for a in arrays))))
+            dict(zip(self.COLUMNS, (step, *(float(a[index]) for a in arrays)), strict=True))
             for step, *arrays in self._rows
         ]
 

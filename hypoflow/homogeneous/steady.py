@@ -130,7 +130,7 @@ def homogeneous_flow(
             state = _state(y, s33)
             d33 = plane_stress_d33(state, L, law)
             rate = stress_increment(state.tensor(), state.void_ratio, L, d33, law, NUMPY)
-        except Exception as exc:  # noqa: BLE001 - re-raised below, outside the Fortran frame
+        except Exception as exc:  # re-raised below, outside the Fortran frame
             failures.append(exc)
             return np.zeros(4)
         return np.array([rate[0, 0], rate[1, 1], rate[0, 1], (1 + y[3]) * d33])

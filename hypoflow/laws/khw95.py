@@ -77,9 +77,9 @@ class KHW95:
         ``T° = C1 tr(T+S) D + C2 [tr((T+S) D) / tr(T+S)] (T+S)
         + [(C3 T² + C4 T*²) / tr T + (C5 T³ + C6 T*³) / tr T²] ‖D‖``.
         """
-        I = alg.identity()
+        eye = alg.identity()
         trT = alg.tr(T)
-        TS = T + self.back_stress(trT, e, alg) * I
+        TS = T + self.back_stress(trT, e, alg) * eye
         trTS = alg.tr(TS)
         Td = deviator(T, alg)
         T2 = alg.dot(T, T)

@@ -110,10 +110,10 @@ class VW96:
         ``T° = f_b f_e / tr T̂² [F² D + a² T̂ tr(T̂ D) + f_d a F (T̂ + T̂*) ‖D‖]``, ``T̂ = T / tr
         T``, ``T̂* = T̂ − I/3``, ``f_e = (e_c/e)^β``, ``f_d = ((e − e_d)/(e_c − e_d))^α``.
         """
-        I = alg.identity()
+        eye = alg.identity()
         trace = alg.tr(T)
         T_hat = T / trace
-        T_hat_dev = T_hat - I / 3
+        T_hat_dev = T_hat - eye / 3
         e_d, e_c, _ = self.limit_void_ratios(trace, alg)
         f_e = (e_c / e) ** self.beta
         f_d = ((e - e_d) / (e_c - e_d)) ** self.alpha

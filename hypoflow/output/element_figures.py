@@ -31,6 +31,8 @@ FIGURES = ("q_strain.png", "volumetric.png", "compression.png", "stress_path.png
 
 #: the file it adds for cyclic tests
 CYCLIC_FIGURE = "cyclic.png"
+#: one colour per test (matplotlib's cycle); tests past the tenth are not drawn
+COLOURS = [f"C{i}" for i in range(10)]
 
 _STRESS_LABEL = {
     "oedometer": "σ22 − σ11, kPa",
@@ -95,7 +97,7 @@ def plot_cyclic(results: Sequence[ElementResult], law: Law, path: Path) -> Path:
     plt = _pyplot()
     r0 = results[0]
     fig, (left, right) = plt.subplots(1, 2, figsize=(9.6, 4.0))
-    for r, c in zip(results, [f"C{i}" for i in range(10)]):
+    for r, c in zip(results, COLOURS, strict=False):
         left.plot(controlled_strain(r), controlled_stress(r), color=c, lw=0.9, label=_label(r))
         cycles = np.linspace(0.0, r.cycles, len(r.rows))
         right.plot(cycles, r.column("p_kpa"), color=c, lw=1.2, label=_label(r))
@@ -125,10 +127,8 @@ def plot_element(
     test = results[0].test
     title = f"{test}, {law.law} ({law.material})"
     paths = [directory / f"{prefix}{name}" for name in FIGURES]
-    colours = [f"C{i}" for i in range(10)]
-
     fig, ax = plt.subplots(figsize=(5.6, 4.0))
-    for r, c in zip(results, colours):
+    for r, c in zip(results, COLOURS, strict=False):
         ax.plot(controlled_strain(r), r.column("q_kpa"), color=c, lw=1.4, label=_label(r))
     ax.set_xlabel(_STRAIN_LABEL[test])
     ax.set_ylabel("q = √(3/2) ‖σ*‖, kPa")
@@ -136,7 +136,7 @@ def plot_element(
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(5.6, 4.0))
-    for r, c in zip(results, colours):
+    for r, c in zip(results, COLOURS, strict=False):
         ax.plot(controlled_strain(r), r.column("eps_v"), color=c, lw=1.4, label=_label(r))
     ax.axhline(0.0, color="k", lw=0.6)
     ax.set_xlabel(_STRAIN_LABEL[test])
@@ -146,7 +146,7 @@ def plot_element(
 
     fig, ax = plt.subplots(figsize=(5.6, 4.0))
     p_all = np.concatenate([r.column("p_kpa") for r in results])
-    for r, c in zip(results, colours):
+    for r, c in zip(results, COLOURS, strict=False):
         ax.plot(r.column("p_kpa"), r.column("e"), color=c, lw=1.4, label=_label(r))
         ax.plot(r.column("p_kpa")[-1:], r.column("e")[-1:], "o", color=c, ms=4)
     if hasattr(law, "limit_void_ratios"):
@@ -162,7 +162,7 @@ def plot_element(
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(5.6, 4.0))
-    for r, c in zip(results, colours):
+    for r, c in zip(results, COLOURS, strict=False):
         ax.plot(r.column("p_kpa"), r.column("q_kpa"), color=c, lw=1.4, label=_label(r))
         ax.plot(r.column("p_kpa")[-1:], r.column("q_kpa")[-1:], "o", color=c, ms=4)
     if hasattr(law, "critical_stress_ratio"):

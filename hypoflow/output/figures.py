@@ -44,7 +44,7 @@ def draw_trajectories(ax, result: TrajectoryResult, g: EllipseWithCore, title: s
     ax.plot(
         result.initial[:, 0], result.initial[:, 1], "o-", color="k", ms=2.5, lw=1, label="start"
     )
-    for (cycle, x), colour in zip(sorted(result.snapshots.items()), colours):
+    for (cycle, x), colour in zip(sorted(result.snapshots.items()), colours, strict=False):
         ax.plot(x[:, 0], x[:, 1], "o-", color=colour, ms=2.5, lw=1, label=f"after {cycle} cycle(s)")
         if g.r_over_b is not None:
             angle = result.core_angle[cycle]
@@ -65,7 +65,7 @@ def plot_trajectories(
     columns = columns or len(results)
     rows = -(-len(results) // columns)
     fig, axes = plt.subplots(rows, columns, figsize=(5.2 * columns, 4.6 * rows), squeeze=False)
-    for ax, (result, g, title) in zip(axes.ravel(), results):
+    for ax, (result, g, title) in zip(axes.ravel(), results, strict=False):
         draw_trajectories(ax, result, g, title)
     for ax in axes.ravel()[len(results) :]:
         ax.set_visible(False)

@@ -256,7 +256,7 @@ def _font_file() -> str | None:
         from matplotlib import font_manager
 
         return font_manager.findfont("DejaVu Sans", fallback_to_default=False)
-    except Exception:  # noqa: BLE001  -- only the look of the text depends on it
+    except Exception:  # only the look of the text depends on it
         return None
 
 
@@ -466,7 +466,7 @@ def render_case(
     )
 
     def draw() -> list[Path]:
-        du_pieces, arrow_parts, norm_pieces, ell_pieces, lines = zip(*gathered)
+        du_pieces, arrow_parts, norm_pieces, ell_pieces, lines = zip(*gathered, strict=True)
         boundary = np.concatenate(lines)
         points = np.concatenate([a[0] for a in arrow_parts])
         vectors = np.concatenate([a[1] for a in arrow_parts])
@@ -555,7 +555,7 @@ def render_run_state(driver: LoadStepDriver, directory: Path) -> list[Path]:
     gathered = _gather(comm, (piece, _boundary_lines(mesh)))
 
     def draw() -> list[Path]:
-        pieces, lines = zip(*gathered)
+        pieces, lines = zip(*gathered, strict=True)
         boundary = np.concatenate(lines)
         pictures = [
             _Picture(

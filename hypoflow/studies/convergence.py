@@ -57,7 +57,7 @@ def newton_orders(residuals: list[float], floor: float = 1e-15) -> list[float]:
     over the residuals (relative to the first) that are above the round-off ``floor``."""
     r = [x / residuals[0] for x in residuals]
     orders = []
-    for a, b, c in zip(r, r[1:], r[2:]):
+    for a, b, c in zip(r, r[1:], r[2:], strict=False):
         if c > floor and b < a and c < b:
             orders.append(math.log(c / b) / math.log(b / a))
     return orders

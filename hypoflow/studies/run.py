@@ -11,6 +11,7 @@ checkpoint; ``--restart OUT.partial`` continues from it.  The error carries that
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import shlex
 import time
@@ -220,9 +221,10 @@ def run(
             else:
                 records = store.read(store.last_step, driver.checkpoint_functions())
                 driver.restore(store.last_step)
-            summary_of = lambda stopped: _summary(
-                driver, controls, records, stopped, restart, tracking
-            )  # noqa: E731
+            # the summary of the run as it stands when it stops: the steps appended to records
+            summary_of = functools.partial(
+                _summary, driver, controls, records, restart=restart, tracking=tracking
+            )
             resume = _resume_command(partial, out, controls)
             earlier = source.parent if source is not None and source.name == "checkpoints" else None
             stopped = _advance(

@@ -68,7 +68,9 @@ def media_variants(media: Sequence[str], l_over_b: Sequence[float]) -> list[Medi
                 f"l_over_b lists a value twice (got {', '.join(f'{v:g}' for v in l_over_b)})",
                 "l_over_b",
             )
-    return [(m, float(l)) for m in media for l in (l_over_b if m == "hypoplastic" else (0.0,))]
+    return [
+        (m, float(length)) for m in media for length in (l_over_b if m == "hypoplastic" else (0.0,))
+    ]
 
 
 def medium_label(choice: MediumChoice) -> str:

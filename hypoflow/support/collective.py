@@ -49,7 +49,7 @@ def on_rank0(
             caught = (type(exc), str(exc), getattr(exc, "parameter", None))
         except OSError as exc:
             caught = (HypoflowError, os_error_message(exc), None)
-        except Exception as exc:  # noqa: BLE001 - raised alone, it would leave the others waiting
+        except Exception as exc:  # raised alone, it would leave the others waiting
             caught = (
                 InternalError,
                 f"internal error: {type(exc).__name__}: {exc} (please report it)",

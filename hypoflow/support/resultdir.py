@@ -155,6 +155,15 @@ class ResultDirectory:
         on_rank0(self.comm, self._check)
 
     def _check(self) -> None:
+        self._check_name()
+        self._check_not_protected()
+        self._check_out()
+        if self.partial.exists() and not self.keep_partial:
+            self._check_partial()
+        self._check_writable()
+
+    def _check_name(self) -> None:
+        """OUT names a directory of its own, neither it nor OUT.partial a symbolic link."""
         name = Path(self.given).name
         if name in ("", ".", "..") or self.given.rstrip("/").endswith(("/.", "/..")):
             raise InputError(f"out must name a result directory, not {self.given!r}", "out")
@@ -163,6 +172,9 @@ class ResultDirectory:
                 raise InputError(
                     f"out: {path} is a symbolic link; name the directory itself", "out"
                 )
+
+    def _check_not_protected(self) -> None:
+        """OUT is not, and does not contain, the checkout, the working or the home directory."""
         target = self.out.resolve()
         protected = [
             p for p in (_checkout(), Path.cwd().resolve(), Path.home().resolve()) if p is not None
@@ -172,6 +184,9 @@ class ResultDirectory:
                 raise InputError(
                     f"out {self.given!r} would contain {p}; name a directory of its own", "out"
                 )
+
+    def _check_out(self) -> None:
+        """An existing OUT is empty, or an earlier result of hypoflow's only, with --overwrite."""
         if self.out.exists() and not self.out.is_dir():
             raise InputError(f"out {self.given!r} is a file, not a directory", "out")
         if self.out.is_dir() and any(self.out.iterdir()):
@@ -197,8 +212,9 @@ class ResultDirectory:
                     f"did not write ({shown}); move them away before --overwrite replaces it",
                     "out",
                 )
-        if self.partial.exists() and not self.keep_partial:
-            self._check_partial()
+
+    def _check_writable(self) -> None:
+        """The nearest existing ancestor of OUT.partial is a writable directory."""
         ancestor = self.partial.parent
         while not ancestor.exists():
             ancestor = ancestor.parent
@@ -320,7 +336,7 @@ class ResultDirectory:
 
         try:
             on_rank0(self.comm, remove)
-        except Exception:  # noqa: BLE001 - best effort while another error is on its way
+        except Exception:  # best effort while another error is on its way
             pass
         if self.comm.rank == 0:
             self._release()

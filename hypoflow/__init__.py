@@ -5,7 +5,7 @@ physics and its conventions are in ``docs/model.md``.  The layers, each a subpac
 importing only those listed before it:
 
 * :mod:`hypoflow.support`: errors, collective error handling, Ctrl-C, strict JSON, result
-  directories;
+  directories, the checkout and version the package comes from;
 * :mod:`hypoflow.laws`: the constitutive laws (Eqs. 3–5, docs/model.md §10) over an algebra shared
   by UFL and NumPy, their parameter sets, complex-step derivatives;
 * :mod:`hypoflow.homogeneous`: one material point (plane reduction, tangent, the Kepler loading,
@@ -18,4 +18,7 @@ importing only those listed before it:
 * :mod:`hypoflow.cli`: the ``hypoflow`` command.
 """
 
-__version__ = "0.1.0"
+from hypoflow.support.source import version as _version
+
+#: pyproject.toml's, through the installed metadata or the checkout (:mod:`hypoflow.support.source`)
+__version__ = _version()

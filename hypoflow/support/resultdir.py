@@ -38,17 +38,13 @@ from mpi4py import MPI
 
 from hypoflow.support.collective import on_rank0
 from hypoflow.support.errors import HypoflowError, InputError
+from hypoflow.support.source import checkout
 
 __all__ = ["MARKER", "ResultDirectory", "is_result"]
 
 MARKER = ".hypoflow-result"
 LOCK = ".hypoflow-lock"  # held (flock) by the command writing OUT.partial
 CHECKPOINT_MANIFEST = Path("checkpoints") / "manifest.json"
-
-
-def _checkout() -> Path | None:
-    top = Path(__file__).resolve().parents[1]
-    return top if (top / "pyproject.toml").is_file() else None
 
 
 def is_result(directory: Path) -> bool:
@@ -177,7 +173,7 @@ class ResultDirectory:
         """OUT is not, and does not contain, the checkout, the working or the home directory."""
         target = self.out.resolve()
         protected = [
-            p for p in (_checkout(), Path.cwd().resolve(), Path.home().resolve()) if p is not None
+            p for p in (checkout(), Path.cwd().resolve(), Path.home().resolve()) if p is not None
         ]
         for p in protected:
             if target == p or target in p.parents:

@@ -1,0 +1,22 @@
+"""The package as a distribution: one version (pyproject.toml's) wherever it is shown, and the
+checkout it was imported from found (the result directories refuse to write over it)."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import hypoflow
+from hypoflow.support.source import checkout, checkout_version
+
+TOP = Path(__file__).resolve().parents[1]
+VERSION = tomllib.loads((TOP / "pyproject.toml").read_text(encoding="utf-8"))["project"]["version"]
+
+
+def test_the_checkout_is_found() -> None:
+    assert checkout() == TOP
+    assert checkout_version(TOP) == VERSION
+
+
+def test_version_is_pyprojects() -> None:
+    assert hypoflow.__version__ == VERSION

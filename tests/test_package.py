@@ -3,6 +3,7 @@ checkout it was imported from found (the result directories refuse to write over
 
 from __future__ import annotations
 
+import re
 import tomllib
 from pathlib import Path
 
@@ -20,3 +21,14 @@ def test_the_checkout_is_found() -> None:
 
 def test_version_is_pyprojects() -> None:
     assert hypoflow.__version__ == VERSION
+
+
+def test_citation_has_the_version() -> None:
+    text = (TOP / "CITATION.cff").read_text(encoding="utf-8")
+    assert re.findall(r"^version: *(\S+)$", text, re.M) == [VERSION]
+    assert re.findall(r"^cff-version: *(\S+)$", text, re.M) == ["1.2.0"]
+
+
+def test_changelog_has_the_version() -> None:
+    text = (TOP / "CHANGELOG.md").read_text(encoding="utf-8")
+    assert re.search(rf"^## \[{re.escape(VERSION)}\]", text, re.M)

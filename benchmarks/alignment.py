@@ -1,5 +1,6 @@
-"""The alignment hypothesis (issue 12 §4): the core's lead or lag, k − 1, against the mean
-misalignment of the stress and the stretching, for the study's cases and every medium.
+"""The alignment hypothesis (docs/model.md §11, docs/results.md "The alignment hypothesis"): the
+core's lead or lag, k − 1, against the mean misalignment of the stress and the stretching, for the
+study's cases and every medium.
 
     ./in-env python3 benchmarks/alignment.py --out results/alignment [--h 0.1] [--cases A B C] \
         [--only viscous KHW ...] [--table results/alignment/alignment.json]

@@ -1,4 +1,5 @@
-"""How far the evolving medium goes through the loading cycles, and what stops it (issue 11 §3).
+"""How far the evolving medium goes through the loading cycles, and what stops it (docs/results.md
+"Through the loading cycles").
 
     ./in-env python3 benchmarks/cycles.py [--cycles 15] [--d 0.005] [--only bonded-l0.05 ...]
 

@@ -1,4 +1,5 @@
-"""Uniform against graded meshes at equal error (issue 13 §3): k of case A and its DOFs.
+"""Uniform against graded meshes at equal error (docs/model.md §3 "Meshes", docs/results.md "Graded
+meshes"): k of case A and its DOFs.
 
     ./in-env python3 benchmarks/graded_mesh.py --l-over-b 0.05 --reference 1.00706486
     ./in-env python3 benchmarks/graded_mesh.py --l-over-b 0.01 --uniform 0.05 0.035 0.025 \\

@@ -1,4 +1,4 @@
-"""The frictional core (issue 11 §2, docs/model.md §9): k of case A (ℓ/b = 0.05) for wall friction
+"""The frictional core (docs/model.md §9): k of case A (ℓ/b = 0.05) for wall friction
 angles δ (80°: the sticking limit) on three meshes (h_core = h/4) with the observed order and a
 Richardson estimate, beside the bonded core; the wall's open and slipping fractions, the slip, the
 traction jump and Newton's iterations; and, on one mesh, how k depends on the load step d (the first

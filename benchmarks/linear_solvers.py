@@ -1,4 +1,5 @@
-"""MUMPS against the iterative solver on growing meshes, 1 and 2 ranks (issue 13 §2).
+"""MUMPS against the iterative solver on growing meshes, 1 and 2 ranks (docs/model.md §4 "Linear
+solvers", benchmarks/README.md).
 
     ./in-env python3 benchmarks/linear_solvers.py [--h 0.0205 0.0105] [--ranks 1 2] \
         [--l-over-b 0.05]

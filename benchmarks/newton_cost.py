@@ -1,5 +1,5 @@
-"""Cost of a load step (issue 4): Newton iterations and time per iteration, warm (forms compiled,
-first solve done), for the local law, the nonlocal medium and the liquid, case A.
+"""Cost of a load step (benchmarks/README.md): Newton iterations and time per iteration, warm (forms
+compiled, first solve done), for the local law, the nonlocal medium and the liquid, case A.
 
     ./in-env python3 benchmarks/newton_cost.py
     ./in-env mpirun -n 2 python3 benchmarks/newton_cost.py

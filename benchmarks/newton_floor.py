@@ -1,4 +1,5 @@
-"""Where the time of one load step goes (issue 13 §1): a Newton iteration against its floor.
+"""Where the time of one load step goes (benchmarks/README.md): a Newton iteration against its
+floor.
 
     ./in-env python3 benchmarks/newton_floor.py [--h 0.041 0.0205 0.0105] [--l-over-b 0.05]
     ./in-env python3 benchmarks/newton_floor.py --h 0.0205 --mumps "" icntl_7=5 icntl_7=0 \

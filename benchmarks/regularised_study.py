@@ -1,12 +1,13 @@
-"""The converged study (issue 4): k of the nonlocal hypoplastic medium for cases A, B, C and
-internal lengths ℓ/b on a sequence of meshes, with the observed order and a Richardson estimate.
+"""The converged study (docs/model.md §7, docs/results.md): k of the nonlocal hypoplastic medium for
+cases A, B, C and internal lengths ℓ/b on a sequence of meshes, with the observed order and a
+Richardson estimate.
 
     ./in-env python3 benchmarks/regularised_study.py --out results/regularised_study
     ./in-env python3 benchmarks/regularised_study.py --law vw96 --material karlsruhe \
         --l-over-b 0.05 --h 0.1 0.07 0.05 0.035 --out results/regularised_study_vw96
 
-On graded meshes (issue 13: a band of width W around the core meshed at h_band = F h, the whole
-family refined together, so that Richardson's h is any of its sizes):
+On graded meshes (docs/model.md §3 "Meshes": a band of width W around the core meshed at h_band = F
+h, the whole family refined together, so that Richardson's h is any of its sizes):
 
     ./in-env python3 benchmarks/regularised_study.py --l-over-b 0.005 --h 0.07 0.05 0.035 \
         --band-width 0.2 --h-band-over-h 0.05 --solver iterative --out results/kl_0005

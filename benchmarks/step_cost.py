@@ -1,6 +1,7 @@
-"""Cost of a load step of a run (issue 11 §5): the ``fresh`` scheme (Newton from zero, a numeric
-LU factorisation at every iteration) against ``reuse`` (the default: Newton from the last
-step's increment, GMRES preconditioned by a kept LU factorisation), side by side in one run.
+"""Cost of a load step of a run (docs/model.md §4 "Cost of a step"): the ``fresh`` scheme (Newton
+from zero, a numeric LU factorisation at every iteration) against ``reuse`` (the default: Newton
+from the last step's increment, GMRES preconditioned by a kept LU factorisation), side by side in
+one run.
 
 Case A (a/b 1.1, r/b 0.21), regularised hypoplastic medium ℓ/b = 0.05, d = 0.01, paper frame.
 For each mesh one driver per scheme on the same mesh; one warm-up step each (JIT, MUMPS'

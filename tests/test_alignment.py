@@ -1,6 +1,6 @@
-"""Coaxiality of stress and stretching (hypoflow.fe.alignment, issue 12 §4): the angle function on
-constructed tensors, the liquid's exact coaxiality, the homogeneous steady state in closed form,
-and a hypoplastic case around the core."""
+"""Coaxiality of stress and stretching (hypoflow.fe.alignment, docs/model.md §11): the angle
+function on constructed tensors, the liquid's exact coaxiality, the homogeneous steady state in
+closed form, and a hypoplastic case around the core."""
 
 from __future__ import annotations
 

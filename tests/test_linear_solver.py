@@ -91,7 +91,7 @@ def test_liquid_and_frictional_core_refused_by_the_iterative_solver() -> None:
 
 def test_rotation_row_is_sparse() -> None:
     """With the boundary lift the ω row and column have entries only for the cells at the core
-    (docs/model.md §4 "Linear solvers"); they used to be dense (every cell's dofmap holds ω)."""
+    (docs/model.md §4 "Linear solvers"), although every cell's dofmap holds ω."""
     problem = regularised_problem(0.1, "direct")
     A = problem.problem.A
     problem.solve()

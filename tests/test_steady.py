@@ -121,8 +121,9 @@ def test_tangent_paths_agree(steady, params) -> None:
 
 
 def test_ellipticity_at_steady_state(steady, params) -> None:
-    """The local law's tangent at the steady state of a/b = 1.1 is not strongly elliptic, while
-    near a/b = 1 it is: measured, not assumed (issue 3 builds on this)."""
+    """The local law's tangent at the steady state of a/b = 1.1 is not strongly elliptic, while near
+    a/b = 1 it is: measured, not assumed (the load step's regularisation, docs/model.md §7, builds
+    on this)."""
     assert steady.ellipticity_min_det < 0
     near_circle = solve_steady_state(1.01, S33)
     assert near_circle.ellipticity_min_det > 0

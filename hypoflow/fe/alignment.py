@@ -1,4 +1,4 @@
-"""Coaxiality of stress and stretching in a solved load step (issue 12 §4, the alignment
+"""Coaxiality of stress and stretching in a solved load step (docs/model.md §11, the alignment
 hypothesis).
 
 Lavrikov (2002) argues that whether the free core leads or lags the loading (k > 1 or k < 1,

@@ -100,7 +100,7 @@ def _read(path: Path) -> dict[str, Any]:
 _TOP_LEVEL_KEYS = {"law", "name", "description", "source", "constants", "intergranular"}
 
 
-def _positive(*names: str):
+def _positive(*names: str) -> dict[str, tuple[float, float, bool]]:
     return {name: (0.0, math.inf, False) for name in names}
 
 

@@ -1,4 +1,5 @@
-"""Shared fixtures: the default constants and states used by several tests."""
+"""Shared fixtures: the default constants and states used by several tests; the ``slow`` marker
+on every test that starts ``mpirun`` or a demo."""
 
 from __future__ import annotations
 
@@ -23,3 +24,11 @@ def rng() -> np.random.Generator:
 def anisotropic_state() -> HomogeneousState:
     """An admissible, anisotropic stress state (MPa) that is not steady: exercises every term."""
     return HomogeneousState(-0.031, -0.018, -0.007, -0.022, 0.68)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    # a test under mpirun starts the stack on two ranks, a demo test a whole script: both take
+    # about 15 s or more, so they are slow without repeating the marker
+    for item in items:
+        if item.get_closest_marker("mpi") or item.get_closest_marker("demo"):
+            item.add_marker(pytest.mark.slow)

@@ -10,7 +10,6 @@ import dolfinx
 import numpy as np
 import pytest
 import ufl
-from cli_run import two_ranks
 
 from hypoflow.fe.alignment import (
     ALIGNMENT_THRESHOLD,
@@ -24,6 +23,8 @@ from hypoflow.fe.geometry import EllipseWithCore, build_mesh
 from hypoflow.fe.media import Hypoplastic, Viscous
 from hypoflow.fe.problem import CoreProblem
 from hypoflow.homogeneous.steady import solve_steady_state
+
+from helpers.cli_run import two_ranks
 
 
 def rotation(deg: float) -> np.ndarray:
@@ -194,7 +195,7 @@ def test_threshold_is_checked(case_a_coarse) -> None:
 @pytest.mark.mpi
 def test_serial_equals_two_ranks() -> None:
     """The means are sums over owned cells only, reduced: `mpirun -n 2` gives the serial numbers."""
-    from mpi_alignment import alignment_means
+    from helpers.mpi_alignment import alignment_means
 
     parallel = two_ranks("mpi_alignment.py")
     parallel.pop("ranks")

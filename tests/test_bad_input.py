@@ -11,9 +11,10 @@ import json
 from pathlib import Path
 
 import pytest
-from cli_run import assert_one_line_error, error_lines, hypoflow, listing
 
 from hypoflow.support.resultdir import MARKER
+
+from helpers.cli_run import assert_one_line_error, error_lines, hypoflow, listing
 
 OUT_REQUIRED = {"run", "paper", "sweep"}
 

@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from cli_run import hypoflow as run_hypoflow
 from mpi4py import MPI
 
 from hypoflow.evolution.checkpoint import CheckpointStore
@@ -21,6 +20,8 @@ from hypoflow.evolution.driver import RunControls
 from hypoflow.fe.case import CaseParameters
 from hypoflow.studies.run import run
 from hypoflow.support.errors import InputError
+
+from helpers.cli_run import hypoflow as run_hypoflow
 
 RUN_CASE = ["--h", "0.2"]  # as tests/test_cli.py
 TIMEOUT = 120  # s: a restart that hangs fails the test instead of the suite

@@ -7,10 +7,11 @@ import math
 
 import numpy as np
 import pytest
-from cli_run import assert_one_line_error, error_lines, hypoflow
-from run_state import sorted_final_state
 
 from hypoflow.homogeneous.steady import solve_steady_state
+
+from helpers.cli_run import assert_one_line_error, error_lines, hypoflow
+from helpers.run_state import sorted_final_state
 
 
 def test_steady_json_matches_library() -> None:

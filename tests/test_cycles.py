@@ -8,8 +8,9 @@ import json
 import math
 
 import pytest
-from cli_run import assert_one_line_error, hypoflow
 from test_checkpoint import series_steps
+
+from helpers.cli_run import assert_one_line_error, hypoflow
 
 COARSE = ["--h", "0.25"]  # case A, l/b = 0.05 (run's default), d = 0.01: 660.1 steps a cycle
 

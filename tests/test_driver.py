@@ -10,15 +10,16 @@ from pathlib import Path
 import dolfinx.jit
 import numpy as np
 import pytest
-from cli_run import two_ranks
 from mpi4py import MPI
-from run_state import sorted_final_state
 
 from hypoflow.evolution.driver import LoadStepDriver, RunControls
 from hypoflow.fe.case import CaseParameters, solve_case
 from hypoflow.fe.geometry import build_mesh
 from hypoflow.studies.run import run
 from hypoflow.support.errors import InputError
+
+from helpers.cli_run import two_ranks
+from helpers.run_state import sorted_final_state
 
 KEPLER = CaseParameters(a_over_b=1.1, r_over_b=None, h=0.25, loading="kepler", newton_rtol=1e-13)
 

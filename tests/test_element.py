@@ -10,13 +10,14 @@ import math
 
 import numpy as np
 import pytest
-from cli_run import assert_one_line_error, hypoflow, listing
 
 from hypoflow.homogeneous.element import NEWTON_TOL, element_test
 from hypoflow.laws import load_intergranular, load_law, material_names
 from hypoflow.laws.algebra import NUMPY
 from hypoflow.output.element_figures import CYCLIC_FIGURE, FIGURES
 from hypoflow.support.errors import InputError
+
+from helpers.cli_run import assert_one_line_error, hypoflow, listing
 
 SIGMA0 = -0.1  # MPa
 STRESSES = ("sig11_kpa", "sig22_kpa", "sig33_kpa", "sig12_kpa")

@@ -9,7 +9,6 @@ import dolfinx
 import numpy as np
 import pytest
 import ufl
-from cli_run import assert_one_line_error, hypoflow
 
 from hypoflow.fe.geometry import EllipseWithCore, build_mesh
 from hypoflow.fe.interface import gamma0_ladder
@@ -17,6 +16,8 @@ from hypoflow.fe.media import Hypoplastic
 from hypoflow.fe.problem import CoreProblem
 from hypoflow.homogeneous.plane import HomogeneousState
 from hypoflow.homogeneous.steady import solve_steady_state
+
+from helpers.cli_run import assert_one_line_error, hypoflow
 
 D = 0.01
 

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 from scipy.spatial.transform import Rotation
-from ufl_eval import evaluate
 
 from hypoflow.homogeneous.plane import (
     condensed_d33,
@@ -21,6 +20,8 @@ from hypoflow.homogeneous.plane import (
 )
 from hypoflow.laws import incremental_stress, strain_rate_norm_squared, void_ratio_rate
 from hypoflow.laws.algebra import NUMPY, UFL
+
+from helpers.ufl_eval import evaluate
 
 
 def _random_rates(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

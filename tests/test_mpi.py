@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import pytest
-from cli_run import two_ranks
-from mpi_case_a import case_a_k
+
+from helpers.cli_run import two_ranks
+from helpers.mpi_case_a import case_a_k
 
 
 @pytest.mark.mpi

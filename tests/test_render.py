@@ -21,6 +21,8 @@ from hypoflow.output.figures import plot_core_angle
 from hypoflow.output.render import WINDOW_SIZE, render_case, render_run_state
 from hypoflow.studies.run import run
 
+from helpers import script_path
+
 SMALL = dict(h=0.25, h_core=0.08)
 
 
@@ -90,7 +92,7 @@ def test_render_run_state_viscous_has_none(tmp_path: Path) -> None:
 def test_render_two_ranks(tmp_path: Path) -> None:
     """Collective, no hang; and the private Xvfb (no DISPLAY) ends with its process."""
     env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
-    script = Path(__file__).with_name("mpi_render.py")
+    script = script_path("mpi_render.py")
     done = subprocess.run(
         ["mpirun", "-n", "2", sys.executable, str(script), str(tmp_path)],
         capture_output=True,

@@ -11,16 +11,18 @@ import time
 from pathlib import Path
 
 import pytest
-from cli_run import assert_one_line_error, hypoflow, listing
 from mpi4py import MPI
 
 from hypoflow.support.errors import InputError
 from hypoflow.support.resultdir import MARKER, ResultDirectory, is_result
 
+from helpers.cli_run import assert_one_line_error, hypoflow, listing
+
 VISCOUS = ["--medium", "viscous", "--h", "0.3"]
 TOP = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 def test_overwrite_replaces_the_earlier_result_only(tmp_path: Path) -> None:
     (tmp_path / "neighbour.txt").write_text("keep me\n")
     first = hypoflow("solve", *VISCOUS, "--out", "r", "--json", cwd=tmp_path)
@@ -43,6 +45,7 @@ def test_overwrite_replaces_the_earlier_result_only(tmp_path: Path) -> None:
     assert sorted(p.name for p in tmp_path.iterdir()) == ["neighbour.txt", "r"]
 
 
+@pytest.mark.slow
 def test_overwrite_refuses_a_result_the_user_added_files_to(tmp_path: Path) -> None:
     """--overwrite replaces what hypoflow wrote, never a file someone put into the result since."""
     assert hypoflow("solve", *VISCOUS, "--out", "r", "--json", cwd=tmp_path).returncode == 0
@@ -104,6 +107,7 @@ def test_a_complete_result_named_partial_is_kept(tmp_path: Path) -> None:
     assert listing(tmp_path) == before
 
 
+@pytest.mark.slow
 def test_a_partial_being_written_is_not_touched(tmp_path: Path) -> None:
     """Another command holds the lock of OUT.partial: a second command into OUT is refused."""
     from hypoflow.support.resultdir import _lock
@@ -184,6 +188,7 @@ def test_directories_that_contain_what_matters_are_refused(
     ResultDirectory(tmp_path / "fine", MPI.COMM_WORLD, command="solve").check()
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_a_run_cleanly_and_it_restarts(tmp_path: Path) -> None:
     """SIGINT during a run: exit 130, one line with the restart command, the step log and the
     checkpoints kept in OUT.partial; the restart finishes the run."""

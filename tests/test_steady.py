@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import ufl
-from ufl_eval import evaluate
 
 from hypoflow.homogeneous.plane import HomogeneousState, condensed_tangent, stress_increment
 from hypoflow.homogeneous.steady import (
@@ -19,6 +18,8 @@ from hypoflow.homogeneous.steady import (
 from hypoflow.laws.algebra import NUMPY, UFL
 from hypoflow.laws.numerics import complex_step_jacobian
 from hypoflow.support.errors import InputError
+
+from helpers.ufl_eval import evaluate
 
 S33 = -0.020  # MPa
 

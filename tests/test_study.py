@@ -5,9 +5,10 @@ from __future__ import annotations
 import json
 
 import pytest
-from cli_run import assert_one_line_error, hypoflow
 
 from hypoflow.studies.sweep import sweep_rows
+
+from helpers.cli_run import assert_one_line_error, hypoflow
 
 SWEEP_BASE = {"medium": "viscous", "h": 0.2}
 

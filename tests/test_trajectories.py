@@ -6,10 +6,11 @@ import math
 
 import numpy as np
 import pytest
-from cli_run import two_ranks
 
 from hypoflow.evolution.trajectories import Tracers
 from hypoflow.fe.case import CaseParameters, solve_case
+
+from helpers.cli_run import two_ranks
 
 
 def unit_field(p: CaseParameters):
@@ -143,7 +144,7 @@ def test_points_outside_are_reported_not_dropped(liquid_a) -> None:
 @pytest.mark.mpi
 def test_trajectories_serial_equals_two_ranks(tmp_path) -> None:
     parallel = two_ranks("mpi_trajectories.py")
-    from mpi_trajectories import trajectories
+    from helpers.mpi_trajectories import trajectories
 
     serial = trajectories()
     for integrator in ("euler", "rk4"):

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 from scipy.stats import special_ortho_group
-from ufl_eval import evaluate
 
 from hypoflow.homogeneous.plane import (
     HomogeneousState,
@@ -20,6 +19,8 @@ from hypoflow.homogeneous.plane import (
 from hypoflow.laws import VW96, incremental_stress, load_law, material_names
 from hypoflow.laws.algebra import NUMPY, UFL
 from hypoflow.support.errors import InputError
+
+from helpers.ufl_eval import evaluate
 
 
 @pytest.fixture(scope="module", params=["karlsruhe", "toyoura", "hochstetten"])

@@ -6,11 +6,12 @@ from __future__ import annotations
 import json
 
 import pytest
-from cli_run import assert_one_line_error, hypoflow
 
 from hypoflow.laws import load_law
 from hypoflow.laws.algebra import NUMPY
 from hypoflow.laws.materials import MATERIALS_DIR
+
+from helpers.cli_run import assert_one_line_error, hypoflow
 
 
 def test_run_stops_at_the_law_domain(tmp_path) -> None:

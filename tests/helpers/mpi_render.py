@@ -9,7 +9,7 @@ from mpi4py import MPI
 
 from hypoflow.evolution.driver import RunControls
 from hypoflow.fe.case import CaseParameters, solve_case
-from hypoflow.output.case_files import render
+from hypoflow.output import render
 from hypoflow.studies.run import run
 
 

@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from helpers import script_path
+
 
 def hypoflow(
     *args: str, cwd=None, mpi: int = 0, timeout: float = 600
@@ -24,10 +26,10 @@ def hypoflow(
 
 
 def two_ranks(script: str, *args: str) -> dict:
-    """``mpirun -n 2 python tests/SCRIPT ARGS``: its last line of stdout, a JSON report (the
+    """``mpirun -n 2 python tests/helpers/SCRIPT ARGS``: its last line of stdout, a JSON report (the
     scripts of the serial = parallel tests print one); a failure shows the ranks' stderr."""
     done = subprocess.run(
-        ["mpirun", "-n", "2", sys.executable, str(Path(__file__).with_name(script)), *args],
+        ["mpirun", "-n", "2", sys.executable, str(script_path(script)), *args],
         capture_output=True,
         text=True,
         timeout=600,

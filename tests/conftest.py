@@ -1,5 +1,5 @@
 """Shared fixtures: the default constants and states used by several tests; the ``slow`` marker
-on every test that starts ``mpirun`` or a demo."""
+on every test that starts ``mpirun``."""
 
 from __future__ import annotations
 
@@ -27,8 +27,8 @@ def anisotropic_state() -> HomogeneousState:
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    # a test under mpirun starts the stack on two ranks, a demo test a whole script: both take
-    # about 15 s or more, so they are slow without repeating the marker
+    # a test under mpirun starts the stack anew on two ranks (the demos' took 11-40 s, the serial
+    # = parallel checks about 20 s), so every mpi test is slow without repeating the marker
     for item in items:
-        if item.get_closest_marker("mpi") or item.get_closest_marker("demo"):
+        if item.get_closest_marker("mpi"):
             item.add_marker(pytest.mark.slow)

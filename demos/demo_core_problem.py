@@ -30,6 +30,8 @@ from hypoflow.fe.problem import QUADRATURE_DEGREE, pace
 from hypoflow.fe.solver import BlockedNonlinearProblem
 from hypoflow.homogeneous.steady import solve_steady_state
 
+from _output import output_path
+
 comm = MPI.COMM_WORLD
 
 # %% [markdown]
@@ -177,4 +179,4 @@ if comm.rank == 0:
     fig.colorbar(dots, ax=ax, label=r"$|\Delta u|/d$")
     ax.set_aspect("equal")
     ax.set_title(f"case A, regularised sand: k = {k:.5f}")
-    fig.savefig("core_problem.png", dpi=100, bbox_inches="tight")
+    fig.savefig(output_path("core_problem.png"), dpi=100, bbox_inches="tight")

@@ -35,6 +35,8 @@ from hypoflow.fe.case import CaseParameters, solve_case
 from hypoflow.output.figures import draw_trajectories
 from hypoflow.studies.study import follow_points
 
+from _output import output_path
+
 rank = MPI.COMM_WORLD.rank
 media = {
     "sand, l/b = 0.05": dict(medium="hypoplastic", l_over_b=0.05),
@@ -80,4 +82,4 @@ if rank == 0:
             ax, result, geometry, f"{label}: k = {result.summary['reduction_coefficient']:.4f}"
         )
     fig.tight_layout()
-    fig.savefig("mass_transfer.png", dpi=100)
+    fig.savefig(output_path("mass_transfer.png"), dpi=100)

@@ -18,15 +18,21 @@
 # moment of the tractions on it vanish (Eq. 10).  Writing $\Delta u = w + \omega\psi$, with $\psi$
 # equal to the rigid rotation on the core and zero outside, and testing with $v + \mu\psi$:
 #
-# $$ \int_\Omega \Delta\sigma(\nabla\Delta u, \Delta\varepsilon_{33}) : \nabla v\,dx = 0, \quad
-#    \int_\Omega \Delta\sigma_{33}\, q\,dx = 0, \quad
-#    \mu \int_\Omega \Delta\sigma : \nabla\psi\,dx = 0 , $$
+# $$ \int_\Omega \Delta\sigma(\nabla\Delta u) : \nabla v\,dx = 0, \quad
+#    \mu \int_\Omega \Delta\sigma(\nabla\Delta u) : \nabla\psi\,dx = 0 , $$
 #
 # the last being $M = \oint_{\text{core}} x \times \Delta\sigma n\,ds = 0$.  $\Delta\sigma$ is the
-# hypoplastic increment $H(\sigma, e; D) + W\sigma - \sigma W$ about the homogeneous steady state,
-# with $\Delta\varepsilon_{33}$ fixed by plane stress; for comparison, a Newtonian liquid
-# $\sigma = -pI + 2\eta D$ with $\operatorname{div}\Delta u = 0$ in the same geometry.
-# $\omega$ lives in a real (one-number, global) function space; Newton is PETSc SNES.
+# hypoplastic increment $H(\sigma, e; D) + W\sigma - \sigma W$ about the homogeneous steady state.
+# The out-of-plane strain $\Delta\varepsilon_{33}$ in $D$ is no unknown: at every point the
+# plane-stress condition
+#
+# $$ \Delta\sigma_{33} = \alpha + \beta\,\Delta\varepsilon_{33} + \gamma\,\|D\| = 0 $$
+#
+# gives it in closed form from $\nabla\Delta u$ and the state (docs/model.md §2, Eqs. 2.1–2.2), so
+# the residuals are those of $\Delta u$ and $\omega$ alone (and of $\lambda$ for the nonlocal
+# medium below).  For comparison, a Newtonian liquid $\sigma = -pI + 2\eta D$ with
+# $\operatorname{div}\Delta u = 0$ in the same geometry.  $\omega$ lives in a real (one-number,
+# global) function space; Newton is PETSc SNES.
 
 # %%
 from mpi4py import MPI
@@ -34,6 +40,8 @@ from mpi4py import MPI
 from hypoflow.fe.case import CaseParameters, solve_case
 from hypoflow.fe.problem import pace
 from hypoflow.output.case_files import plot_increment
+
+from _output import output_path
 
 rank = MPI.COMM_WORLD.rank
 media = {
@@ -45,7 +53,7 @@ results = {}
 for label, medium in media.items():
     case = solve_case(CaseParameters(a_over_b=1.1, r_over_b=0.21, h=0.1, h_core=0.025, **medium))
     results[label] = case.summary
-    plot_increment(case, f"core_{label.split()[0]}_du.png")
+    plot_increment(case, output_path(f"core_{label.split()[0]}_du.png"))
     case.problem.destroy()  # collective: every rank frees the solvers here
 
 # %% [markdown]

@@ -28,6 +28,8 @@ from hypoflow.homogeneous.steady import solve_steady_state
 from hypoflow.laws import load_law
 from hypoflow.laws.algebra import NUMPY
 
+from _output import output_path
+
 sand = load_law("vw96", "karlsruhe")
 paper = load_law("khw95")  # Lavrikov's constants for the law of Kolymbas, Herle & von Wolffersdorff
 root = MPI.COMM_WORLD.rank == 0
@@ -104,4 +106,4 @@ if root:
     ax.set_xlabel("−ε11")
     ax.set_ylabel("q / p")
     ax.legend()
-    fig.savefig("second_law_triaxial.png", dpi=100, bbox_inches="tight")
+    fig.savefig(output_path("second_law_triaxial.png"), dpi=100, bbox_inches="tight")

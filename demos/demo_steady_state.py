@@ -44,6 +44,8 @@ from hypoflow.homogeneous.steady import (
     steady_residual,
 )
 
+from _output import output_path
+
 a_over_b = 1.1
 sigma33 = -0.020  # MPa: tension positive, so compression is negative
 
@@ -86,7 +88,7 @@ ax_e.set(xlabel="accumulated strain", ylabel="void ratio e")
 ax_s.legend()
 fig.tight_layout()
 if MPI.COMM_WORLD.rank == 0:  # the computation is serial NumPy; under mpirun one rank writes
-    fig.savefig("steady_state_history.png", dpi=120)
+    fig.savefig(output_path("steady_state_history.png"), dpi=120)
 
 # %% [markdown]
 # ## Against the paper, and whether the next problem is well posed

@@ -1,7 +1,10 @@
-"""Every script in demos/ runs to completion in a scratch directory, serially and on 2 ranks."""
+"""Every script in demos/ runs to completion in a scratch directory, serially and on 2 ranks, and
+writes its pictures into the folder HYPOFLOW_DEMO_OUTPUT names (demos/_output.py), nothing into
+the checkout or the working directory."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -12,9 +15,13 @@ DEMOS = sorted((Path(__file__).parents[1] / "demos").glob("demo_*.py"))
 
 
 def _run(command: list[str], cwd: Path) -> None:
-    run = subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=900)
+    output = cwd / "output"
+    # no bytecode next to demos/_output.py: the run leaves the checkout as it was
+    env = {**os.environ, "HYPOFLOW_DEMO_OUTPUT": str(output), "PYTHONDONTWRITEBYTECODE": "1"}
+    run = subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True, timeout=900)
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-4000:]
-    assert any(cwd.glob("*.png")), "a demo should leave its figure"
+    assert any(output.glob("*.png")), "a demo should leave its figure in its output folder"
+    assert [p.name for p in cwd.iterdir()] == ["output"], "a demo writes nothing else"
 
 
 @pytest.mark.demo

@@ -159,9 +159,8 @@ def test_promote_carries_the_wall_traction(slipping) -> None:
     needs (∮ (t⁰ − T)·v ds = 0 for the rigid motions v of the core) and the opening stays ≥ 0."""
     problem, _ = slipping
     wall = problem.wall
-    T = (
-        wall.traction.vector
-    )  # a UFL expression of the unknowns: the end of the step before promotion
+    # a UFL expression of the unknowns: the end of the step before promotion
+    T = wall.traction.vector
     forms = [
         dolfinx.fem.form(ufl.dot(T, v) * wall.ds)
         for v in (ufl.as_vector([1.0, 0.0]), ufl.as_vector([0.0, 1.0]), wall.x_perp)

@@ -73,9 +73,8 @@ class TimeSeries:
         self.restart_step = driver.step_index
         outputs = [("displacement.bp", [driver.u, driver.du])]
         self._projection = None  # this series' own DG1 image of the state, to update at each frame
-        image = (
-            driver.wall_state
-        )  # the frictional wall's: the driver keeps it current after each step
+        # the frictional wall's: the driver keeps it current after each step
+        image = driver.wall_state
         if driver.state is not None and image is None:
             image = self._projection = StateProjection(driver.state)
         if image is not None:

@@ -7,8 +7,11 @@ import re
 import tomllib
 from pathlib import Path
 
+import pytest
+
 import hypoflow
-from hypoflow.support.source import checkout, checkout_version
+from hypoflow.support import source
+from hypoflow.support.source import UNKNOWN_VERSION, checkout, checkout_version
 
 TOP = Path(__file__).resolve().parents[1]
 VERSION = tomllib.loads((TOP / "pyproject.toml").read_text(encoding="utf-8"))["project"]["version"]
@@ -21,6 +24,17 @@ def test_the_checkout_is_found() -> None:
 
 def test_version_is_pyprojects() -> None:
     assert hypoflow.__version__ == VERSION
+
+
+def _not_installed(name: str) -> str:
+    raise source.metadata.PackageNotFoundError(name)
+
+
+def test_version_not_installed_is_the_checkouts(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(source.metadata, "version", _not_installed)
+    assert source.version() == VERSION
+    monkeypatch.setattr(source, "checkout", lambda: None)
+    assert source.version() == UNKNOWN_VERSION
 
 
 def test_citation_has_the_version() -> None:

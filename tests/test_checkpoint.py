@@ -299,6 +299,7 @@ def assert_same_series(a: Path, b: Path) -> None:
             )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("frame", ["paper", "lagrangian"])
 def test_series_after_restart_equal_uninterrupted(tmp_path, frame) -> None:
     """2 steps + restart + 2 = 4 steps, step for step, for a restart into the same directory,

@@ -66,6 +66,7 @@ def test_cycles_track_points_and_the_core_angle(tmp_path) -> None:
     assert series_steps(tmp_path / "run" / "state.bp") == [0.0, 6.0, 7.0]
 
 
+@pytest.mark.slow
 def test_series_every(tmp_path) -> None:
     """Frames every K steps and at the last; a restart from a checkpoint between frames adds none
     (the series is the uninterrupted run's)."""

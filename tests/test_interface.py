@@ -211,6 +211,7 @@ def test_bad_interface_input(args, message, tmp_path) -> None:
     )
 
 
+@pytest.mark.slow
 def test_run_with_the_frictional_core_and_its_restart(tmp_path) -> None:
     """`hypoflow run` with a slipping wall: its first step is `hypoflow solve` (the wall reads the
     state's DG1 image, exact for the homogeneous start), σ33 stays put at every point, and a restart

@@ -13,6 +13,7 @@ from helpers.cli_run import assert_one_line_error, hypoflow
 SWEEP_BASE = {"medium": "viscous", "h": 0.2}
 
 
+@pytest.mark.slow
 def test_paper_table_and_figures(tmp_path) -> None:
     out = tmp_path / "paper"
     run = hypoflow(

@@ -107,6 +107,7 @@ def test_run_serial_equals_two_ranks(tmp_path) -> None:
         assert parallel[key] == pytest.approx(serial[key], rel=1e-10), key
 
 
+@pytest.mark.slow
 def test_restart_keeps_the_material(tmp_path) -> None:
     """The run keeps the constants it computed with: a restart after the user's material file has
     changed refuses (naming the constant), and runs again once the file is restored; the law's

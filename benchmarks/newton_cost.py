@@ -1,5 +1,5 @@
-"""Cost of a load step (issue 4): Newton iterations and time per iteration, warm (forms compiled,
-first solve done), for the local law, the nonlocal medium and the liquid, case A.
+"""Cost of a load step (benchmarks/README.md): Newton iterations and time per iteration, warm (forms
+compiled, first solve done), for the local law, the nonlocal medium and the liquid, case A.
 
     ./in-env python3 benchmarks/newton_cost.py
     ./in-env mpirun -n 2 python3 benchmarks/newton_cost.py
@@ -31,8 +31,8 @@ def main() -> None:
         g = EllipseWithCore(1.1, 0.21, h=h, h_core=h / 4)
         mesh, _, facets = build_mesh(g, comm)
         media = {
-            "local": lambda: Hypoplastic.from_state(mesh, state, delta=1e-6 * d),
-            f"nonlocal l/b={args.l_over_b:g}": lambda: Hypoplastic.from_state(
+            "local": lambda mesh=mesh: Hypoplastic.from_state(mesh, state, delta=1e-6 * d),
+            f"nonlocal l/b={args.l_over_b:g}": lambda mesh=mesh: Hypoplastic.from_state(
                 mesh, state, delta=1e-6 * d, length=args.l_over_b
             ),
             "viscous": Viscous,
@@ -59,8 +59,8 @@ def main() -> None:
             if comm.rank == 0:
                 its = result.newton.iterations
                 print(
-                    f"h = {h:g}, {name:>18}: {problem.dofs:7d} DOFs, {comm.size} rank(s): {its} Newton "
-                    f"iterations, {wall:.2f} s, {wall / max(its, 1):.2f} s/iteration, k = "
+                    f"h = {h:g}, {name:>18}: {problem.dofs:7d} DOFs, {comm.size} rank(s): {its} "
+                    f"Newton iterations, {wall:.2f} s, {wall / max(its, 1):.2f} s/iteration, k = "
                     f"{result.reduction_coefficient:.6f}",
                     flush=True,
                 )

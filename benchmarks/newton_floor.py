@@ -1,4 +1,5 @@
-"""Where the time of one load step goes (issue 13 §1): a Newton iteration against its floor.
+"""Where the time of one load step goes (benchmarks/README.md): a Newton iteration against its
+floor.
 
     ./in-env python3 benchmarks/newton_floor.py [--h 0.041 0.0205 0.0105] [--l-over-b 0.05]
     ./in-env python3 benchmarks/newton_floor.py --h 0.0205 --mumps "" icntl_7=5 icntl_7=0 \
@@ -52,7 +53,8 @@ def _events() -> dict[str, dict[str, float]]:
 
 
 def _mumps_options(variant: str) -> dict[str, str]:
-    """``"icntl_7=5,cntl_7=1e-10"`` → ``{"mat_mumps_icntl_7": "5", "mat_mumps_cntl_7": "1e-10"}``."""
+    """``"icntl_7=5,cntl_7=1e-10"`` → ``{"mat_mumps_icntl_7": "5", "mat_mumps_cntl_7":
+    "1e-10"}``."""
     pairs = [item.split("=", 1) for item in variant.split(",") if item]
     return {f"mat_mumps_{key}": value for key, value in pairs}
 
@@ -119,20 +121,24 @@ def main() -> None:
         print(json.dumps(rows, indent=1))
         return
     print(
-        "| h | DOFs | ranks | MUMPS options | Newton | k | s/iteration | floor (Jacobian + numeric LU) | ratio "
-        "(without symbolic) | symbolic LU (count, s) | numeric LU (count, s) | residuals (count, s) "
-        "| triangular solves (count, s) | MUMPS MB | solve wall s |"
+        "| h | DOFs | ranks | MUMPS options | Newton | k | s/iteration | floor (Jacobian + "
+        "numeric LU) | ratio (without symbolic) | symbolic LU (count, s) | numeric LU (count, s) "
+        "| residuals (count, s) | triangular solves (count, s) | MUMPS MB | solve wall s |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         e = r["events"]
-        cell = lambda name: f"{e[name]['count']}, {e[name]['time']:.3f}"  # noqa: E731
+
+        def cell(name: str, e: dict = e) -> str:
+            return f"{e[name]['count']}, {e[name]['time']:.3f}"
+
         print(
-            f"| {r['h']:g} | {r['dofs']:,} | {r['ranks']} | {r['mumps'] or 'defaults'} | {r['newton_iterations']} | "
-            f"{r['k']:.7f} | {r['iteration_s']:.3f} | {r['floor_s']:.3f} | {r['iteration_over_floor']:.2f} "
+            f"| {r['h']:g} | {r['dofs']:,} | {r['ranks']} | {r['mumps'] or 'defaults'} | "
+            f"{r['newton_iterations']} | {r['k']:.7f} | {r['iteration_s']:.3f} | "
+            f"{r['floor_s']:.3f} | {r['iteration_over_floor']:.2f} "
             f"({r['iteration_over_floor_without_symbolic']:.2f}) | {cell('MatLUFactorSym')} | "
-            f"{cell('MatLUFactorNum')} | {cell('SNESFunctionEval')} | {cell('MatSolve')} | {r['mumps_mb']:,.0f} | "
-            f"{r['wall_s']:.2f} |"
+            f"{cell('MatLUFactorNum')} | {cell('SNESFunctionEval')} | {cell('MatSolve')} | "
+            f"{r['mumps_mb']:,.0f} | {r['wall_s']:.2f} |"
         )
 
 

@@ -1,6 +1,7 @@
-"""Cost of a load step of a run (issue 11 §5): the ``fresh`` scheme (Newton from zero, a numeric
-LU factorisation at every iteration) against ``reuse`` (the default: Newton from the last
-step's increment, GMRES preconditioned by a kept LU factorisation), side by side in one run.
+"""Cost of a load step of a run (docs/model.md §4 "Cost of a step"): the ``fresh`` scheme (Newton
+from zero, a numeric LU factorisation at every iteration) against ``reuse`` (the default: Newton
+from the last step's increment, GMRES preconditioned by a kept LU factorisation), side by side in
+one run.
 
 Case A (a/b 1.1, r/b 0.21), regularised hypoplastic medium ℓ/b = 0.05, d = 0.01, paper frame.
 For each mesh one driver per scheme on the same mesh; one warm-up step each (JIT, MUMPS'
@@ -110,7 +111,10 @@ def measure(
         )
     k_difference = (
         max(
-            (abs(a["k"] - b["k"]) for a, b in zip(rows["fresh"][:n], rows["reuse"][:n])),
+            (
+                abs(a["k"] - b["k"])
+                for a, b in zip(rows["fresh"][:n], rows["reuse"][:n], strict=True)
+            ),
             default=None,
         )
         if {"fresh", "reuse"} <= set(variants)
@@ -131,8 +135,8 @@ def measure(
 
 def print_table(results: list[dict]) -> None:
     print(
-        "| h | DOFs | ranks | scheme | s/step (mean, median) | cpu s/step | numeric LU/step | symbolic LU/step "
-        "| Newton it./step | GMRES it./step | fresh/this, s |"
+        "| h | DOFs | ranks | scheme | s/step (mean, median) | cpu s/step | numeric LU/step | "
+        "symbolic LU/step | Newton it./step | GMRES it./step | fresh/this, s |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for res in results:
@@ -142,16 +146,16 @@ def print_table(results: list[dict]) -> None:
                 continue
             ratio = f"{fresh / s['s_per_step']:.2f}" if fresh else "–"
             print(
-                f"| {res['h']:g} | {res['dofs']:,} | {res['ranks']} | {name} | {s['s_per_step']:.3f}, "
-                f"{s['s_per_step_median']:.3f} | {s['cpu_s_per_step']:.3f} | {s['numeric_lu_per_step']:.2f} | "
-                f"{s['symbolic_lu_per_step']:.2f} | {s['newton_per_step']:.2f} | {s['gmres_per_step']:.1f} | "
-                f"{ratio} |"
+                f"| {res['h']:g} | {res['dofs']:,} | {res['ranks']} | {name} | "
+                f"{s['s_per_step']:.3f}, {s['s_per_step_median']:.3f} | {s['cpu_s_per_step']:.3f} "
+                f"| {s['numeric_lu_per_step']:.2f} | {s['symbolic_lu_per_step']:.2f} | "
+                f"{s['newton_per_step']:.2f} | {s['gmres_per_step']:.1f} | {ratio} |"
             )
     for res in results:
         note = f"; stopped early: {res['stopped']}" if res["stopped"] else ""
         print(
-            f"h = {res['h']:g}: {res['steps_measured']} steps measured after 1 warm-up step, max |k_fresh - "
-            f"k_reuse| = {res['max_k_difference_fresh_reuse']:.2e}{note}"
+            f"h = {res['h']:g}: {res['steps_measured']} steps measured after 1 warm-up step, max "
+            f"|k_fresh - k_reuse| = {res['max_k_difference_fresh_reuse']:.2e}{note}"
         )
 
 

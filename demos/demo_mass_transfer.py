@@ -35,6 +35,8 @@ from hypoflow.fe.case import CaseParameters, solve_case
 from hypoflow.output.figures import draw_trajectories
 from hypoflow.studies.study import follow_points
 
+from _output import output_path
+
 rank = MPI.COMM_WORLD.rank
 media = {
     "sand, l/b = 0.05": dict(medium="hypoplastic", l_over_b=0.05),
@@ -54,15 +56,16 @@ for label, medium in media.items():
 # is the mass transfer; the core's own angle is $3 \cdot 2\pi k$.
 
 # %%
-for label, (result, geometry) in followed.items():
+for label, (result, _geometry) in followed.items():
     end = result.snapshots[3]
     angles = np.degrees(np.unwrap(np.arctan2(end[:, 1], end[:, 0])))
     if rank == 0:
         k = result.summary["reduction_coefficient"]
         print(
-            f"{label:>17}: k = {k:.6f}; after 3 cycles the core is {math.degrees(result.core_angle[3]) - 3 * 360:+.2f}"
-            f" deg from a full turn; points at {angles.min():+.2f} .. {angles.max():+.2f} deg; "
-            f"{result.counts.lost} lost, {result.steps} steps in {result.trajectory_wall_s:.2f} s"
+            f"{label:>17}: k = {k:.6f}; after 3 cycles the core is "
+            f"{math.degrees(result.core_angle[3]) - 3 * 360:+.2f} deg from a full turn; points at "
+            f"{angles.min():+.2f} .. {angles.max():+.2f} deg; {result.counts.lost} lost, "
+            f"{result.steps} steps in {result.trajectory_wall_s:.2f} s"
         )
 
 # %% [markdown]
@@ -74,9 +77,9 @@ for label, (result, geometry) in followed.items():
 # %%
 if rank == 0:
     fig, axes = plt.subplots(1, 2, figsize=(10.4, 4.6))
-    for ax, (label, (result, geometry)) in zip(axes, followed.items()):
+    for ax, (label, (result, geometry)) in zip(axes, followed.items(), strict=True):
         draw_trajectories(
             ax, result, geometry, f"{label}: k = {result.summary['reduction_coefficient']:.4f}"
         )
     fig.tight_layout()
-    fig.savefig("mass_transfer.png", dpi=100)
+    fig.savefig(output_path("mass_transfer.png"), dpi=100)

@@ -28,6 +28,8 @@ from hypoflow.homogeneous.steady import solve_steady_state
 from hypoflow.laws import load_law
 from hypoflow.laws.algebra import NUMPY
 
+from _output import output_path
+
 sand = load_law("vw96", "karlsruhe")
 paper = load_law("khw95")  # Lavrikov's constants for the law of Kolymbas, Herle & von Wolffersdorff
 root = MPI.COMM_WORLD.rank == 0
@@ -76,9 +78,9 @@ for law in (paper, sand):
     state = solve_steady_state(1.1, -0.020, law=law).state
     if root:
         print(
-            f"{law.law} steady state: sigma11, sigma22, sigma12 = "
-            f"{state.sigma11_mpa / -0.02:.4f}, {state.sigma22_mpa / -0.02:.4f}, {state.sigma12_mpa / -0.02:.4f} "
-            f"sigma33, e = {state.void_ratio:.5f}"
+            f"{law.law} steady state: sigma11, sigma22, sigma12 = {state.sigma11_mpa / -0.02:.4f}, "
+            f"{state.sigma22_mpa / -0.02:.4f}, {state.sigma12_mpa / -0.02:.4f} sigma33, e = "
+            f"{state.void_ratio:.5f}"
         )
 for law in ("khw95", "vw96"):
     case = solve_case(CaseParameters(law=law, h=0.2, l_over_b=0.05))
@@ -86,8 +88,9 @@ for law in ("khw95", "vw96"):
     case.problem.destroy()
     if root:
         print(
-            f"{law}: k = {s['reduction_coefficient']:.6f} ({s['dofs']} DOFs); misalignment of the state with D "
-            f"{s['alignment_deg']['state']:.2f} deg, of the increment {s['alignment_deg']['increment']:.2f} deg"
+            f"{law}: k = {s['reduction_coefficient']:.6f} ({s['dofs']} DOFs); misalignment of the "
+            f"state with D {s['alignment_deg']['state']:.2f} deg, of the increment "
+            f"{s['alignment_deg']['increment']:.2f} deg"
         )
 
 # %%
@@ -103,4 +106,4 @@ if root:
     ax.set_xlabel("−ε11")
     ax.set_ylabel("q / p")
     ax.legend()
-    fig.savefig("second_law_triaxial.png", dpi=100, bbox_inches="tight")
+    fig.savefig(output_path("second_law_triaxial.png"), dpi=100, bbox_inches="tight")

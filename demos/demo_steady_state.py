@@ -44,6 +44,8 @@ from hypoflow.homogeneous.steady import (
     steady_residual,
 )
 
+from _output import output_path
+
 a_over_b = 1.1
 sigma33 = -0.020  # MPa: tension positive, so compression is negative
 
@@ -86,7 +88,7 @@ ax_e.set(xlabel="accumulated strain", ylabel="void ratio e")
 ax_s.legend()
 fig.tight_layout()
 if MPI.COMM_WORLD.rank == 0:  # the computation is serial NumPy; under mpirun one rank writes
-    fig.savefig("steady_state_history.png", dpi=120)
+    fig.savefig(output_path("steady_state_history.png"), dpi=120)
 
 # %% [markdown]
 # ## Against the paper, and whether the next problem is well posed
@@ -111,6 +113,7 @@ print(
 for ab in (1.01, 1.05, 1.1, 1.3):
     st = solve_steady_state(ab, sigma33)
     print(
-        f"a/b = {ab:4.2f}: e = {st.state.void_ratio:.5f}, min det A/sigma33^2 = {st.ellipticity_min_det:9.1f}"
+        f"a/b = {ab:4.2f}: e = {st.state.void_ratio:.5f}, min det A/sigma33^2 = "
+        f"{st.ellipticity_min_det:9.1f}"
     )
 assert steady.residual < 1e-12

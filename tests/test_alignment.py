@@ -1,6 +1,6 @@
-"""Coaxiality of stress and stretching (hypoflow.fe.alignment, issue 12 §4): the angle function on
-constructed tensors, the liquid's exact coaxiality, the homogeneous steady state in closed form,
-and a hypoplastic case around the core."""
+"""Coaxiality of stress and stretching (hypoflow.fe.alignment, docs/model.md §11): the angle
+function on constructed tensors, the liquid's exact coaxiality, the homogeneous steady state in
+closed form, and a hypoplastic case around the core."""
 
 from __future__ import annotations
 
@@ -10,7 +10,6 @@ import dolfinx
 import numpy as np
 import pytest
 import ufl
-from cli_run import two_ranks
 
 from hypoflow.fe.alignment import (
     ALIGNMENT_THRESHOLD,
@@ -24,6 +23,8 @@ from hypoflow.fe.geometry import EllipseWithCore, build_mesh
 from hypoflow.fe.media import Hypoplastic, Viscous
 from hypoflow.fe.problem import CoreProblem
 from hypoflow.homogeneous.steady import solve_steady_state
+
+from helpers.cli_run import two_ranks
 
 
 def rotation(deg: float) -> np.ndarray:
@@ -78,8 +79,8 @@ def test_misalignment_invariances(rng) -> None:
     assert np.all((angle >= 0) & (angle <= 90)) and angle.max() > 80 and angle.min() < 10
     for Q in (rotation(37.0), rotation(-112.0), np.array([[0.0, 1.0], [1.0, 0.0]])):
         assert np.allclose(misalignment_deg(Q @ A @ Q.T, Q @ B @ Q.T), angle, atol=1e-9)
-    I = np.eye(2)
-    assert np.allclose(misalignment_deg(3.0 * A - 5.0 * I, 0.2 * B + 7.0 * I), angle, atol=1e-9)
+    eye = np.eye(2)
+    assert np.allclose(misalignment_deg(3.0 * A - 5.0 * eye, 0.2 * B + 7.0 * eye), angle, atol=1e-9)
     assert np.allclose(misalignment_deg(-A, B), 90.0 - angle, atol=1e-9)
 
 
@@ -194,7 +195,7 @@ def test_threshold_is_checked(case_a_coarse) -> None:
 @pytest.mark.mpi
 def test_serial_equals_two_ranks() -> None:
     """The means are sums over owned cells only, reduced: `mpirun -n 2` gives the serial numbers."""
-    from mpi_alignment import alignment_means
+    from helpers.mpi_alignment import alignment_means
 
     parallel = two_ranks("mpi_alignment.py")
     parallel.pop("ranks")
@@ -202,5 +203,5 @@ def test_serial_equals_two_ranks() -> None:
     assert parallel.keys() == serial.keys()
     for medium, means in serial.items():
         for key, value in means.items():
-            # the step itself agrees to Newton's tolerance between the two runs (k: 1e-10, test_mpi.py)
+            # the step itself agrees to Newton's tolerance in both runs (k: 1e-10, test_mpi.py)
             assert parallel[medium][key] == pytest.approx(value, rel=1e-8, abs=1e-12), (medium, key)

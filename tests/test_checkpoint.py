@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from cli_run import hypoflow as run_hypoflow
 from mpi4py import MPI
 
 from hypoflow.evolution.checkpoint import CheckpointStore
@@ -21,6 +20,8 @@ from hypoflow.evolution.driver import RunControls
 from hypoflow.fe.case import CaseParameters
 from hypoflow.studies.run import run
 from hypoflow.support.errors import InputError
+
+from helpers.cli_run import hypoflow as run_hypoflow
 
 RUN_CASE = ["--h", "0.2"]  # as tests/test_cli.py
 TIMEOUT = 120  # s: a restart that hangs fails the test instead of the suite
@@ -176,7 +177,8 @@ MANIFEST_DAMAGE = {
     "files wrong": (lambda m: _edit(m, files={"mesh.bp": {"data.0": "big"}}), "'files' must map"),
     "no step": (
         lambda m: _edit(m, checkpoints=[0, 1, 2, 3, 9]),
-        "checkpoint step 9 in {run}/checkpoints is damaged (step_000009 does not exist); step 3 is intact",
+        "checkpoint step 9 in {run}/checkpoints is damaged (step_000009 does not exist); step 3 "
+        "is intact",
     ),
     "empty": (lambda m: _edit(m, checkpoints=[]), "has no complete checkpoint"),
 }
@@ -227,7 +229,10 @@ def test_restart_step_continues_from_an_earlier_checkpoint(damaged, tmp_path) ->
         run(p, controls, tmp_path / "x", restart_step=2, progress=False)
     again = run(p, controls, tmp_path / "again", restart=damaged, restart_step=2, progress=False)
     again.driver.destroy()
-    clean = lambda rs: [{k: v for k, v in r.items() if k != "wall_s"} for r in rs]  # noqa: E731
+
+    def clean(records: list[dict]) -> list[dict]:
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in records]
+
     original = json.loads((damaged / "steps.json").read_text())
     assert clean(again.records) == clean(original)
     assert read_series(tmp_path / "again" / "state.bp") == read_series(damaged / "state.bp")
@@ -285,7 +290,7 @@ def assert_same_series(a: Path, b: Path) -> None:
     first, second = read_series(a), read_series(b)
     assert first[0] == second[0]  # the attributes (vtk.xml)
     assert [s["step"] for s in first[1:]] == [s["step"] for s in second[1:]]
-    for x, y in zip(first[1:], second[1:]):
+    for x, y in zip(first[1:], second[1:], strict=True):
         assert x.keys() == y.keys()
         for name in x:
             np.testing.assert_allclose(
@@ -297,13 +302,17 @@ def assert_same_series(a: Path, b: Path) -> None:
             )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("frame", ["paper", "lagrangian"])
 def test_series_after_restart_equal_uninterrupted(tmp_path, frame) -> None:
     """2 steps + restart + 2 = 4 steps, step for step, for a restart into the same directory,
     into another one and in place (``OUT.partial``, as after a failed run); in the Lagrangian
     frame the geometry of every step is that of the step."""
     p = CaseParameters(h=0.2, l_over_b=0.05)
-    controls = lambda steps: RunControls(steps=steps, frame=frame, checkpoint_every=2)  # noqa: E731
+
+    def controls(steps: int) -> RunControls:
+        return RunControls(steps=steps, frame=frame, checkpoint_every=2)
+
     for name, steps, restart in (
         ("whole", 4, None),
         ("half", 2, None),
@@ -415,7 +424,10 @@ def test_series_after_a_killed_restart(tmp_path, monkeypatch) -> None:
     """A restart in place that was killed before it merged its series leaves NAME.segment.bp;
     the next restart in place (from a later checkpoint) folds it in: no step is missing."""
     p = CaseParameters(h=0.2, l_over_b=0.05)
-    controls = lambda steps: RunControls(steps=steps, checkpoint_every=2)  # noqa: E731
+
+    def controls(steps: int) -> RunControls:
+        return RunControls(steps=steps, checkpoint_every=2)
+
     whole = run(p, controls(5), tmp_path / "whole", progress=False)
     whole.driver.destroy()
     half = run(p, controls(2), tmp_path / "half", progress=False)

@@ -8,8 +8,9 @@ import json
 import math
 
 import pytest
-from cli_run import assert_one_line_error, hypoflow
 from test_checkpoint import series_steps
+
+from helpers.cli_run import assert_one_line_error, hypoflow
 
 COARSE = ["--h", "0.25"]  # case A, l/b = 0.05 (run's default), d = 0.01: 660.1 steps a cycle
 
@@ -56,7 +57,7 @@ def test_cycles_track_points_and_the_core_angle(tmp_path) -> None:
     )
     moved = [
         abs(e[0] - f[0]) + abs(e[1] - f[1])
-        for e, f in zip(points["evolving"]["end"], points["frozen_first_step"]["end"])
+        for e, f in zip(points["evolving"]["end"], points["frozen_first_step"]["end"], strict=True)
     ]
     assert max(moved) > 1e-6  # the state evolved: the fields differ
     for name in ("trajectories.png", "core_angle.png", "steadiness.png"):
@@ -65,6 +66,7 @@ def test_cycles_track_points_and_the_core_angle(tmp_path) -> None:
     assert series_steps(tmp_path / "run" / "state.bp") == [0.0, 6.0, 7.0]
 
 
+@pytest.mark.slow
 def test_series_every(tmp_path) -> None:
     """Frames every K steps and at the last; a restart from a checkpoint between frames adds none
     (the series is the uninterrupted run's)."""

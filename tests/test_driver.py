@@ -1,5 +1,5 @@
-"""The load-step driver (Eq. 13): the exact steady Kepler flow, frames, restart, compiled-once forms,
-and what a failed step leaves behind."""
+"""The load-step driver (Eq. 13): the exact steady Kepler flow, frames, restart, compiled-once
+forms, and what a failed step leaves behind."""
 
 from __future__ import annotations
 
@@ -10,15 +10,16 @@ from pathlib import Path
 import dolfinx.jit
 import numpy as np
 import pytest
-from cli_run import two_ranks
 from mpi4py import MPI
-from run_state import sorted_final_state
 
 from hypoflow.evolution.driver import LoadStepDriver, RunControls
 from hypoflow.fe.case import CaseParameters, solve_case
 from hypoflow.fe.geometry import build_mesh
 from hypoflow.studies.run import run
 from hypoflow.support.errors import InputError
+
+from helpers.cli_run import two_ranks
+from helpers.run_state import sorted_final_state
 
 KEPLER = CaseParameters(
     a_over_b=1.1, r_over_b=None, h=0.25, l_over_b=0.0, loading="kepler", newton_rtol=1e-13
@@ -257,7 +258,7 @@ def test_reuse_scheme_is_the_fresh_one_at_fewer_factorisations() -> None:
         driver.destroy()
     fresh, reuse = runs["fresh"], runs["reuse"]
     # the same steps: k, and the state the steps leave
-    for (k_fresh, *_), (k_reuse, *_) in zip(fresh["steps"], reuse["steps"]):
+    for (k_fresh, *_), (k_reuse, *_) in zip(fresh["steps"], reuse["steps"], strict=True):
         assert abs(k_fresh - k_reuse) < 1e-12
     assert np.abs(fresh["sigma"] - reuse["sigma"]).max() < 1e-10 * 0.020
     assert np.abs(fresh["e"] - reuse["e"]).max() < 1e-12
@@ -273,7 +274,8 @@ def test_reuse_scheme_is_the_fresh_one_at_fewer_factorisations() -> None:
     warm = reuse["steps"][1:]
     assert not any(cold for *_, cold in warm)
     assert all(
-        its <= fresh_its for (_, its, *_), (_, fresh_its, *_) in zip(warm, fresh["steps"][1:])
+        its <= fresh_its
+        for (_, its, *_), (_, fresh_its, *_) in zip(warm, fresh["steps"][1:], strict=True)
     )
     assert sum(numeric for _, _, numeric, _ in warm) <= len(warm)
     assert sum(numeric for _, _, numeric, _ in fresh["steps"][1:]) >= 3 * len(warm)

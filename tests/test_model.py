@@ -1,4 +1,5 @@
-"""The hypoplastic law (docs/model.md §1, Eqs. 3–5): invariants and evaluation paths of the one definition."""
+"""The hypoplastic law (docs/model.md §1, Eqs. 3–5): invariants and evaluation paths of the one
+definition."""
 
 from __future__ import annotations
 
@@ -8,7 +9,6 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 from scipy.spatial.transform import Rotation
-from ufl_eval import evaluate
 
 from hypoflow.homogeneous.plane import (
     condensed_d33,
@@ -20,6 +20,8 @@ from hypoflow.homogeneous.plane import (
 )
 from hypoflow.laws import incremental_stress, strain_rate_norm_squared, void_ratio_rate
 from hypoflow.laws.algebra import NUMPY, UFL
+
+from helpers.ufl_eval import evaluate
 
 
 def _random_rates(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -114,7 +116,8 @@ def test_spin_convention_corotates_stress(params, anisotropic_state) -> None:
 
 
 def test_plane_stress_reduction(params, anisotropic_state, rng) -> None:
-    """Given in-plane L, Δε33 from Δσ33 = 0 does give Δσ33 = 0; and ‖D‖ makes Δε33 nonlinear in L."""
+    """Given in-plane L, Δε33 from Δσ33 = 0 does give Δσ33 = 0; and ‖D‖ makes Δε33 nonlinear in
+    L."""
     for _ in range(5):
         L = rng.normal(size=(2, 2))
         d33 = plane_stress_d33(anisotropic_state, L, params)
@@ -142,7 +145,7 @@ def test_condensed_d33_is_the_only_root(params, anisotropic_state, rng, delta) -
             direct, rel=1e-13, abs=1e-13 * abs(beta)
         )
 
-        def s33(x: float) -> float:
+        def s33(x: float, L: np.ndarray = L) -> float:
             return stress_increment(sigma, e, L, x, params, NUMPY, delta)[2, 2]
 
         scale = 100 * np.abs(L).max()

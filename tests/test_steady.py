@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import ufl
-from ufl_eval import evaluate
 
 from hypoflow.homogeneous.plane import HomogeneousState, condensed_tangent, stress_increment
 from hypoflow.homogeneous.steady import (
@@ -19,6 +18,8 @@ from hypoflow.homogeneous.steady import (
 from hypoflow.laws.algebra import NUMPY, UFL
 from hypoflow.laws.numerics import complex_step_jacobian
 from hypoflow.support.errors import InputError
+
+from helpers.ufl_eval import evaluate
 
 S33 = -0.020  # MPa
 
@@ -50,7 +51,8 @@ def test_steady_residual_is_round_off(steady) -> None:
     ],
 )
 def test_flow_forgets_its_history(steady, start) -> None:
-    """The homogeneous flow with σ33 fixed drives different admissible states to the Newton state."""
+    """The homogeneous flow with σ33 fixed drives different admissible states to the Newton
+    state."""
     history = homogeneous_flow(start, 1.1, strain=8.0, samples=9)
     assert _distance(history.states[0], steady.state) > 1e-2
     assert _distance(history.states[-1], steady.state) < 1e-8
@@ -89,7 +91,8 @@ def test_state_against_paper_eq14(steady) -> None:
 
 
 def test_opposite_spin_swaps_normal_stresses(steady, monkeypatch) -> None:
-    """With W of the opposite sign (Lᵀ for L) σ11 and σ22 trade places exactly: the paper's order."""
+    """With W of the opposite sign (Lᵀ for L) σ11 and σ22 trade places exactly: the paper's
+    order."""
     import hypoflow.homogeneous.steady as module
 
     monkeypatch.setattr(module, "kepler_direction", lambda ab: kepler_direction(ab).T)
@@ -100,7 +103,8 @@ def test_opposite_spin_swaps_normal_stresses(steady, monkeypatch) -> None:
 
 
 def test_tangent_paths_agree(steady, params) -> None:
-    """∂Δσ/∂L by ufl.diff, compiled by DOLFINx, equals the complex-step derivative of the NumPy path."""
+    """∂Δσ/∂L by ufl.diff, compiled by DOLFINx, equals the complex-step derivative of the NumPy
+    path."""
     s = steady.state
     L = kepler_direction(1.1)
     d33 = 0.013
@@ -118,8 +122,9 @@ def test_tangent_paths_agree(steady, params) -> None:
 
 
 def test_ellipticity_at_steady_state(steady, params) -> None:
-    """The local law's tangent at the steady state of a/b = 1.1 is not strongly elliptic, while
-    near a/b = 1 it is: measured, not assumed (issue 3 builds on this)."""
+    """The local law's tangent at the steady state of a/b = 1.1 is not strongly elliptic, while near
+    a/b = 1 it is: measured, not assumed (the load step's regularisation, docs/model.md §7, builds
+    on this)."""
     assert steady.ellipticity_min_det < 0
     near_circle = solve_steady_state(1.01, S33)
     assert near_circle.ellipticity_min_det > 0

@@ -5,13 +5,15 @@ from __future__ import annotations
 import json
 
 import pytest
-from cli_run import assert_one_line_error, hypoflow
 
 from hypoflow.studies.sweep import sweep_rows
+
+from helpers.cli_run import assert_one_line_error, hypoflow
 
 SWEEP_BASE = {"medium": "viscous", "h": 0.2}
 
 
+@pytest.mark.slow
 def test_paper_table_and_figures(tmp_path) -> None:
     out = tmp_path / "paper"
     run = hypoflow(
@@ -91,7 +93,7 @@ def test_sweep_split_communicator_equals_serial(tmp_path) -> None:
     assert [(x["a_over_b"], x["r_over_b"]) for x in parallel] == [
         (x["a_over_b"], x["r_over_b"]) for x in serial
     ]
-    for p, s in zip(parallel, serial):
+    for p, s in zip(parallel, serial, strict=True):
         assert p["error"] == s["error"]
         if s["error"] is None:
             assert p["reduction_coefficient"] == pytest.approx(

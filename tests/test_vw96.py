@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 from scipy.stats import special_ortho_group
-from ufl_eval import evaluate
 
 from hypoflow.homogeneous.plane import (
     HomogeneousState,
@@ -20,6 +19,8 @@ from hypoflow.homogeneous.plane import (
 from hypoflow.laws import VW96, incremental_stress, load_law, material_names
 from hypoflow.laws.algebra import NUMPY, UFL
 from hypoflow.support.errors import InputError
+
+from helpers.ufl_eval import evaluate
 
 
 @pytest.fixture(scope="module", params=["karlsruhe", "toyoura", "hochstetten"])
@@ -244,7 +245,8 @@ def _karlsruhe_file(tmp_path, **changes) -> str:
 
 
 def test_material_file(tmp_path) -> None:
-    """A user's file of the packaged form gives the same law; ranges and the ordering are checked."""
+    """A user's file of the packaged form gives the same law; ranges and the ordering are
+    checked."""
     mine = load_law("vw96", _karlsruhe_file(tmp_path))
     # named by its path (its own name key could be that of a packaged set)
     assert mine.material == str(tmp_path / "mine.toml") and mine.constants()["h_s_mpa"] == 5800.0

@@ -6,11 +6,12 @@ from __future__ import annotations
 import json
 
 import pytest
-from cli_run import assert_one_line_error, hypoflow
 
 from hypoflow.laws import load_law
 from hypoflow.laws.algebra import NUMPY
 from hypoflow.laws.materials import MATERIALS_DIR
+
+from helpers.cli_run import assert_one_line_error, hypoflow
 
 
 def test_run_stops_at_the_law_domain(tmp_path) -> None:
@@ -106,6 +107,7 @@ def test_run_serial_equals_two_ranks(tmp_path) -> None:
         assert parallel[key] == pytest.approx(serial[key], rel=1e-10), key
 
 
+@pytest.mark.slow
 def test_restart_keeps_the_material(tmp_path) -> None:
     """The run keeps the constants it computed with: a restart after the user's material file has
     changed refuses (naming the constant), and runs again once the file is restored; the law's

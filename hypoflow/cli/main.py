@@ -440,7 +440,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         _say_interrupted(args.command)
         return 130
-    except Exception as exc:  # noqa: BLE001 - a defect: one line, and no rank left waiting
+    except Exception as exc:  # a defect: one line, and no rank left waiting
         return _defect(args.command, exc)
     finally:
         _petsc_at_exit(args, status == 0)

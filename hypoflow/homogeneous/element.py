@@ -380,7 +380,8 @@ class _MixedControlDriver:
         self.strain, self.rate, self.cycles = strain, rate, cycles
         self.counters = _Counters()
         self.points = _turning_points(strain, cycles)
-        self.guess = np.zeros(len(control.free))  # the last solution, per unit of the leg's L
+        # the last solution, per unit of the leg's L
+        self.guess: np.ndarray = np.zeros(len(control.free))
         self.pieces: list[_Piece] = []
         self.steps = 0
         self._leg: tuple[np.ndarray, np.ndarray, float] | None = None  # L, W, speed
@@ -395,20 +396,22 @@ class _MixedControlDriver:
         scales = np.concatenate([np.full(6, abs(sigma0_mpa)), [1.0], np.full(6, self.strain)])
         if self.igs is None:
             return y0, scales
-        h_start = self._initial_intergranular_strain(T0, e0, h0)
+        h_start = self._initial_intergranular_strain(self.igs, T0, e0, h0)
         y0 = np.concatenate([y0, _components(h_start)])
         return y0, np.concatenate([scales, np.full(6, self.igs.R)])
 
-    def _initial_intergranular_strain(self, T0: np.ndarray, e0: float, h0: str) -> np.ndarray:
+    def _initial_intergranular_strain(
+        self, igs: Intergranular, T0: np.ndarray, e0: float, h0: str
+    ) -> np.ndarray:
         """``h`` at the start (:data:`H0`)."""
         if h0 == "zero":
             return np.zeros((3, 3))
         if h0 == "isotropic":
-            return self.igs.mobilised(-np.eye(3))
+            return igs.mobilised(-np.eye(3))
         # the first leg's stretching under the law itself, which is the response at ρ = 1 along
         # it: the start is consistent
         L = self.control.L * self.rate
-        return self.igs.mobilised(self._stretching(T0, e0, self.law, L, 0.5 * (L - L.T), self.rate))
+        return igs.mobilised(self._stretching(T0, e0, self.law, L, 0.5 * (L - L.T), self.rate))
 
     # -- one evaluation
     def _stiffness(self, T: np.ndarray, e: float) -> float:
@@ -436,6 +439,7 @@ class _MixedControlDriver:
         from hypoflow.laws import incremental_stress, void_ratio_rate
         from hypoflow.laws.algebra import NUMPY
 
+        assert self._leg is not None, "a rate is evaluated inside a leg only"
         L, W, speed = self._leg
         T, e = _tensor(y[:6]), float(y[6])
         if not (np.all(np.isfinite(y)) and np.trace(T) < 0):
@@ -446,7 +450,7 @@ class _MixedControlDriver:
         at = self.law if self.igs is None else self.igs.at(h)
         D = self._stretching(T, e, at, L, W, speed)
         dT = incremental_stress(T, e, D, W, at, NUMPY)
-        parts = [_components(dT), [void_ratio_rate(e, D, NUMPY)], _components(D)]
+        parts: list[Any] = [_components(dT), [void_ratio_rate(e, D, NUMPY)], _components(D)]
         if self.igs is not None:
             parts.append(_components(self.igs.intergranular_strain_increment(h, D, W, NUMPY)))
         dy = np.concatenate(parts)
@@ -466,7 +470,7 @@ class _MixedControlDriver:
             return np.zeros_like(y)
         try:
             return self._rate(y)
-        except Exception as exc:  # noqa: BLE001 - raised after the step, outside the Fortran frame
+        except Exception as exc:  # any: re-raised after the step, outside the Fortran frame
             self.counters.failures.append(exc)
             return np.zeros_like(y)
 

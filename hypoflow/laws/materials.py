@@ -100,7 +100,7 @@ def _read(path: Path) -> dict[str, Any]:
 _TOP_LEVEL_KEYS = {"law", "name", "description", "source", "constants", "intergranular"}
 
 
-def _positive(*names: str):
+def _positive(*names: str) -> dict[str, tuple[float, float, bool]]:
     return {name: (0.0, math.inf, False) for name in names}
 
 
@@ -253,8 +253,8 @@ def load_intergranular(material: str | None, law: Law) -> Intergranular:
     if not values["m_R"] >= values["m_T"]:
         raise InputError(
             f"{where}: the stiffness multipliers must be ordered m_R >= m_T (got m_R = "
-            f"{values['m_R']:g}, m_T = {values['m_T']:g}): a reversal stiffens at least as much as a "
-            "90° turn",
+            f"{values['m_R']:g}, m_T = {values['m_T']:g}): a reversal stiffens at least as much as "
+            "a 90° turn",
             "material",
         )
     return Intergranular(law, **values)

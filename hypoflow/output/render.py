@@ -256,7 +256,7 @@ def _font_file() -> str | None:
         from matplotlib import font_manager
 
         return font_manager.findfont("DejaVu Sans", fallback_to_default=False)
-    except Exception:  # noqa: BLE001  -- only the look of the text depends on it
+    except Exception:  # only the look of the text depends on it
         return None
 
 
@@ -386,7 +386,8 @@ def _case_label(p: CaseParameters) -> str:
     case = f"case {names[0]}, " if names else ""
     nonlocal_ = p.medium == "hypoplastic" and p.l_over_b
     medium = p.medium + (f", ℓ/b = {p.l_over_b:g}" if nonlocal_ else "")
-    return f"{case}a/b = {p.a_over_b:g}, r/b = {'none' if p.r_over_b is None else format(p.r_over_b, 'g')}, {medium}, h = {p.h:g}"
+    r_over_b = "none" if p.r_over_b is None else format(p.r_over_b, "g")
+    return f"{case}a/b = {p.a_over_b:g}, r/b = {r_over_b}, {medium}, h = {p.h:g}"
 
 
 def _interpolated(expr: Any, V: dolfinx.fem.FunctionSpace) -> dolfinx.fem.Function:
@@ -465,7 +466,7 @@ def render_case(
     )
 
     def draw() -> list[Path]:
-        du_pieces, arrow_parts, norm_pieces, ell_pieces, lines = zip(*gathered)
+        du_pieces, arrow_parts, norm_pieces, ell_pieces, lines = zip(*gathered, strict=True)
         boundary = np.concatenate(lines)
         points = np.concatenate([a[0] for a in arrow_parts])
         vectors = np.concatenate([a[1] for a in arrow_parts])
@@ -530,12 +531,11 @@ def _extremes(pieces: list[_Piece], name: str) -> str:
 
 
 def render_run_state(driver: LoadStepDriver, directory: Path) -> list[Path]:
-    """PNGs of the state at the driver's current step, in ``directory`` (collective; rank 0
-    draws, every rank returns the paths): ``void_ratio.png`` (e) and ``trace_sigma.png``
-    (tr σ, kPa), the quadrature state L²-projected onto DG1
-    (:class:`hypoflow.evolution.state.StateProjection`), on the current mesh (moved, in the Lagrangian
-    frame).  The viscous medium has no state: returns ``[]``.  Raises :class:`RenderError` on
-    every rank if drawing fails."""
+    """PNGs of the state at the driver's current step, in ``directory`` (collective; rank 0 draws,
+    every rank returns the paths): ``void_ratio.png`` (e) and ``trace_sigma.png`` (tr σ, kPa), the
+    quadrature state L²-projected onto DG1 (:class:`hypoflow.evolution.state.StateProjection`), on
+    the current mesh (moved, in the Lagrangian frame).  The viscous medium has no state: returns
+    ``[]``.  Raises :class:`RenderError` on every rank if drawing fails."""
     if driver.state is None:
         return []
     from hypoflow.evolution.state import StateProjection
@@ -555,7 +555,7 @@ def render_run_state(driver: LoadStepDriver, directory: Path) -> list[Path]:
     gathered = _gather(comm, (piece, _boundary_lines(mesh)))
 
     def draw() -> list[Path]:
-        pieces, lines = zip(*gathered)
+        pieces, lines = zip(*gathered, strict=True)
         boundary = np.concatenate(lines)
         pictures = [
             _Picture(

@@ -11,6 +11,7 @@ checkpoint; ``--restart OUT.partial`` continues from it.  The error carries that
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import shlex
 import time
@@ -154,12 +155,12 @@ def run(
     restart_step: int | None = None,
     track_points: int | None = None,
 ) -> RunResult:
-    """Run case ``p`` up to ``controls.steps`` steps (collective).  With ``restart`` (a run's
-    output or checkpoint directory), continue from its newest checkpoint, or that of
-    ``restart_step``; ``p`` and the frame must then be the stored ones (:func:`restart_parameters`).
-    ``out`` is checked before any work (:class:`~hypoflow.support.resultdir.ResultDirectory`;
-    ``overwrite`` to replace a result).  ``track_points``: follow that many points of the major
-    semi-axis through the evolving field and the frozen first step (:mod:`hypoflow.studies.tracking`)."""
+    """Run case ``p`` up to ``controls.steps`` steps (collective).  With ``restart`` (a run's output
+    or checkpoint directory), continue from its newest checkpoint, or that of ``restart_step``;
+    ``p`` and the frame must then be the stored ones (:func:`restart_parameters`). ``out`` is
+    checked before any work (:class:`~hypoflow.support.resultdir.ResultDirectory`; ``overwrite`` to
+    replace a result).  ``track_points``: follow that many points of the major semi-axis through the
+    evolving field and the frozen first step (:mod:`hypoflow.studies.tracking`)."""
     start = time.perf_counter()
     if track_points is not None:
         RunTracking.check(track_points, controls.frame)
@@ -186,8 +187,8 @@ def run(
         if controls.steps <= source_store.last_step and controls.cycles is not None:
             raise InputError(
                 f"cycles = {controls.cycles:g} makes {controls.steps} steps, not more than the "
-                f"{source_store.last_step} of the checkpoint in {source}: cycles count from the start "
-                "of the run",
+                f"{source_store.last_step} of the checkpoint in {source}: cycles count from the "
+                "start of the run",
                 "cycles",
             )
         if controls.steps <= source_store.last_step:
@@ -220,9 +221,10 @@ def run(
             else:
                 records = store.read(store.last_step, driver.checkpoint_functions())
                 driver.restore(store.last_step)
-            summary_of = lambda stopped: _summary(
-                driver, controls, records, stopped, restart, tracking
-            )  # noqa: E731
+            # the summary of the run as it stands when it stops: the steps appended to records
+            summary_of = functools.partial(
+                _summary, driver, controls, records, restart=restart, tracking=tracking
+            )
             resume = _resume_command(partial, out, controls)
             earlier = source.parent if source is not None and source.name == "checkpoints" else None
             stopped = _advance(
@@ -355,7 +357,8 @@ def _advance(
         raised.summary = summary
         raise raised from None
     except BaseException:
-        bar.close()  # a failure on this rank alone: closing the series is collective; the command aborts
+        # a failure on this rank alone: closing the series is collective; the command aborts
+        bar.close()
         raise
     bar.close()
     series.close()
@@ -452,7 +455,8 @@ def _summary(
 
 def _relative_core_angles(records: list[dict], steps_per_cycle: float) -> dict | None:
     """The core's angle relative to the boundary's after the last step, degrees (> 0: it leads),
-    turned by each step's own ω (evolving) and by the first step's ω frozen (the paper's picture)."""
+    turned by each step's own ω (evolving) and by the first step's ω frozen (the paper's
+    picture)."""
     if not records:
         return None
     if records[0]["step"] != 1:  # a step log that does not start at step 1
@@ -476,7 +480,10 @@ def _plot_run(records: list[dict], summary: dict, partial: Path) -> None:
     medium = summary["medium"] + (
         f", l/b = {summary['l_over_b']:g}" if summary.get("l_over_b") else ""
     )
-    title = f"{medium}, a/b = {summary['a_over_b']:g}, r/b = {summary['r_over_b']}, {summary['frame']} frame"
+    title = (
+        f"{medium}, a/b = {summary['a_over_b']:g}, r/b = {summary['r_over_b']}, {summary['frame']} "
+        "frame"
+    )
     plot_step_log(
         records, partial / "steadiness.png", title, has_core=summary["r_over_b"] is not None
     )

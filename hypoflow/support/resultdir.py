@@ -22,7 +22,8 @@ then only when the user said so:
   its contents) is kept unless ``--overwrite``.
 
 All checks run on rank 0 before any work and their verdict is broadcast
-(:func:`hypoflow.support.collective.on_rank0`), so under ``mpirun`` a refusal ends every rank at once.
+(:func:`hypoflow.support.collective.on_rank0`), so under ``mpirun`` a refusal ends every rank at
+once.
 """
 
 from __future__ import annotations
@@ -37,17 +38,13 @@ from mpi4py import MPI
 
 from hypoflow.support.collective import on_rank0
 from hypoflow.support.errors import HypoflowError, InputError
+from hypoflow.support.source import checkout
 
 __all__ = ["MARKER", "ResultDirectory", "is_result"]
 
 MARKER = ".hypoflow-result"
 LOCK = ".hypoflow-lock"  # held (flock) by the command writing OUT.partial
 CHECKPOINT_MANIFEST = Path("checkpoints") / "manifest.json"
-
-
-def _checkout() -> Path | None:
-    top = Path(__file__).resolve().parents[1]
-    return top if (top / "pyproject.toml").is_file() else None
 
 
 def is_result(directory: Path) -> bool:
@@ -154,6 +151,15 @@ class ResultDirectory:
         on_rank0(self.comm, self._check)
 
     def _check(self) -> None:
+        self._check_name()
+        self._check_not_protected()
+        self._check_out()
+        if self.partial.exists() and not self.keep_partial:
+            self._check_partial()
+        self._check_writable()
+
+    def _check_name(self) -> None:
+        """OUT names a directory of its own, neither it nor OUT.partial a symbolic link."""
         name = Path(self.given).name
         if name in ("", ".", "..") or self.given.rstrip("/").endswith(("/.", "/..")):
             raise InputError(f"out must name a result directory, not {self.given!r}", "out")
@@ -162,15 +168,21 @@ class ResultDirectory:
                 raise InputError(
                     f"out: {path} is a symbolic link; name the directory itself", "out"
                 )
+
+    def _check_not_protected(self) -> None:
+        """OUT is not, and does not contain, the checkout, the working or the home directory."""
         target = self.out.resolve()
         protected = [
-            p for p in (_checkout(), Path.cwd().resolve(), Path.home().resolve()) if p is not None
+            p for p in (checkout(), Path.cwd().resolve(), Path.home().resolve()) if p is not None
         ]
         for p in protected:
             if target == p or target in p.parents:
                 raise InputError(
                     f"out {self.given!r} would contain {p}; name a directory of its own", "out"
                 )
+
+    def _check_out(self) -> None:
+        """An existing OUT is empty, or an earlier result of hypoflow's only, with --overwrite."""
         if self.out.exists() and not self.out.is_dir():
             raise InputError(f"out {self.given!r} is a file, not a directory", "out")
         if self.out.is_dir() and any(self.out.iterdir()):
@@ -192,12 +204,13 @@ class ResultDirectory:
                     f" and {len(foreign) - 3} more" if len(foreign) > 3 else ""
                 )
                 raise InputError(
-                    f"out {self.given!r} is an earlier hypoflow result, but holds files hypoflow did "
-                    f"not write ({shown}); move them away before --overwrite replaces it",
+                    f"out {self.given!r} is an earlier hypoflow result, but holds files hypoflow "
+                    f"did not write ({shown}); move them away before --overwrite replaces it",
                     "out",
                 )
-        if self.partial.exists() and not self.keep_partial:
-            self._check_partial()
+
+    def _check_writable(self) -> None:
+        """The nearest existing ancestor of OUT.partial is a writable directory."""
         ancestor = self.partial.parent
         while not ancestor.exists():
             ancestor = ancestor.parent
@@ -218,8 +231,8 @@ class ResultDirectory:
             )
         if _complete(partial) and not self.overwrite:
             raise InputError(
-                f"out: {partial} holds a complete hypoflow result that was not renamed; move it away, "
-                "or add --overwrite to discard it",
+                f"out: {partial} holds a complete hypoflow result that was not renamed; move it "
+                "away, or add --overwrite to discard it",
                 "out",
             )
         if _has_checkpoints(partial) and not self.overwrite:
@@ -319,7 +332,7 @@ class ResultDirectory:
 
         try:
             on_rank0(self.comm, remove)
-        except Exception:  # noqa: BLE001 - best effort while another error is on its way
+        except Exception:  # best effort while another error is on its way
             pass
         if self.comm.rank == 0:
             self._release()

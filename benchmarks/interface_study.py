@@ -14,6 +14,7 @@ import json
 from pathlib import Path
 
 from hypoflow.fe.case import CaseParameters, solve_case
+from hypoflow.fe.problem import INTERFACE_KEYS
 from hypoflow.studies.convergence import extrapolated_fields
 from hypoflow.support.errors import ConvergenceError
 
@@ -23,12 +24,7 @@ KEYS = (
     "reduction_coefficient",
     "newton_iterations",
     "wall_s",
-    "open_fraction",
-    "slip_fraction",
-    "wall_inadmissible_start_fraction",
-    "wall_slip_rms_over_d",
-    "wall_slip_max_over_d",
-    "wall_traction_change_rms_kpa",
+    *INTERFACE_KEYS,
     "core_moment",
     "d",
 )

@@ -3,6 +3,8 @@ small meshes."""
 
 from __future__ import annotations
 
+import json
+
 import dolfinx
 import numpy as np
 import pytest
@@ -183,3 +185,70 @@ def test_problem_is_freed_by_reference_counting(case_a_coarse) -> None:
         assert solver() is None
     finally:
         gc.enable()
+
+
+# -- hypoflow's convergence criterion, whatever the PETSc options say (hypoflow/fe/solver.py)
+
+#: options with which SNES reports success after one linear solve, converged or not
+SNES_WITHOUT_CRITERION = {
+    "ksponly": ["-hypoflow_snes_type", "ksponly"],
+    "skip": ["-hypoflow_snes_convergence_test", "skip", "-hypoflow_snes_max_it", "1"],
+}
+CRITERION = "Newton did not converge: the residual of the answer is |F|_inf = "
+
+
+@pytest.mark.parametrize("options", SNES_WITHOUT_CRITERION.values(), ids=SNES_WITHOUT_CRITERION)
+def test_snes_options_cannot_skip_the_criterion(options, tmp_path) -> None:
+    """``solve`` and a ``run`` step refuse an answer SNES accepted without hypoflow's check: one
+    line naming the criterion and the residual reached, exit 2, no result."""
+    from helpers.cli_run import assert_one_line_error, hypoflow
+
+    solve = hypoflow("solve", "--h", "0.2", *options, "--json", cwd=tmp_path)
+    line = assert_one_line_error(solve, CRITERION)
+    assert "not <= max(atol, rtol |F0|_inf) = " in line and "SNES reported success" in line
+    out = tmp_path / "run"
+    run = hypoflow("run", "--h", "0.2", "--steps", "2", "--out", str(out), *options, cwd=tmp_path)
+    assert run.returncode == 2 and "Traceback" not in run.stderr
+    assert run.stderr.splitlines()[-1].startswith(f"hypoflow run: error: step 1: {CRITERION}")
+    assert not out.exists()
+    summary = json.loads((tmp_path / "run.partial" / "summary.json").read_text())
+    assert summary["stopped"] == "error" and summary["steps"] == 0
+
+
+@pytest.mark.mpi
+@pytest.mark.slow
+def test_snes_options_cannot_skip_the_criterion_under_mpirun(tmp_path) -> None:
+    """The same refusal on every rank of ``mpirun -n 2``: exit 2, hypoflow's one line, no hang."""
+    from helpers.cli_run import hypoflow
+
+    solve = hypoflow(
+        "solve", "--h", "0.2", *SNES_WITHOUT_CRITERION["ksponly"], mpi=2, cwd=tmp_path, timeout=300
+    )
+    assert solve.returncode == 2 and "Traceback" not in solve.stderr
+    lines = [line for line in solve.stderr.splitlines() if line.startswith("hypoflow")]
+    assert len(lines) == 1 and lines[0].startswith(f"hypoflow solve: error: load step: {CRITERION}")
+
+
+def test_converged_solve_checked_at_no_cost(case_a_coarse, monkeypatch) -> None:
+    """With the defaults the check takes the residual Newton's last iteration assembled: no
+    assembly more than SNES's own (one per iteration and one at the start), and the checked
+    residual is the last of the history, within the tolerance."""
+    from hypoflow.fe.solver import BlockedNonlinearProblem
+
+    g, mesh, facets = case_a_coarse
+    problem = CoreProblem(mesh, facets, g, hypoplastic_on(mesh, 1.1, 0.01), d=0.01)
+    assemblies = []
+    residual = BlockedNonlinearProblem._F
+
+    def counted(self, *args) -> None:
+        assemblies.append(1)
+        residual(self, *args)
+
+    monkeypatch.setattr(BlockedNonlinearProblem, "_F", counted)
+    report = problem.solve().newton
+    assert report.converged and report.cold
+    assert len(assemblies) == report.iterations + 1
+    assert report.residual == report.residuals[-1] <= report.tolerance
+    assert report.reference == report.residuals[0]
+    assert report.tolerance == problem.problem.rtol * report.reference
+    problem.destroy()

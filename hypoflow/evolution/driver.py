@@ -335,14 +335,13 @@ class LoadStepDriver:
                 raise type(exc)(f"step {n}: {exc}") from None
             self.problem.refresh_geometry()
         self.step_index, self.last = n, result
-        residuals = result.newton.residuals
         return dict(
             step=n,
             omega=result.omega,
             reduction_coefficient=result.reduction_coefficient,
             lag_deg_per_cycle=result.lag_deg_per_cycle,
             newton_iterations=result.newton.iterations,
-            newton_residual=residuals[-1] if residuals else math.nan,
+            newton_residual=result.newton.residual,
             **record,
         )
 

@@ -299,17 +299,20 @@ class FrictionalWall:
         """The stages of ``ladder``, each from the last; ``total`` collects their iterations."""
         atol = newton.atol
         try:
-            for gamma0 in ladder:
+            for i, gamma0 in enumerate(ladder):
                 self.gamma0.value = gamma0
                 stage = self._stage(newton, f"{what} (Nitsche gamma0 = {gamma0:.3g})", total)
-                if not total.residuals:
+                if i == 0:
                     # the later stages start close to their solution: their tolerance is the first
                     # stage's (relative to the step's load), not relative to their own start
-                    newton.atol = max(atol, newton.rtol * stage.residuals[0])
+                    newton.atol = max(atol, newton.rtol * stage.reference)
                 total.iterations += stage.iterations
                 total.linear_iterations += stage.linear_iterations
                 total.residuals += stage.residuals
                 total.reason = stage.reason
+                # the last stage's answer is the step's, checked by the solver's one criterion
+                total.residual, total.reference = stage.residual, stage.reference
+                total.tolerance = stage.tolerance
         finally:
             newton.atol = atol
         return total

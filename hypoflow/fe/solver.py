@@ -20,6 +20,18 @@ converged when ``‖F‖∞ ≤ max(atol, rtol ‖F₀‖∞)``, with ``F₀`` t
 ``atol = 0``) because the residual scales with the load parameter d; the paper's absolute
 criterion is ``rtol = 0, atol = 1e-9``.
 
+This criterion is hypoflow's, whatever the PETSc options say: SNES's own verdict is not enough
+(``-hypoflow_snes_type ksponly`` and ``-hypoflow_snes_convergence_test skip`` report success
+after any number of iterations).  After every SNESSolve the residual of the answer, assembled by
+hypoflow's own residual callback at the returned unknowns, is checked against it
+(:meth:`BlockedNonlinearProblem._checked_residual`); a solve that fails the check raises
+:class:`ConvergenceError`.  When the last residual assembled was at the returned unknowns to the
+bit (Newton ends so: its line search assembles at the new iterate), its norm is taken and the
+check assembles nothing; otherwise (``ksponly``, whose answer is never assembled) it costs one
+residual assembly.  Every path judges by it: a cold solve, a warm start and its redo from
+zero (``reuse``), and each stage and line search of the frictional wall (with that wall's
+``atol``).
+
 Two schemes (``newton_scheme``, docs/model.md §4 "Cost of a step") for the direct linear solver:
 
 ``fresh``
@@ -40,6 +52,7 @@ preconditioner built from each Jacobian; the schemes then differ only in the war
 
 from __future__ import annotations
 
+import math
 import sys
 import weakref
 from collections.abc import Sequence
@@ -47,6 +60,7 @@ from dataclasses import dataclass, field
 
 import dolfinx
 import dolfinx.fem.petsc
+import numpy as np
 import ufl
 from mpi4py import MPI
 from petsc4py import PETSc
@@ -172,10 +186,33 @@ class NewtonReport:
     linear_iterations: int = 0
     failed_warm_iterations: int | None = None
     linear_solver: str = "direct"
+    #: ``‖F‖∞`` of the answer, checked by hypoflow after SNESSolve, and ``‖F₀‖∞``, the reference of
+    #: the relative criterion (the module docstring)
+    residual: float = math.nan
+    reference: float = math.nan
+    tolerance: float = math.nan
 
     @property
     def converged(self) -> bool:
-        return self.reason > 0
+        """SNES reports success and the answer meets hypoflow's criterion (NaN never does)."""
+        return self.reason > 0 and self.residual <= self.tolerance
+
+
+def _not_converged(what: str, report: NewtonReport, rtol: float, atol: float) -> str:
+    """The one line of a solve that failed: SNES's reason, or hypoflow's criterion (the module
+    docstring) with the value reached when SNES reported success without meeting it."""
+    history = ", ".join(f"{r:.3e}" for r in report.residuals)
+    if report.reason <= 0:
+        return (
+            f"{what}: Newton did not converge (SNES reason {report.reason}) after "
+            f"{report.iterations} iterations; max-norm residual history: {history}"
+        )
+    return (
+        f"{what}: Newton did not converge: the residual of the answer is |F|_inf = "
+        f"{report.residual:.3e}, not <= max(atol, rtol |F0|_inf) = {report.tolerance:.3e} "
+        f"(rtol {rtol:g}, atol {atol:g}, |F0|_inf {report.reference:.3e}), although SNES reported "
+        f"success (reason {report.reason}) after {report.iterations} iterations"
+    )
 
 
 def jacobian_blocks(
@@ -245,7 +282,10 @@ class BlockedNonlinearProblem:
         kept = self.scheme == "reuse" and self.linear_solver == "direct"
         self.P = dolfinx.fem.petsc.create_matrix_block(self.a) if kept else self.A
         self._exact = True  # reuse: factorise every Jacobian (a solve from zero)
-        self._reference: float | None = None  # ‖F₀‖∞ when the start is not the zero guess
+        self._reference = math.nan  # ‖F₀‖∞ of the solve under way
+        self._awaiting_reference = False  # a cold solve: its first residual is ‖F₀‖∞
+        # (the point, ‖F‖∞ there) of the last residual assembled
+        self._assembled_at: tuple[np.ndarray, float] | None = None
 
         comm = self.u[0].function_space.mesh.comm
         self.comm = comm
@@ -321,6 +361,13 @@ class BlockedNonlinearProblem:
             b_local.set(0.0)
         dolfinx.fem.petsc.assemble_vector_block(b, self.L, self.a, bcs=self.bcs, x0=x, alpha=-1.0)
         b.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        # remembered with the point (a copy of its owned entries, far cheaper than an assembly):
+        # the check after the solve takes this norm if the answer is that point to the bit
+        # (Newton's line search assembles at a work vector and copies it into the solution)
+        fnorm = float(b.norm(PETSc.NormType.NORM_INFINITY))
+        self._assembled_at = (x.array_r.copy(), fnorm)
+        if self._awaiting_reference:  # the first residual of a cold solve, at the zero guess
+            self._reference, self._awaiting_reference = fnorm, False
 
     def _J(self, snes: PETSc.SNES, x: PETSc.Vec, A: PETSc.Mat, P: PETSc.Mat) -> None:
         # zeroEntries and the assembly keep A's nonzero pattern (dolfinx inserts every entry of
@@ -339,22 +386,35 @@ class BlockedNonlinearProblem:
                 dolfinx.fem.petsc.assemble_matrix_block(P, self.a, bcs=self.bcs)
                 P.assemble()
 
+    def tolerance(self) -> float:
+        """``max(atol, rtol ‖F₀‖∞)`` of the solve under way: the one bound every path checks."""
+        return max(self.atol, self.rtol * self._reference)
+
     def _converged(self, snes: PETSc.SNES, it: int, _norms) -> int:
         fnorm = snes.getFunction()[0].norm(PETSc.NormType.NORM_INFINITY)
         self._report.residuals.append(float(fnorm))
         self._report.iterations = it
-        reference = self._report.residuals[0] if self._reference is None else self._reference
         if fnorm != fnorm:  # NaN
             return PETSc.SNES.ConvergedReason.DIVERGED_FNORM_NAN
         if fnorm <= self.atol:
             return PETSc.SNES.ConvergedReason.CONVERGED_FNORM_ABS
         # from the zero guess the first residual is the reference and cannot pass (rtol < 1);
         # a warm start may be converged already
-        if fnorm <= self.rtol * reference:
+        if fnorm <= self.tolerance():
             return PETSc.SNES.ConvergedReason.CONVERGED_FNORM_RELATIVE
         if it >= snes.getTolerances()[3]:
             return PETSc.SNES.ConvergedReason.DIVERGED_MAX_IT
         return PETSc.SNES.ConvergedReason.ITERATING
+
+    def _checked_residual(self) -> float:
+        """``‖F‖∞`` at the unknowns SNESSolve returned (collective): the norm of the last residual
+        assembled if that was at these very values (on every rank), else assembled now (one
+        assembly)."""
+        last = self._assembled_at
+        same = last is not None and np.array_equal(last[0], self.x.array_r)
+        if not self.comm.allreduce(same, op=MPI.LAND):
+            self._F(self.snes, self.x, self.b)
+        return self._assembled_at[1]
 
     def solve(self, what: str = "load step", retry_cold: bool = True) -> NewtonReport:
         """Newton from the current values of ``u`` (all zero: a cold start; else a warm start),
@@ -366,16 +426,26 @@ class BlockedNonlinearProblem:
         of the cold solve).
         """
         cold = self.is_zero()
-        self._reference = None if cold else self._zero_guess_residual()
+        self._reference = math.nan if cold else self._zero_guess_residual()
         self._exact = cold
         self._set_krylov(exact=cold)
         self._report = NewtonReport(0, cold=cold)
         self._impose_dirichlet()
         self._functions_to_vec(self.x)
+        self._assembled_at = None
+        self._awaiting_reference = cold
         self.snes.solve(None, self.x)
-        self._report.reason = int(self.snes.getConvergedReason())
-        self._report.linear_iterations = int(self.snes.getLinearSolveIterations())
+        report = self._report
+        report.reason = int(self.snes.getConvergedReason())
+        report.linear_iterations = int(self.snes.getLinearSolveIterations())
+        if not report.residuals:  # SNES ran without hypoflow's convergence test
+            report.iterations = int(self.snes.getIterationNumber())
+        report.residual = self._checked_residual()
         self._vec_to_functions(self.x)
+        if self._awaiting_reference:  # no residual was assembled at the start (not SNES's way)
+            self._awaiting_reference = False
+            self._reference = self._zero_guess_residual()
+        report.reference, report.tolerance = self._reference, self.tolerance()
         self._report.linear_solver = self.linear_solver
         linear_failed = self._report.reason == PETSc.SNES.ConvergedReason.DIVERGED_LINEAR_SOLVE
         if linear_failed and self.linear_solver == "iterative":
@@ -391,11 +461,7 @@ class BlockedNonlinearProblem:
             report.failed_warm_iterations = failed
             return report
         if not self._report.converged:
-            history = ", ".join(f"{r:.3e}" for r in self._report.residuals)
-            raise ConvergenceError(
-                f"{what}: Newton did not converge (SNES reason {self._report.reason}) after "
-                f"{self._report.iterations} iterations; max-norm residual history: {history}"
-            )
+            raise ConvergenceError(_not_converged(what, self._report, self.rtol, self.atol))
         return self._report
 
     def _fall_back(self, what: str) -> None:

@@ -3,8 +3,9 @@
 A checkpoint directory holds::
 
     mesh.bp              the mesh and its facet tags, with the partition it was computed on
-    step_000010/         one per checkpoint: state.bp (functions at time = step) and log.json
-                         (the step log up to that step)
+    step_000010/         one per checkpoint: state.bp (functions at time = step), log.json
+                         (the step log up to that step) and solver.json (where the next step's
+                         Newton starts: :class:`~hypoflow.evolution.driver.NewtonStart`)
     manifest.json        the run's parameters, the completed checkpoints (newest last) and the
                          size and CRC-32 of every file of mesh.bp and of each step directory
 
@@ -58,6 +59,7 @@ KEEP_CHECKPOINTS = 10
 
 MANIFEST = "manifest.json"
 MESH = "mesh.bp"
+SOLVER = "solver.json"
 FACETS = "facets"
 _CHUNK = 1 << 20
 _BP4_FILES = ("md.idx", "md.0", "data.0")
@@ -325,7 +327,14 @@ class CheckpointStore:
         facets = adios4dolfinx.read_meshtags(self.directory / MESH, mesh, meshtag_name=FACETS)
         return mesh, facets
 
-    def write(self, step: int, functions: list[dolfinx.fem.Function], log: list[dict]) -> Path:
+    def write(
+        self,
+        step: int,
+        functions: list[dolfinx.fem.Function],
+        log: list[dict],
+        solver: dict | None = None,
+    ) -> Path:
+        """Checkpoint ``step``: ``functions``, the step ``log`` and the ``solver`` record."""
         final = self._step_dir(step)
         partial = final.with_name(final.name + ".partial")
 
@@ -339,6 +348,8 @@ class CheckpointStore:
             # numbered as the cells of mesh.bp, the order every run's mesh is read from
             adios4dolfinx.write_function_on_input_mesh(state, f, time=float(step))
         on_rank0(self.comm, _write_json, partial / "log.json", log)
+        if solver is not None:
+            on_rank0(self.comm, _write_json, partial / SOLVER, solver)
         self.comm.barrier()  # every rank's part of state.bp is written before it is recorded
         records = self._records(partial)
 
@@ -364,6 +375,20 @@ class CheckpointStore:
         if pruned:
             on_rank0(self.comm, prune)
         return final
+
+    def solver_record(self, step: int) -> dict | None:
+        """The ``solver.json`` of checkpoint ``step`` (None: a checkpoint without one)."""
+        path = self._step_dir(step) / SOLVER
+
+        def load() -> dict | None:
+            if not path.is_file():
+                return None
+            try:
+                return json.loads(path.read_text())
+            except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+                raise InputError(f"restart: {path} is damaged ({type(exc).__name__})") from None
+
+        return on_rank0(self.comm, load, failure=InputError)
 
     def read(self, step: int, functions: list[dolfinx.fem.Function]) -> list[dict]:
         """Fill ``functions`` (matched by name) from checkpoint ``step``; its step log."""

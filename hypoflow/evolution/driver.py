@@ -10,11 +10,16 @@ nothing.
 
 Where a step's Newton starts (docs/model.md §4 "Cost of a step"): with the ``reuse`` scheme
 (the default, :mod:`hypoflow.fe.solver`) from the last step's unknowns, which are the answer once
-the flow is steady, and with the factorisation kept; with ``fresh`` from zero.  The first step,
-the step after a failed one, and the step after a checkpoint was taken start from zero under
-either scheme: a checkpoint holds the state, not the last increment, so a run restarted from it
-starts that way, and the uninterrupted run does the same so that a restart reproduces it bit
-for bit.
+the flow is steady, and with the factorisation kept; with ``fresh`` from zero.  The first step
+and the step after a failed one start from zero under either scheme.
+
+A checkpoint holds all a step starts from: the state (and the wall's, the node positions), and
+with ``reuse`` the last step's unknowns and the kept factorisation's linearisation point
+(:class:`~hypoflow.fe.solver.KeptFactorisation`; its coefficients that are the current ones,
+the state once it is promoted, are not stored twice).  Taking one changes nothing in the run, so
+k after N steps does not depend on how often checkpoints are taken, and a run restarted from any
+of them, on the schedule or where it was interrupted, continues as the uninterrupted run: bit for
+bit on the same number of ranks (the same distributed mesh, docs/verification.md "Restart").
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ import dolfinx
 import numpy as np
 from mpi4py import MPI
 
+from hypoflow.evolution.checkpoint import CheckpointStore
 from hypoflow.evolution.frames import FRAMES, Frame, MeshMotion
 from hypoflow.evolution.state import (
     MaterialState,
@@ -40,6 +46,7 @@ from hypoflow.evolution.state import (
 from hypoflow.fe.case import CaseParameters, initial_state, make_problem
 from hypoflow.fe.diagnostics import steadiness_of
 from hypoflow.fe.problem import StepResult
+from hypoflow.fe.solver import KeptFactorisation
 from hypoflow.homogeneous.plane import stress_tensor
 from hypoflow.laws.algebra import UFL
 from hypoflow.support.errors import HypoflowError, InadmissibleStateError, InputError, check_range
@@ -49,6 +56,7 @@ __all__ = [
     "MAX_STEPS",
     "SERIES_FRAMES_PER_CYCLE",
     "LoadStepDriver",
+    "NewtonStart",
     "RunControls",
     "StepRecord",
 ]
@@ -215,17 +223,31 @@ class LoadStepDriver:
 
     # -- what a checkpoint holds
     def checkpoint_functions(self) -> list[dolfinx.fem.Function]:
-        """Everything a restart needs: the state, u and (Lagrangian frame) the node positions.
-
-        Not the last increment: asking for these makes the next step start from zero, as the first
-        step of a run restarted from them does, so that both compute the same (bit for bit)."""
-        self._cold_next = True
+        """The state, u and (Lagrangian frame) the node positions; with :meth:`checkpoint` also
+        where the next step's Newton starts."""
         functions = self.state.functions() if self.state is not None else []
         functions += self.problem.interface_functions()
         functions.append(self.u)
         if self.motion is not None:
             functions.append(self.motion.positions(self._positions))
         return functions
+
+    def checkpoint(self, store: CheckpointStore, step: int, log: list[dict]) -> None:
+        """Write checkpoint ``step`` with the step ``log`` (collective): the functions of
+        :meth:`checkpoint_functions` and Newton's start (:class:`NewtonStart`)."""
+        start = NewtonStart.of(self)
+        store.write(step, self.checkpoint_functions() + start.functions, log, solver=start.record)
+
+    def restart_from(self, store: CheckpointStore, step: int) -> list[dict]:
+        """Continue from checkpoint ``step`` of ``store`` (collective); its step log.  A
+        checkpoint without Newton's start (of an earlier version) starts the next step from
+        zero."""
+        record = store.solver_record(step)
+        start = NewtonStart.reading(self, record)
+        log = store.read(step, self.checkpoint_functions() + start.functions)
+        self.restore(step)
+        start.restore()
+        return log
 
     def restore(self, step: int) -> None:
         """After the checkpoint functions were filled from a checkpoint of ``step``."""
@@ -386,4 +408,148 @@ class LoadStepDriver:
             point=(x1, x2),
             path=path,
             quantity=quantity,
+        )
+
+
+def _is_scalar(f: dolfinx.fem.Function) -> bool:
+    """A function of the real space (ω): one value, kept in the checkpoint's JSON record."""
+    index_map = f.function_space.dofmap.index_map
+    return index_map.size_global * f.function_space.dofmap.index_map_bs == 1
+
+
+def _same_everywhere(comm: MPI.Comm, a: np.ndarray, b: np.ndarray) -> bool:
+    return bool(comm.allreduce(np.array_equal(a, b), op=MPI.LAND))
+
+
+class NewtonStart:
+    """Where the next step's Newton starts, as a checkpoint holds it (module docstring): the
+    unknowns (a warm start) and the kept factorisation's linearisation point, as ``functions``
+    (adios4dolfinx) and ``record`` (the step's ``solver.json``: what is stored, and the real-space
+    values and the constants exactly, as JSON numbers)."""
+
+    def __init__(self, driver: LoadStepDriver, record: dict | None) -> None:
+        self.driver, self.record = driver, record
+        self.functions: list[dolfinx.fem.Function] = []
+        self._twins: dict[int, dolfinx.fem.Function] = {}  # coefficient index -> its stored values
+        self._positions: dolfinx.fem.Function | None = None
+        self._kept = False  # whether the record's factorisation is this problem's
+
+    @property
+    def _newton(self):
+        return self.driver.problem.problem
+
+    def _warm(self) -> bool:
+        return bool(self.record and self.record.get("warm") and self.driver.warm_start)
+
+    def _vector_unknowns(self) -> list[dolfinx.fem.Function]:
+        return [f for f in self.driver.problem.unknowns if not _is_scalar(f)]
+
+    # -- writing
+    @classmethod
+    def of(cls, driver: LoadStepDriver) -> NewtonStart:
+        """What ``driver`` would start its next step from (collective)."""
+        warm = driver.warm_start and not driver._cold_next
+        start = cls(driver, {"warm": warm, "scalars": {}, "kept": None})
+        if warm:
+            start.functions += start._vector_unknowns()
+            start.record["scalars"] = {
+                f.name: f.x.array[:1].tolist() for f in driver.problem.unknowns if _is_scalar(f)
+            }
+            kept = start._newton.kept_factorisation()
+            if kept is not None:
+                start.record["kept"] = start._kept_record(kept)
+        return start
+
+    def _kept_record(self, kept: KeptFactorisation) -> dict:
+        """The record of ``kept``; the coefficients that differ from the current ones (and the
+        node positions, if they do) become functions to write."""
+        comm = self.driver.comm
+        coefficients = []
+        pairs = zip(self._newton.coefficients, kept.coefficients, strict=True)
+        for i, (f, values) in enumerate(pairs):
+            entry: dict = {"name": f.name, "stored": None, "scalar": None}
+            if _is_scalar(f):
+                entry["scalar"] = values[:1].tolist()
+            elif not _same_everywhere(comm, values, f.x.array):
+                twin = dolfinx.fem.Function(f.function_space, name=f"kept_{i}_{f.name}")
+                twin.x.array[:] = values
+                self.functions.append(twin)
+                entry["stored"] = twin.name
+            coefficients.append(entry)
+        geometry = self.driver.mesh.geometry
+        moved = not _same_everywhere(comm, kept.geometry, geometry.x)
+        if moved:  # the Lagrangian frame: the node positions then, as a function of V
+            now = geometry.x.copy()
+            geometry.x[:] = kept.geometry
+            twin = dolfinx.fem.Function(self.driver.problem.V, name="kept_positions")
+            self.driver.motion.positions(twin)
+            geometry.x[:] = now
+            self.functions.append(twin)
+        return {
+            "krylov_iterations": kept.krylov_iterations,
+            "coefficients": coefficients,
+            "constants": [c.tolist() for c in kept.constants],
+            "positions": "kept_positions" if moved else None,
+        }
+
+    # -- reading
+    @classmethod
+    def reading(cls, driver: LoadStepDriver, record: dict | None) -> NewtonStart:
+        """The functions to fill from a checkpoint whose ``solver.json`` is ``record``."""
+        start = cls(driver, record)
+        if not start._warm():
+            return start
+        start.functions += start._vector_unknowns()
+        kept = record.get("kept")
+        names = [f.name for f in start._newton.coefficients]
+        # another problem's factorisation (of another version) is not restored: built anew
+        start._kept = kept is not None and [c["name"] for c in kept["coefficients"]] == names
+        if not start._kept:
+            return start
+        pairs = zip(start._newton.coefficients, kept["coefficients"], strict=True)
+        for i, (f, entry) in enumerate(pairs):
+            if entry["stored"] is not None:
+                start._twins[i] = dolfinx.fem.Function(f.function_space, name=entry["stored"])
+                start.functions.append(start._twins[i])
+        if kept["positions"] is not None:
+            start._positions = dolfinx.fem.Function(driver.problem.V, name=kept["positions"])
+            start.functions.append(start._positions)
+        return start
+
+    def restore(self) -> None:
+        """After the functions were read and the driver restored (collective): the unknowns and
+        the kept factorisation as the run left them."""
+        if not self._warm():
+            return
+        for f in self.driver.problem.unknowns:
+            if _is_scalar(f):
+                f.x.array[:] = self.record["scalars"][f.name][0]
+            else:
+                f.x.scatter_forward()
+        self.driver._cold_next = False
+        if self._kept:
+            self._newton.restore_kept_factorisation(self._kept_factorisation())
+
+    def _kept_factorisation(self) -> KeptFactorisation:
+        kept = self.record["kept"]
+        coefficients = []
+        pairs = zip(self._newton.coefficients, kept["coefficients"], strict=True)
+        for i, (f, entry) in enumerate(pairs):
+            if entry["scalar"] is not None:
+                coefficients.append(np.full_like(f.x.array, entry["scalar"][0]))
+            elif i in self._twins:
+                self._twins[i].x.scatter_forward()
+                coefficients.append(self._twins[i].x.array.copy())
+            else:  # the current values, as they were when the checkpoint was written
+                coefficients.append(f.x.array.copy())
+        geometry = self.driver.mesh.geometry
+        positions = geometry.x.copy()
+        if self._positions is not None:
+            self.driver.motion.set_positions(self._positions)
+            positions, geometry.x[:] = geometry.x.copy(), positions
+        return KeptFactorisation(
+            coefficients,
+            [np.asarray(c, dtype=geometry.x.dtype) for c in kept["constants"]],
+            positions,
+            int(kept["krylov_iterations"]),
         )

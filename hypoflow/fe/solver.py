@@ -48,6 +48,14 @@ In both the sparsity pattern of the matrices is fixed, so MUMPS' analysis (the s
 factorisation) is done once per problem.  With ``linear_solver="iterative"``
 (:mod:`hypoflow.fe.linear_solver`) every linear system is solved by preconditioned GMRES, the
 preconditioner built from each Jacobian; the schemes then differ only in the warm start.
+
+What the ``reuse`` scheme carries from one solve to the next is state of the computation, as the
+unknowns are: the kept matrix and whether the next Jacobian refreshes it.  The matrix is the
+Jacobian at its *linearisation point*, the values of the forms' coefficients and constants and
+of the mesh geometry when it was taken; :meth:`BlockedNonlinearProblem.kept_factorisation` gives
+that point and :meth:`BlockedNonlinearProblem.restore_kept_factorisation` rebuilds the matrix
+from it (assembled at that point, factorised when next used), so that a run restarted from a
+checkpoint holding it solves exactly as the uninterrupted run (docs/verification.md "Restart").
 """
 
 from __future__ import annotations
@@ -78,6 +86,7 @@ from hypoflow.support.errors import ConvergenceError, InputError
 __all__ = [
     "BlockedNonlinearProblem",
     "DIRECT_LU_OPTIONS",
+    "KeptFactorisation",
     "NewtonReport",
     "DEFAULT_PETSC_OPTIONS",
     "NEWTON_SCHEMES",
@@ -173,6 +182,19 @@ def unused_petsc_options(options: dict[str, object], prefix: str = "hypoflow_") 
 
 
 @dataclass
+class KeptFactorisation:
+    """The ``reuse`` scheme's kept matrix, as what rebuilds it: the arrays (ghosts included) of
+    :attr:`BlockedNonlinearProblem.coefficients`, the values of its constants and the mesh
+    geometry when it was taken (its linearisation point); ``krylov_iterations``, the last linear
+    solve's, which decides whether the next Jacobian refreshes it."""
+
+    coefficients: list[np.ndarray]
+    constants: list[np.ndarray]
+    geometry: np.ndarray
+    krylov_iterations: int
+
+
+@dataclass
 class NewtonReport:
     """What one solve did: iterations, the max-norm residual history, PETSc's reason; whether it
     started from the zero guess (``cold``), its Krylov iterations, (``reuse`` scheme) the
@@ -230,6 +252,14 @@ def jacobian_blocks(
     ]
 
 
+def _unique(items) -> list:
+    """``items`` without repeats, in their first order."""
+    seen: dict[int, object] = {}
+    for item in items:
+        seen.setdefault(id(item), item)
+    return list(seen.values())
+
+
 def _is_empty(form: ufl.Form) -> bool:
     return form.empty() if hasattr(form, "empty") else False
 
@@ -260,6 +290,16 @@ class BlockedNonlinearProblem:
         if J is None:
             J = jacobian_blocks(F, self.u)
         J = [[None if (Jij is None or _is_empty(Jij)) else Jij for Jij in row] for row in J]
+        # what the Jacobian depends on besides the geometry, in a fixed order (UFL's counts)
+        blocks = [Jij for row in J for Jij in row if Jij is not None]
+        self.coefficients: list[dolfinx.fem.Function] = _unique(
+            c for Jij in blocks for c in Jij.coefficients()
+        )
+        self.constants: list[dolfinx.fem.Constant] = _unique(
+            c for Jij in blocks for c in Jij.constants()
+        )
+        self._kept: KeptFactorisation | None = None  # reuse: the kept matrix's linearisation point
+        self._krylov_iterations: int | None = None  # restored: the last linear solve's iterations
         self.L = dolfinx.fem.form(list(F), jit_options=jit_options)
         self.a = dolfinx.fem.form(J, jit_options=jit_options)
         self.rtol, self.atol = rtol, atol
@@ -376,15 +416,63 @@ class BlockedNonlinearProblem:
         A.zeroEntries()
         dolfinx.fem.petsc.assemble_matrix_block(A, self.a, bcs=self.bcs)
         A.assemble()
-        if P is not A and (
-            self._exact or snes.getKSP().getIterationNumber() > REFACTOR_AFTER_KRYLOV_ITS
-        ):
+        # the KSP's count is of its last solve, a solve before (restored: the checkpoint's)
+        its = self._krylov_iterations
+        if its is None:
+            its = snes.getKSP().getIterationNumber()
+        self._krylov_iterations = None
+        if P is not A and (self._exact or its > REFACTOR_AFTER_KRYLOV_ITS):
             if P.assembled:
                 A.copy(P, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
             else:  # the first time: P's pattern from the forms, as A's (values added to zeros)
-                P.zeroEntries()
-                dolfinx.fem.petsc.assemble_matrix_block(P, self.a, bcs=self.bcs)
-                P.assemble()
+                self._assemble_kept()
+            self._kept = KeptFactorisation(
+                [f.x.array.copy() for f in self.coefficients],
+                [np.array(c.value, copy=True) for c in self.constants],
+                self.u[0].function_space.mesh.geometry.x.copy(),
+                0,
+            )
+
+    def _assemble_kept(self) -> None:
+        self.P.zeroEntries()
+        dolfinx.fem.petsc.assemble_matrix_block(self.P, self.a, bcs=self.bcs)
+        self.P.assemble()
+
+    def kept_factorisation(self) -> KeptFactorisation | None:
+        """The ``reuse`` scheme's kept matrix as what rebuilds it (None: no matrix is kept, or
+        none yet), with the last linear solve's iterations (the module docstring)."""
+        if self._kept is None:
+            return None
+        self._kept.krylov_iterations = int(self.snes.getKSP().getIterationNumber())
+        return self._kept
+
+    def restore_kept_factorisation(self, kept: KeptFactorisation) -> None:
+        """The kept matrix assembled at ``kept``'s linearisation point, the coefficients, constants
+        and geometry left as they are (collective); the next solve continues from it as the solve
+        after the one that left ``kept`` did."""
+        if self.P is self.A:
+            return
+        mesh = self.u[0].function_space.mesh
+        now = (
+            [f.x.array.copy() for f in self.coefficients],
+            [np.array(c.value, copy=True) for c in self.constants],
+            mesh.geometry.x.copy(),
+        )
+        try:
+            for f, values in zip(self.coefficients, kept.coefficients, strict=True):
+                f.x.array[:] = values
+            for c, value in zip(self.constants, kept.constants, strict=True):
+                c.value = value
+            mesh.geometry.x[:] = kept.geometry
+            self._assemble_kept()
+        finally:
+            for f, values in zip(self.coefficients, now[0], strict=True):
+                f.x.array[:] = values
+            for c, value in zip(self.constants, now[1], strict=True):
+                c.value = value
+            mesh.geometry.x[:] = now[2]
+        self._kept = kept
+        self._krylov_iterations = kept.krylov_iterations
 
     def tolerance(self) -> float:
         """``max(atol, rtol ‖F₀‖∞)`` of the solve under way: the one bound every path checks."""

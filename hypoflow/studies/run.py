@@ -217,10 +217,9 @@ def run(
             tracking = RunTracking(driver, track_points) if track_points is not None else None
             if source is None:
                 records: list[dict] = []
-                store.write(0, driver.checkpoint_functions(), records)
+                driver.checkpoint(store, 0, records)
             else:
-                records = store.read(store.last_step, driver.checkpoint_functions())
-                driver.restore(store.last_step)
+                records = driver.restart_from(store, store.last_step)
             # the summary of the run as it stands when it stops: the steps appended to records
             summary_of = functools.partial(
                 _summary, driver, controls, records, restart=restart, tracking=tracking
@@ -321,7 +320,7 @@ def _advance(
                     or steady
                     or interrupted
                 ):
-                    store.write(n, driver.checkpoint_functions(), records)
+                    driver.checkpoint(store, n, records)
                 bar.set_postfix(
                     omega=f"{record['omega']:.4e}",
                     newton=record["newton_iterations"],

@@ -229,25 +229,35 @@ def _run_case(args: argparse.Namespace):
     from hypoflow.evolution.driver import RunControls
     from hypoflow.fe.problem import cycle_steps
     from hypoflow.fe.solver import check_petsc_options
-    from hypoflow.studies.run import restart_parameters
+    from hypoflow.studies.run import restart_controls, restart_parameters
 
+    given = {
+        "checkpoint_every": args.checkpoint_every,
+        "series_every": args.series_every,
+        "steady_tol": args.steady_tol,
+    }
     if args.restart is not None:
+        # the run's case, PETSc options and controls, but those the restart gives anew
         params, frame = restart_parameters(args.restart, _given_case(args), args.frame)
-        params = dataclasses.replace(params, petsc_options=args.petsc)
-        check_petsc_options(args.petsc)
+        if args.petsc:
+            params = dataclasses.replace(params, petsc_options=args.petsc)
+        check_petsc_options(params.petsc_options)
+        given = restart_controls(args.restart, given)
     else:
         params, frame = case_parameters(args), args.frame or "paper"
-    how = dict(steady_tol=args.steady_tol, frame=frame, checkpoint_every=args.checkpoint_every)
+    how = {name: value for name, value in given.items() if value is not None}
+    series_every = how.pop("series_every", None)
     if args.cycles is not None:
         controls = RunControls.for_cycles(
             args.cycles,
             cycle_steps(params.geometry(), params.loading, params.d),
-            series_every=args.series_every,
+            series_every=series_every,
+            frame=frame,
             **how,
         )
     else:
-        every = {} if args.series_every is None else {"series_every": args.series_every}
-        controls = RunControls(steps=args.steps, **how, **every)
+        every = {} if series_every is None else {"series_every": series_every}
+        controls = RunControls(steps=args.steps, frame=frame, **how, **every)
     return params, controls
 
 

@@ -443,8 +443,9 @@ def _run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--checkpoint-every",
         type=int,
-        default=10,
-        help="checkpoint every K steps, >= 1 (default 10)",
+        default=None,
+        help="checkpoint every K steps, >= 1 (default 10; after --restart the run's own, as "
+        "--series-every and --steady-tol)",
     )
     parser.add_argument(
         "--series-every",

@@ -281,22 +281,26 @@ class CheckpointStore:
             return file_damage(self._step_dir(step) / "state.bp", None, prefix="state.bp/")
         return file_damage(self._step_dir(step), records)
 
-    def copy_to(self, directory: Path, step: int) -> CheckpointStore:
-        """A new store at ``directory`` with this one's mesh and its checkpoint ``step``."""
+    def copy_to(self, directory: Path, step: int, earlier: bool = False) -> CheckpointStore:
+        """A new store at ``directory`` with this one's mesh and its checkpoint ``step``, and with
+        ``earlier`` its checkpoints before ``step`` too (a result that replaces this store's run
+        keeps them: they are part of it)."""
         directory = Path(directory)
+        steps = [s for s in self.manifest["checkpoints"] if s < step] if earlier else []
+        steps.append(step)
+        names = [self._step_dir(s).name for s in steps]
 
         def copy_files() -> None:
             directory.mkdir(parents=True, exist_ok=True)
             shutil.copytree(self.directory / MESH, directory / MESH, dirs_exist_ok=True)
-            shutil.copytree(
-                self._step_dir(step), directory / self._step_dir(step).name, dirs_exist_ok=True
-            )
+            for name in names:
+                shutil.copytree(self.directory / name, directory / name, dirs_exist_ok=True)
 
         on_rank0(self.comm, copy_files)
         copy = CheckpointStore(directory, self.comm)
         files = self.manifest.get("files", {})
-        kept = {name: files[name] for name in (MESH, self._step_dir(step).name) if name in files}
-        copy.manifest = {**self.manifest, "checkpoints": [step], "files": kept}
+        kept = {name: files[name] for name in (MESH, *names) if name in files}
+        copy.manifest = {**self.manifest, "checkpoints": steps, "files": kept}
         copy._save_manifest()
         return copy
 

@@ -35,7 +35,14 @@ from hypoflow.support.errors import HypoflowError, InadmissibleStateError, Input
 from hypoflow.support.interrupt import StopBetweenSteps
 from hypoflow.support.resultdir import ResultDirectory
 
-__all__ = ["RunResult", "run", "restart_parameters"]
+__all__ = [
+    "KEPT_CONTROLS",
+    "RunResult",
+    "control_record",
+    "restart_controls",
+    "restart_parameters",
+    "run",
+]
 
 
 @dataclass
@@ -105,6 +112,30 @@ def restart_parameters(
         ) from None
     _check_same_constants(p, store.parameters.get("law"))
     return p, store.parameters["frame"]
+
+
+#: the controls of a run (:class:`RunControls`) that a restart keeps unless it gives them anew:
+#: how, not what, the run computes and records
+KEPT_CONTROLS = ("checkpoint_every", "series_every", "steady_tol")
+
+
+def control_record(controls: RunControls) -> dict:
+    """Those of ``controls`` a checkpoint keeps for a restart (:data:`KEPT_CONTROLS`)."""
+    return {name: getattr(controls, name) for name in KEPT_CONTROLS}
+
+
+def restart_controls(
+    restart: Path, given: dict, comm: MPI.Comm = MPI.COMM_WORLD
+) -> dict[str, object]:
+    """The run's controls of :data:`KEPT_CONTROLS` as its checkpoints keep them, but those given
+    anew in ``given`` (None: not given).  Checkpoints written before the controls were kept have
+    none: the defaults, or what is given."""
+    store = CheckpointStore.open(find_checkpoints(restart), comm, verify=False)
+    stored = store.parameters.get("controls")
+    stored = stored if isinstance(stored, dict) else {}
+    controls = {name: stored[name] for name in KEPT_CONTROLS if name in stored}
+    controls.update({name: value for name, value in given.items() if value is not None})
+    return controls
 
 
 def _material(case: dict, material: str | None) -> str:
@@ -205,12 +236,23 @@ def run(
                 comm,
                 mesh,
                 facets,
-                {"case": dataclasses.asdict(p), "frame": controls.frame, "law": law_record(p)},
+                {
+                    "case": dataclasses.asdict(p),
+                    "frame": controls.frame,
+                    "law": law_record(p),
+                    "controls": control_record(controls),
+                },
             )
         elif keep:
             store = source_store
         else:
-            store = source_store.copy_to(partial / "checkpoints", source_store.last_step)
+            # a result that replaces the run restarted from keeps that run's earlier checkpoints
+            replaces = source.resolve() == (out / "checkpoints").resolve()
+            store = source_store.copy_to(
+                partial / "checkpoints", source_store.last_step, earlier=replaces
+            )
+        # the controls this run goes on with, for the next restart (restart_controls)
+        store.manifest["parameters"]["controls"] = control_record(controls)
         mesh, facets = store.read_mesh()  # the run always computes on the checkpoint's mesh
         driver = LoadStepDriver(p, mesh, facets, controls.frame)
         try:

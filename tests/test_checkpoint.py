@@ -19,9 +19,11 @@ from hypoflow.evolution.checkpoint import CheckpointStore
 from hypoflow.evolution.driver import RunControls
 from hypoflow.fe.case import CaseParameters
 from hypoflow.studies.run import run
-from hypoflow.support.errors import InputError
+from hypoflow.support.errors import InputError, Interrupted
+from hypoflow.support.interrupt import StopBetweenSteps
 
 from helpers.cli_run import hypoflow as run_hypoflow
+from helpers.run_state import sorted_final_state
 
 RUN_CASE = ["--h", "0.2"]  # as tests/test_cli.py
 TIMEOUT = 120  # s: a restart that hangs fails the test instead of the suite
@@ -454,3 +456,92 @@ def test_series_after_a_killed_restart(tmp_path, monkeypatch) -> None:
         "displacement.bp",
         "state.bp",
     ]
+
+
+# -- checkpoints change nothing; a restart continues as the uninterrupted run
+
+
+def without_timings(records: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in records]
+
+
+@pytest.mark.slow
+def test_checkpoints_change_nothing_and_an_interrupted_run_continues_exactly(
+    tmp_path, monkeypatch
+) -> None:
+    """Case A, 6 steps (``reuse``, warm starts and the kept factorisation): checkpoints every step
+    and every 3 give the same steps bit for bit, and so does a run interrupted after step 2 (off
+    that schedule) and restarted: each checkpoint holds where the next step's Newton starts."""
+    p = CaseParameters(h=0.2, l_over_b=0.05)
+
+    def go(name: str, every: int, restart: Path | None = None) -> list[dict]:
+        result = run(
+            p,
+            RunControls(steps=6, checkpoint_every=every),
+            tmp_path / name,
+            restart=restart,
+            progress=False,
+        )
+        result.driver.destroy()
+        return without_timings(result.records)
+
+    every1, every3 = go("every1", 1), go("every3", 3)
+    assert every1 == every3
+    asked = []
+
+    def after_step_two(self, comm) -> bool:
+        asked.append(1)
+        return len(asked) == 2
+
+    with monkeypatch.context() as m:
+        m.setattr(StopBetweenSteps, "requested", after_step_two)
+        with pytest.raises(Interrupted, match="interrupted after step 2"):
+            go("cut", 3)
+    manifest = json.loads((tmp_path / "cut.partial" / "checkpoints" / "manifest.json").read_text())
+    assert manifest["checkpoints"] == [0, 2]
+    assert go("cut", 3, restart=tmp_path / "cut.partial") == every3
+    final = sorted_final_state(tmp_path / "every3")
+    for name in ("every1", "cut"):
+        assert np.array_equal(sorted_final_state(tmp_path / name), final)
+    assert read_series(tmp_path / "cut" / "displacement.bp") == read_series(
+        tmp_path / "every3" / "displacement.bp"
+    )
+
+
+@pytest.mark.slow
+def test_restart_keeps_the_runs_options_and_checkpoints(tmp_path) -> None:
+    """``run --restart R --out R --overwrite`` without the run's options: the checkpoints, the
+    series and the steadiness stop go on as the run was started, and R's earlier checkpoints stay
+    (the newest 10 of the run)."""
+    out = tmp_path / "run"
+    started = ["--checkpoint-every", "2", "--series-every", "2", "--steady-tol", "1e-9"]
+    first = hypoflow("run", *RUN_CASE, "--steps", "3", *started, "--out", str(out), "--json")
+    assert first.returncode == 0, first.stderr
+    manifest = out / "checkpoints" / "manifest.json"
+    assert json.loads(manifest.read_text())["checkpoints"] == [0, 2, 3]
+    more = hypoflow(
+        "run", "--restart", str(out), "--out", str(out), "--overwrite", "--steps", "6", "--json"
+    )
+    assert more.returncode == 0, more.stderr
+    assert json.loads(more.stdout)["steady_tol"] == 1e-9
+    record = json.loads(manifest.read_text())
+    assert record["checkpoints"] == [0, 2, 3, 4, 6]
+    assert record["parameters"]["controls"] == {
+        "checkpoint_every": 2,
+        "series_every": 2,
+        "steady_tol": 1e-9,
+    }
+    assert sorted(d.name for d in (out / "checkpoints").iterdir() if d.is_dir()) == [
+        "mesh.bp",
+        *(f"step_{s:06d}" for s in (0, 2, 3, 4, 6)),
+    ]
+    assert series_steps(out / "displacement.bp") == [0.0, 2.0, 3.0, 4.0, 6.0]
+    # given anew, an option is the restart's
+    again = hypoflow(
+        "run", "--restart", str(out), "--out", str(tmp_path / "again"), "--steps", "7",
+        "--checkpoint-every", "5", "--json",
+    )  # fmt: skip
+    assert again.returncode == 0, again.stderr
+    controls = json.loads((tmp_path / "again" / "checkpoints" / "manifest.json").read_text())
+    assert controls["checkpoints"] == [6, 7]
+    assert controls["parameters"]["controls"]["checkpoint_every"] == 5

@@ -197,6 +197,7 @@ SNES_WITHOUT_CRITERION = {
 CRITERION = "Newton did not converge: the residual of the answer is |F|_inf = "
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("options", SNES_WITHOUT_CRITERION.values(), ids=SNES_WITHOUT_CRITERION)
 def test_snes_options_cannot_skip_the_criterion(options, tmp_path) -> None:
     """``solve`` and a ``run`` step refuse an answer SNES accepted without hypoflow's check: one

@@ -418,7 +418,9 @@ def test_restart_step_flag(damaged, tmp_path) -> None:
     )
     assert result.returncode == 0, result.stderr
     assert json.loads(result.stdout)["steps"] == 4
-    assert json.loads((more / "checkpoints" / "manifest.json").read_text())["checkpoints"] == [2, 4]
+    # the run's --checkpoint-every 1 goes on
+    manifest = json.loads((more / "checkpoints" / "manifest.json").read_text())
+    assert manifest["checkpoints"] == [2, 3, 4]
     assert series_steps(more / "displacement.bp") == [0.0, 1.0, 2.0, 3.0, 4.0]
 
 

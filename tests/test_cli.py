@@ -266,7 +266,14 @@ def test_run_json_files_and_restart(tmp_path) -> None:
         continued["steps"] == 4
         and continued["steadiness_history"][:2] == result["steadiness_history"]
     )
-    assert json.loads((out / "checkpoints" / "manifest.json").read_text())["checkpoints"] == [2, 4]
+    # the run's checkpoints are kept, and its --checkpoint-every 1 goes on
+    assert json.loads((out / "checkpoints" / "manifest.json").read_text())["checkpoints"] == [
+        0,
+        1,
+        2,
+        3,
+        4,
+    ]
 
 
 def test_run_stops_when_steady(tmp_path) -> None:

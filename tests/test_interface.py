@@ -239,7 +239,7 @@ def test_run_with_the_frictional_core_and_its_restart(tmp_path) -> None:
         s["slip_fraction"] == log[-1]["slip_fraction"]
         and s["open_fraction"] == log[-1]["open_fraction"]
     )
-    # the same checkpoint steps: a step after a checkpoint starts Newton from zero, as restarts do
+    # a restart continues as the run: the checkpoint holds the wall's state and Newton's start
     again = hypoflow(
         "run",
         "--steps",

@@ -188,7 +188,9 @@ def run(
 ) -> RunResult:
     """Run case ``p`` up to ``controls.steps`` steps (collective).  With ``restart`` (a run's output
     or checkpoint directory), continue from its newest checkpoint, or that of ``restart_step``;
-    ``p`` and the frame must then be the stored ones (:func:`restart_parameters`). ``out`` is
+    ``p`` and the frame must then be the stored ones (:func:`restart_parameters`), and
+    ``controls`` are as given (the command takes the run's own for those it is not given anew:
+    :func:`restart_controls`). ``out`` is
     checked before any work (:class:`~hypoflow.support.resultdir.ResultDirectory`; ``overwrite`` to
     replace a result).  ``track_points``: follow that many points of the major semi-axis through the
     evolving field and the frozen first step (:mod:`hypoflow.studies.tracking`)."""
@@ -251,7 +253,9 @@ def run(
             store = source_store.copy_to(
                 partial / "checkpoints", source_store.last_step, earlier=replaces
             )
-        # the controls this run goes on with, for the next restart (restart_controls)
+        # the case (solver and PETSc options as given anew) and the controls this run goes on
+        # with, for the next restart (restart_parameters, restart_controls)
+        store.manifest["parameters"]["case"] = dataclasses.asdict(p)
         store.manifest["parameters"]["controls"] = control_record(controls)
         mesh, facets = store.read_mesh()  # the run always computes on the checkpoint's mesh
         driver = LoadStepDriver(p, mesh, facets, controls.frame)

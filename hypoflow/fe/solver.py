@@ -20,6 +20,18 @@ converged when ``‖F‖∞ ≤ max(atol, rtol ‖F₀‖∞)``, with ``F₀`` t
 ``atol = 0``) because the residual scales with the load parameter d; the paper's absolute
 criterion is ``rtol = 0, atol = 1e-9``.
 
+This criterion is hypoflow's, whatever the PETSc options say: SNES's own verdict is not enough
+(``-hypoflow_snes_type ksponly`` and ``-hypoflow_snes_convergence_test skip`` report success
+after any number of iterations).  After every SNESSolve the residual of the answer, assembled by
+hypoflow's own residual callback at the returned unknowns, is checked against it
+(:meth:`BlockedNonlinearProblem._checked_residual`); a solve that fails the check raises
+:class:`ConvergenceError`.  When the last residual assembled was at the returned unknowns to the
+bit (Newton ends so: its line search assembles at the new iterate), its norm is taken and the
+check assembles nothing; otherwise (``ksponly``, whose answer is never assembled) it costs one
+residual assembly.  Every path judges by it: a cold solve, a warm start and its redo from
+zero (``reuse``), and each stage and line search of the frictional wall (with that wall's
+``atol``).
+
 Two schemes (``newton_scheme``, docs/model.md §4 "Cost of a step") for the direct linear solver:
 
 ``fresh``
@@ -36,10 +48,19 @@ In both the sparsity pattern of the matrices is fixed, so MUMPS' analysis (the s
 factorisation) is done once per problem.  With ``linear_solver="iterative"``
 (:mod:`hypoflow.fe.linear_solver`) every linear system is solved by preconditioned GMRES, the
 preconditioner built from each Jacobian; the schemes then differ only in the warm start.
+
+What the ``reuse`` scheme carries from one solve to the next is state of the computation, as the
+unknowns are: the kept matrix and whether the next Jacobian refreshes it.  The matrix is the
+Jacobian at its *linearisation point*, the values of the forms' coefficients and constants and
+of the mesh geometry when it was taken; :meth:`BlockedNonlinearProblem.kept_factorisation` gives
+that point and :meth:`BlockedNonlinearProblem.restore_kept_factorisation` rebuilds the matrix
+from it (assembled at that point, factorised when next used), so that a run restarted from a
+checkpoint holding it solves exactly as the uninterrupted run (docs/verification.md "Restart").
 """
 
 from __future__ import annotations
 
+import math
 import sys
 import weakref
 from collections.abc import Sequence
@@ -47,6 +68,7 @@ from dataclasses import dataclass, field
 
 import dolfinx
 import dolfinx.fem.petsc
+import numpy as np
 import ufl
 from mpi4py import MPI
 from petsc4py import PETSc
@@ -64,6 +86,7 @@ from hypoflow.support.errors import ConvergenceError, InputError
 __all__ = [
     "BlockedNonlinearProblem",
     "DIRECT_LU_OPTIONS",
+    "KeptFactorisation",
     "NewtonReport",
     "DEFAULT_PETSC_OPTIONS",
     "NEWTON_SCHEMES",
@@ -159,6 +182,19 @@ def unused_petsc_options(options: dict[str, object], prefix: str = "hypoflow_") 
 
 
 @dataclass
+class KeptFactorisation:
+    """The ``reuse`` scheme's kept matrix, as what rebuilds it: the arrays (ghosts included) of
+    :attr:`BlockedNonlinearProblem.coefficients`, the values of its constants and the mesh
+    geometry when it was taken (its linearisation point); ``krylov_iterations``, the last linear
+    solve's, which decides whether the next Jacobian refreshes it."""
+
+    coefficients: list[np.ndarray]
+    constants: list[np.ndarray]
+    geometry: np.ndarray
+    krylov_iterations: int
+
+
+@dataclass
 class NewtonReport:
     """What one solve did: iterations, the max-norm residual history, PETSc's reason; whether it
     started from the zero guess (``cold``), its Krylov iterations, (``reuse`` scheme) the
@@ -172,10 +208,33 @@ class NewtonReport:
     linear_iterations: int = 0
     failed_warm_iterations: int | None = None
     linear_solver: str = "direct"
+    #: ``‖F‖∞`` of the answer, checked by hypoflow after SNESSolve, and ``‖F₀‖∞``, the reference of
+    #: the relative criterion (the module docstring)
+    residual: float = math.nan
+    reference: float = math.nan
+    tolerance: float = math.nan
 
     @property
     def converged(self) -> bool:
-        return self.reason > 0
+        """SNES reports success and the answer meets hypoflow's criterion (NaN never does)."""
+        return self.reason > 0 and self.residual <= self.tolerance
+
+
+def _not_converged(what: str, report: NewtonReport, rtol: float, atol: float) -> str:
+    """The one line of a solve that failed: SNES's reason, or hypoflow's criterion (the module
+    docstring) with the value reached when SNES reported success without meeting it."""
+    history = ", ".join(f"{r:.3e}" for r in report.residuals)
+    if report.reason <= 0:
+        return (
+            f"{what}: Newton did not converge (SNES reason {report.reason}) after "
+            f"{report.iterations} iterations; max-norm residual history: {history}"
+        )
+    return (
+        f"{what}: Newton did not converge: the residual of the answer is |F|_inf = "
+        f"{report.residual:.3e}, not <= max(atol, rtol |F0|_inf) = {report.tolerance:.3e} "
+        f"(rtol {rtol:g}, atol {atol:g}, |F0|_inf {report.reference:.3e}), although SNES reported "
+        f"success (reason {report.reason}) after {report.iterations} iterations"
+    )
 
 
 def jacobian_blocks(
@@ -191,6 +250,14 @@ def jacobian_blocks(
         ]
         for Fi in F
     ]
+
+
+def _unique(items) -> list:
+    """``items`` without repeats, in their first order."""
+    seen: dict[int, object] = {}
+    for item in items:
+        seen.setdefault(id(item), item)
+    return list(seen.values())
 
 
 def _is_empty(form: ufl.Form) -> bool:
@@ -223,6 +290,16 @@ class BlockedNonlinearProblem:
         if J is None:
             J = jacobian_blocks(F, self.u)
         J = [[None if (Jij is None or _is_empty(Jij)) else Jij for Jij in row] for row in J]
+        # what the Jacobian depends on besides the geometry, in a fixed order (UFL's counts)
+        blocks = [Jij for row in J for Jij in row if Jij is not None]
+        self.coefficients: list[dolfinx.fem.Function] = _unique(
+            c for Jij in blocks for c in Jij.coefficients()
+        )
+        self.constants: list[dolfinx.fem.Constant] = _unique(
+            c for Jij in blocks for c in Jij.constants()
+        )
+        self._kept: KeptFactorisation | None = None  # reuse: the kept matrix's linearisation point
+        self._krylov_iterations: int | None = None  # restored: the last linear solve's iterations
         self.L = dolfinx.fem.form(list(F), jit_options=jit_options)
         self.a = dolfinx.fem.form(J, jit_options=jit_options)
         self.rtol, self.atol = rtol, atol
@@ -245,7 +322,10 @@ class BlockedNonlinearProblem:
         kept = self.scheme == "reuse" and self.linear_solver == "direct"
         self.P = dolfinx.fem.petsc.create_matrix_block(self.a) if kept else self.A
         self._exact = True  # reuse: factorise every Jacobian (a solve from zero)
-        self._reference: float | None = None  # ‖F₀‖∞ when the start is not the zero guess
+        self._reference = math.nan  # ‖F₀‖∞ of the solve under way
+        self._awaiting_reference = False  # a cold solve: its first residual is ‖F₀‖∞
+        # (the point, ‖F‖∞ there) of the last residual assembled
+        self._assembled_at: tuple[np.ndarray, float] | None = None
 
         comm = self.u[0].function_space.mesh.comm
         self.comm = comm
@@ -321,6 +401,13 @@ class BlockedNonlinearProblem:
             b_local.set(0.0)
         dolfinx.fem.petsc.assemble_vector_block(b, self.L, self.a, bcs=self.bcs, x0=x, alpha=-1.0)
         b.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        # remembered with the point (a copy of its owned entries, far cheaper than an assembly):
+        # the check after the solve takes this norm if the answer is that point to the bit
+        # (Newton's line search assembles at a work vector and copies it into the solution)
+        fnorm = float(b.norm(PETSc.NormType.NORM_INFINITY))
+        self._assembled_at = (x.array_r.copy(), fnorm)
+        if self._awaiting_reference:  # the first residual of a cold solve, at the zero guess
+            self._reference, self._awaiting_reference = fnorm, False
 
     def _J(self, snes: PETSc.SNES, x: PETSc.Vec, A: PETSc.Mat, P: PETSc.Mat) -> None:
         # zeroEntries and the assembly keep A's nonzero pattern (dolfinx inserts every entry of
@@ -329,32 +416,93 @@ class BlockedNonlinearProblem:
         A.zeroEntries()
         dolfinx.fem.petsc.assemble_matrix_block(A, self.a, bcs=self.bcs)
         A.assemble()
-        if P is not A and (
-            self._exact or snes.getKSP().getIterationNumber() > REFACTOR_AFTER_KRYLOV_ITS
-        ):
+        # the KSP's count is of its last solve, a solve before (restored: the checkpoint's)
+        its = self._krylov_iterations
+        if its is None:
+            its = snes.getKSP().getIterationNumber()
+        self._krylov_iterations = None
+        if P is not A and (self._exact or its > REFACTOR_AFTER_KRYLOV_ITS):
             if P.assembled:
                 A.copy(P, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
             else:  # the first time: P's pattern from the forms, as A's (values added to zeros)
-                P.zeroEntries()
-                dolfinx.fem.petsc.assemble_matrix_block(P, self.a, bcs=self.bcs)
-                P.assemble()
+                self._assemble_kept()
+            self._kept = KeptFactorisation(
+                [f.x.array.copy() for f in self.coefficients],
+                [np.array(c.value, copy=True) for c in self.constants],
+                self.u[0].function_space.mesh.geometry.x.copy(),
+                0,
+            )
+
+    def _assemble_kept(self) -> None:
+        self.P.zeroEntries()
+        dolfinx.fem.petsc.assemble_matrix_block(self.P, self.a, bcs=self.bcs)
+        self.P.assemble()
+
+    def kept_factorisation(self) -> KeptFactorisation | None:
+        """The ``reuse`` scheme's kept matrix as what rebuilds it (None: no matrix is kept, or
+        none yet), with the last linear solve's iterations (the module docstring)."""
+        if self._kept is None:
+            return None
+        self._kept.krylov_iterations = int(self.snes.getKSP().getIterationNumber())
+        return self._kept
+
+    def restore_kept_factorisation(self, kept: KeptFactorisation) -> None:
+        """The kept matrix assembled at ``kept``'s linearisation point, the coefficients, constants
+        and geometry left as they are (collective); the next solve continues from it as the solve
+        after the one that left ``kept`` did."""
+        if self.P is self.A:
+            return
+        mesh = self.u[0].function_space.mesh
+        now = (
+            [f.x.array.copy() for f in self.coefficients],
+            [np.array(c.value, copy=True) for c in self.constants],
+            mesh.geometry.x.copy(),
+        )
+        try:
+            for f, values in zip(self.coefficients, kept.coefficients, strict=True):
+                f.x.array[:] = values
+            for c, value in zip(self.constants, kept.constants, strict=True):
+                c.value = value
+            mesh.geometry.x[:] = kept.geometry
+            self._assemble_kept()
+        finally:
+            for f, values in zip(self.coefficients, now[0], strict=True):
+                f.x.array[:] = values
+            for c, value in zip(self.constants, now[1], strict=True):
+                c.value = value
+            mesh.geometry.x[:] = now[2]
+        self._kept = kept
+        self._krylov_iterations = kept.krylov_iterations
+
+    def tolerance(self) -> float:
+        """``max(atol, rtol ‖F₀‖∞)`` of the solve under way: the one bound every path checks."""
+        return max(self.atol, self.rtol * self._reference)
 
     def _converged(self, snes: PETSc.SNES, it: int, _norms) -> int:
         fnorm = snes.getFunction()[0].norm(PETSc.NormType.NORM_INFINITY)
         self._report.residuals.append(float(fnorm))
         self._report.iterations = it
-        reference = self._report.residuals[0] if self._reference is None else self._reference
         if fnorm != fnorm:  # NaN
             return PETSc.SNES.ConvergedReason.DIVERGED_FNORM_NAN
         if fnorm <= self.atol:
             return PETSc.SNES.ConvergedReason.CONVERGED_FNORM_ABS
         # from the zero guess the first residual is the reference and cannot pass (rtol < 1);
         # a warm start may be converged already
-        if fnorm <= self.rtol * reference:
+        if fnorm <= self.tolerance():
             return PETSc.SNES.ConvergedReason.CONVERGED_FNORM_RELATIVE
         if it >= snes.getTolerances()[3]:
             return PETSc.SNES.ConvergedReason.DIVERGED_MAX_IT
         return PETSc.SNES.ConvergedReason.ITERATING
+
+    def _checked_residual(self) -> float:
+        """``‖F‖∞`` at the unknowns SNESSolve returned (collective): the norm of the last residual
+        assembled if that was at these very values (on every rank), else assembled now (one
+        assembly)."""
+        last = self._assembled_at
+        same = last is not None and np.array_equal(last[0], self.x.array_r)
+        if not self.comm.allreduce(same, op=MPI.LAND):
+            self._F(self.snes, self.x, self.b)
+        return self._assembled_at[1]
 
     def solve(self, what: str = "load step", retry_cold: bool = True) -> NewtonReport:
         """Newton from the current values of ``u`` (all zero: a cold start; else a warm start),
@@ -366,16 +514,26 @@ class BlockedNonlinearProblem:
         of the cold solve).
         """
         cold = self.is_zero()
-        self._reference = None if cold else self._zero_guess_residual()
+        self._reference = math.nan if cold else self._zero_guess_residual()
         self._exact = cold
         self._set_krylov(exact=cold)
         self._report = NewtonReport(0, cold=cold)
         self._impose_dirichlet()
         self._functions_to_vec(self.x)
+        self._assembled_at = None
+        self._awaiting_reference = cold
         self.snes.solve(None, self.x)
-        self._report.reason = int(self.snes.getConvergedReason())
-        self._report.linear_iterations = int(self.snes.getLinearSolveIterations())
+        report = self._report
+        report.reason = int(self.snes.getConvergedReason())
+        report.linear_iterations = int(self.snes.getLinearSolveIterations())
+        if not report.residuals:  # SNES ran without hypoflow's convergence test
+            report.iterations = int(self.snes.getIterationNumber())
+        report.residual = self._checked_residual()
         self._vec_to_functions(self.x)
+        if self._awaiting_reference:  # no residual was assembled at the start (not SNES's way)
+            self._awaiting_reference = False
+            self._reference = self._zero_guess_residual()
+        report.reference, report.tolerance = self._reference, self.tolerance()
         self._report.linear_solver = self.linear_solver
         linear_failed = self._report.reason == PETSc.SNES.ConvergedReason.DIVERGED_LINEAR_SOLVE
         if linear_failed and self.linear_solver == "iterative":
@@ -391,11 +549,7 @@ class BlockedNonlinearProblem:
             report.failed_warm_iterations = failed
             return report
         if not self._report.converged:
-            history = ", ".join(f"{r:.3e}" for r in self._report.residuals)
-            raise ConvergenceError(
-                f"{what}: Newton did not converge (SNES reason {self._report.reason}) after "
-                f"{self._report.iterations} iterations; max-norm residual history: {history}"
-            )
+            raise ConvergenceError(_not_converged(what, self._report, self.rtol, self.atol))
         return self._report
 
     def _fall_back(self, what: str) -> None:

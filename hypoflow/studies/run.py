@@ -35,7 +35,14 @@ from hypoflow.support.errors import HypoflowError, InadmissibleStateError, Input
 from hypoflow.support.interrupt import StopBetweenSteps
 from hypoflow.support.resultdir import ResultDirectory
 
-__all__ = ["RunResult", "run", "restart_parameters"]
+__all__ = [
+    "KEPT_CONTROLS",
+    "RunResult",
+    "control_record",
+    "restart_controls",
+    "restart_parameters",
+    "run",
+]
 
 
 @dataclass
@@ -107,6 +114,30 @@ def restart_parameters(
     return p, store.parameters["frame"]
 
 
+#: the controls of a run (:class:`RunControls`) that a restart keeps unless it gives them anew:
+#: how, not what, the run computes and records
+KEPT_CONTROLS = ("checkpoint_every", "series_every", "steady_tol")
+
+
+def control_record(controls: RunControls) -> dict:
+    """Those of ``controls`` a checkpoint keeps for a restart (:data:`KEPT_CONTROLS`)."""
+    return {name: getattr(controls, name) for name in KEPT_CONTROLS}
+
+
+def restart_controls(
+    restart: Path, given: dict, comm: MPI.Comm = MPI.COMM_WORLD
+) -> dict[str, object]:
+    """The run's controls of :data:`KEPT_CONTROLS` as its checkpoints keep them, but those given
+    anew in ``given`` (None: not given).  Checkpoints written before the controls were kept have
+    none: the defaults, or what is given."""
+    store = CheckpointStore.open(find_checkpoints(restart), comm, verify=False)
+    stored = store.parameters.get("controls")
+    stored = stored if isinstance(stored, dict) else {}
+    controls = {name: stored[name] for name in KEPT_CONTROLS if name in stored}
+    controls.update({name: value for name, value in given.items() if value is not None})
+    return controls
+
+
 def _material(case: dict, material: str | None) -> str:
     return material or DEFAULT_MATERIAL.get(case.get("law", "khw95"), "")
 
@@ -157,7 +188,9 @@ def run(
 ) -> RunResult:
     """Run case ``p`` up to ``controls.steps`` steps (collective).  With ``restart`` (a run's output
     or checkpoint directory), continue from its newest checkpoint, or that of ``restart_step``;
-    ``p`` and the frame must then be the stored ones (:func:`restart_parameters`). ``out`` is
+    ``p`` and the frame must then be the stored ones (:func:`restart_parameters`), and
+    ``controls`` are as given (the command takes the run's own for those it is not given anew:
+    :func:`restart_controls`). ``out`` is
     checked before any work (:class:`~hypoflow.support.resultdir.ResultDirectory`; ``overwrite`` to
     replace a result).  ``track_points``: follow that many points of the major semi-axis through the
     evolving field and the frozen first step (:mod:`hypoflow.studies.tracking`)."""
@@ -205,22 +238,34 @@ def run(
                 comm,
                 mesh,
                 facets,
-                {"case": dataclasses.asdict(p), "frame": controls.frame, "law": law_record(p)},
+                {
+                    "case": dataclasses.asdict(p),
+                    "frame": controls.frame,
+                    "law": law_record(p),
+                    "controls": control_record(controls),
+                },
             )
         elif keep:
             store = source_store
         else:
-            store = source_store.copy_to(partial / "checkpoints", source_store.last_step)
+            # a result that replaces the run restarted from keeps that run's earlier checkpoints
+            replaces = source.resolve() == (out / "checkpoints").resolve()
+            store = source_store.copy_to(
+                partial / "checkpoints", source_store.last_step, earlier=replaces
+            )
+        # the case (solver and PETSc options as given anew) and the controls this run goes on
+        # with, for the next restart (restart_parameters, restart_controls)
+        store.manifest["parameters"]["case"] = dataclasses.asdict(p)
+        store.manifest["parameters"]["controls"] = control_record(controls)
         mesh, facets = store.read_mesh()  # the run always computes on the checkpoint's mesh
         driver = LoadStepDriver(p, mesh, facets, controls.frame)
         try:
             tracking = RunTracking(driver, track_points) if track_points is not None else None
             if source is None:
                 records: list[dict] = []
-                store.write(0, driver.checkpoint_functions(), records)
+                driver.checkpoint(store, 0, records)
             else:
-                records = store.read(store.last_step, driver.checkpoint_functions())
-                driver.restore(store.last_step)
+                records = driver.restart_from(store, store.last_step)
             # the summary of the run as it stands when it stops: the steps appended to records
             summary_of = functools.partial(
                 _summary, driver, controls, records, restart=restart, tracking=tracking
@@ -321,7 +366,7 @@ def _advance(
                     or steady
                     or interrupted
                 ):
-                    store.write(n, driver.checkpoint_functions(), records)
+                    driver.checkpoint(store, n, records)
                 bar.set_postfix(
                     omega=f"{record['omega']:.4e}",
                     newton=record["newton_iterations"],

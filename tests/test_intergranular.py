@@ -242,20 +242,20 @@ _KARLSRUHE = (
         ),
         (
             "R = 0.0\nm_R = 5.0\nm_T = 2.0\nbeta_r = 0.5\nchi = 6.0",
-            r"constant R must be in \(0, inf\)",
+            r"constant R must be in \(0, 0.01\)",
         ),
         (
             "R = 1e-4\nm_R = 5.0\nm_T = 0.9\nbeta_r = 0.5\nchi = 6.0",
-            r"constant m_T must be in \[1, inf\)",
+            r"constant m_T must be in \[1, 50\)",
         ),
         ("R = 1e-4\nm_R = 2.0\nm_T = 3.0\nbeta_r = 0.5\nchi = 6.0", "ordered m_R >= m_T"),
         (
             "R = 1e-4\nm_R = 5.0\nm_T = 2.0\nbeta_r = 0.0\nchi = 6.0",
-            r"constant beta_r must be in \(0, inf\)",
+            r"constant beta_r must be in \(0, 1\)",
         ),
         (
             "R = 1e-4\nm_R = 5.0\nm_T = 2.0\nbeta_r = 0.5\nchi = 1.0",
-            r"constant chi must be in \(1, inf\)",
+            r"constant chi must be in \(1, 20\)",
         ),
         (
             "R = 1e-4\nm_R = '5'\nm_T = 2.0\nbeta_r = 0.5\nchi = 6.0",

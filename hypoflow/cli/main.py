@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING
 from hypoflow.cli import report
 from hypoflow.cli.parser import (
     DEFAULT_SAMPLES,
+    MAX_INTEGRATED_STRAIN,
     MAX_SAMPLES,
     PETSC_COMMANDS,
     PETSC_PREFIX,
@@ -118,12 +119,15 @@ def _integrated(args: argparse.Namespace, steady, law) -> dict:
 
     s11, s22, s12, e = args.integrate_from
     s33_mpa = steady.state.sigma33_mpa
-    check_range("strain", args.strain, gt=0.0)
+    check_range("strain", args.strain, gt=0.0, le=MAX_INTEGRATED_STRAIN)
     try:
         start = HomogeneousState(s11 * 1e-3, s22 * 1e-3, s12 * 1e-3, s33_mpa, e)
         end = homogeneous_flow(start, args.a_over_b, args.strain, law, samples=2).states[-1]
-    except InputError as exc:
-        raise InputError(f"integrate_from: {exc}", "integrate_from") from None
+    except (InputError, ArithmeticError) as exc:  # a state the law refuses, or the flow failed
+        raise InputError(
+            f"integrate_from: the flow from it over --strain {args.strain:g} fails: {exc}",
+            "integrate_from",
+        ) from None
     return {
         "integrated_from": [s11, s22, s12, e],
         "integrated_strain": args.strain,

@@ -36,6 +36,7 @@ from hypoflow.laws import DEFAULT_MATERIAL, LAWS, material_names
 
 __all__ = [
     "DEFAULT_SAMPLES",
+    "MAX_INTEGRATED_STRAIN",
     "MAX_SAMPLES",
     "PETSC_COMMANDS",
     "PETSC_PREFIX",
@@ -50,6 +51,10 @@ __all__ = [
 #: the rows of an element test's table unless --samples says otherwise, and at most
 DEFAULT_SAMPLES = 101
 MAX_SAMPLES = 100_000
+
+#: the largest --strain of ``steady --integrate-from``: the flow reaches the steady state within a
+#: strain of about 10, and LSODA still ends there from 1e15 (measured; by 1e30 it loses the state)
+MAX_INTEGRATED_STRAIN = 1e12
 
 #: the prefix of the options that go to PETSc, and the commands that take them
 PETSC_PREFIX = "-hypoflow_"
@@ -395,7 +400,8 @@ def _steady_options(parser: argparse.ArgumentParser) -> None:
         "--strain",
         type=float,
         default=10.0,
-        help="accumulated strain of that integration (default 10)",
+        help=f"accumulated strain of that integration, in (0, {MAX_INTEGRATED_STRAIN:g}] "
+        "(default 10)",
     )
     _law_options(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")

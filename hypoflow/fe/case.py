@@ -214,14 +214,7 @@ class CaseParameters:
         geometry = self.geometry()  # checks r/b, h, h_core now, before any mesh is built
         check_interface(self.core, self.wall_friction_deg, self.medium, self.r_over_b is not None)
         check_range("max_cells", self.max_cells, ge=1)
-        cells = geometry.estimated_cells()
-        if cells > self.max_cells:
-            raise InputError(
-                f"max_cells: h = {self.h:g} and h_core = {geometry.core_size:g} would make about "
-                f"{cells:,} cells, above the cap of {self.max_cells:,} (about 7 unknowns a cell); "
-                "raise max_cells if the machine holds that many",
-                "max_cells",
-            )
+        geometry.check_cells(self.max_cells)
 
     def _check_law(self) -> None:
         if self.law is None:  # the material says which law it is for; without one, the paper's

@@ -10,7 +10,13 @@ One definition, built with the gmsh Python API on rank 0 and distributed by
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import dataclasses
 import math
+import os
+import sys
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import dolfinx
@@ -170,7 +176,62 @@ class EllipseWithCore:
         jacobian = self.a * self.b * R * (radius[1] - radius[0]) * (angle[1] - angle[0])
         density = np.where(inside, 1.0 / self.size_at(rho) ** 2, 0.0)
         estimate = _CELLS_PER_H2 * float(np.sum(density * jacobian))
+        # the quadrature's rings (1/800 of the radius) do not see a layer finer than themselves
+        # on the core: bound it below by the graded layer's own integral, 2π r ∫ ds / h(s)²
+        # = 2π r G / (h h_core) over the grading length G
+        if self.r_over_b is not None:
+            layer = 2 * np.pi * self.r * self.grading / (self.h * self.core_size)
+            estimate = max(estimate, _CELLS_PER_H2 * layer)
         return int(round(min(estimate, 1e18)))  # an absurdly small h must not overflow the count
+
+    def check_cells(self, max_cells: int) -> None:
+        """:class:`InputError` if the mesh is estimated above ``max_cells``
+        (:meth:`estimated_cells`), naming the size that makes it so: ``h_band`` or ``h_core``
+        when that one at its largest would fit, with the smallest value that fits; else ``h``
+        (``max_cells`` names the cap)."""
+        cells = self.estimated_cells()
+        if cells <= max_cells:
+            return
+        for name, largest in self._refinements():
+            if self._fits(name, largest, max_cells):
+                value = getattr(self, name) if name != "h_core" else self.core_size
+                lowest = self._smallest_fitting(name, value, largest, max_cells)
+                raise InputError(
+                    f"{name} must be in [{lowest:.3g}, {largest:.4g}] with h = {self.h:g} and "
+                    f"max_cells = {max_cells:,} ({name} = {value:g} would make about {cells:,} "
+                    "cells, about 7 unknowns a cell; raise max_cells if the machine holds more)",
+                    name,
+                )
+        raise InputError(
+            f"max_cells: h = {self.h:g} and h_core = {self.core_size:g} would make about "
+            f"{cells:,} cells, above the cap of {max_cells:,} (about 7 unknowns a cell); "
+            "raise max_cells if the machine holds that many",
+            "max_cells",
+        )
+
+    def _refinements(self) -> list[tuple[str, float]]:
+        """The sizes finer than h, each with its largest accepted value."""
+        found = []
+        if self.h_band is not None:
+            found.append(("h_band", self.h))
+        if self.r_over_b is not None:
+            found.append(("h_core", min(self.h, 2 * math.pi * self.r / _MIN_ELEMENTS_AROUND_CORE)))
+        return found
+
+    def _fits(self, name: str, value: float, max_cells: int) -> bool:
+        return dataclasses.replace(self, **{name: value}).estimated_cells() <= max_cells
+
+    def _smallest_fitting(self, name: str, low: float, high: float, max_cells: int) -> float:
+        """The smallest value of ``name`` in [low, high] whose mesh fits (the estimate falls
+        as a size grows), by bisection in log(size) to 1 % (the estimate is good to 10 %)."""
+        low = max(low, high * 1e-8)
+        while math.log(high / low) > 1e-2:
+            middle = math.sqrt(low * high)
+            if self._fits(name, middle, max_cells):
+                high = middle
+            else:
+                low = middle
+        return high
 
 
 def _threshold(
@@ -194,7 +255,10 @@ def build_mesh(geometry: EllipseWithCore, comm: MPI.Comm = MPI.COMM_WORLD):
     gmsh.model.add("ellipse_with_core")
     try:
         if comm.rank == 0:
-            _define(geometry, gmsh)
+            # gmsh's mesher prints some of its complaints with printf, past General.Terminal:
+            # stdout is the command's (its report or its one JSON document)
+            with _stdout_to_stderr():
+                _define(geometry, gmsh)
         # ghost cells around each rank's cells, down to those sharing a vertex: a material point
         # within a step (d << h) of a rank's cells is in one of its local cells
         # (hypoflow.evolution.trajectories)
@@ -204,6 +268,28 @@ def build_mesh(geometry: EllipseWithCore, comm: MPI.Comm = MPI.COMM_WORLD):
         gmsh.model.remove()
         if initialised_here:
             gmsh.finalize()
+
+
+@contextlib.contextmanager
+def _stdout_to_stderr() -> Iterator[None]:
+    """File descriptor 1 sent to 2 for the duration (what C and C++ code print included)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        os.dup2(2, 1)
+        yield
+    finally:
+        _libc_flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def _libc_flush() -> None:
+    """Flush C's stdio buffers, so that what C code printed leaves before fd 1 is restored."""
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):
+        pass
 
 
 def _define(g: EllipseWithCore, gmsh) -> None:

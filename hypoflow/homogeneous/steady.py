@@ -243,6 +243,44 @@ def solve_steady_state(
     law = law or default_law()
     check_steady_a_over_b(a_over_b)
     s33 = check_range("sigma33_mpa", sigma33_mpa, lt=0.0)
+    # every computation starts here: a law whose constants admit no steady state (a singular
+    # Newton matrix, an overflow, a path leaving the law's domain) is the material's fault, and
+    # is said so in one line before any work
+    try:
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            steady = _steady_state(a_over_b, s33, law, initial, tol, max_iter)
+    except (np.linalg.LinAlgError, ArithmeticError, InputError) as exc:
+        raise _no_steady_state(law, a_over_b, s33, exc) from None
+    measured = (*steady.state.tensor().ravel(), steady.state.void_ratio, steady.residual)
+    if not all(math.isfinite(v) for v in (*measured, steady.ellipticity_min_det)):
+        raise _no_steady_state(law, a_over_b, s33, ArithmeticError("the state is not finite"))
+    return steady
+
+
+def _no_steady_state(law: Law, a_over_b: float, s33: float, exc: Exception) -> InputError:
+    """The one-line refusal of a material whose steady state (docs/model.md §5) does not exist."""
+    if isinstance(exc, np.linalg.LinAlgError):
+        what = "the Newton matrix of the steady equations is singular"
+    elif isinstance(exc, OverflowError):
+        what = "the law overflows"
+    else:
+        what = (str(exc).splitlines() or [type(exc).__name__])[0] or type(exc).__name__
+    return InputError(
+        f"material {law.material!r} ({law.law}) has no homogeneous steady state under the Kepler "
+        f"loading at a/b = {a_over_b:g}, sigma33 = {s33 * 1e3:g} kPa: {what}",
+        "material",
+    )
+
+
+def _steady_state(
+    a_over_b: float,
+    s33: float,
+    law: Law,
+    initial: HomogeneousState | None,
+    tol: float,
+    max_iter: int,
+) -> SteadyState:
+    """:func:`solve_steady_state` on checked arguments."""
     if initial is None:
         isotropic = HomogeneousState(s33, s33, 0.0, s33, law.reference_void_ratio(3 * s33))
         initial = homogeneous_flow(isotropic, a_over_b, 1.0, law, samples=2).states[-1]

@@ -100,24 +100,35 @@ def _read(path: Path) -> dict[str, Any]:
 _TOP_LEVEL_KEYS = {"law", "name", "description", "source", "constants", "intergranular"}
 
 
-def _positive(*names: str) -> dict[str, tuple[float, float, bool]]:
-    return {name: (0.0, math.inf, False) for name in names}
-
-
-#: (low, high, closed at low) of each constant; the orderings are checked separately
+#: (low, high, closed at low) of each constant, the high end open; the orderings and the
+#: conditions that couple constants are checked separately (:func:`_check_constants`).
+#: vW96: the calibrations of Herle & Gudehus (1999) and von Wolffersdorff (1996) lie within
+#: φ_c 25–45°, h_s 1 MPa–30 GPa, n 0.18–0.5, e_i0 < 2, α 0.1–0.3, β 1–1.5; the ranges are wider
+#: but keep each density and barotropy factor of docs/model.md §10 finite at the stresses hypoflow
+#: takes.  KHW-1995: the sets of Kolymbas, Herle & von Wolffersdorff (1995) and Lavrikov (2002)
+#: have |C_i| of 10–2000 and exponents α, β of 0.1–0.6 (Eq. 5); the stresses p_r, p_0, s_0 are
+#: compressive or small reference stresses of the order of 1 MPa.
 _RANGES: dict[str, dict[str, tuple[float, float, bool]]] = {
-    # h_s: the published sands lie between 100 MPa and 30 GPa; far outside, e_d, e_c, e_i are
-    # degenerate (1e-6 MPa gives e_i ~ 1e-10 at 20 kPa)
     "vw96": {
-        "phi_c_deg": (0.0, 90.0, False),
+        "phi_c_deg": (10.0, 60.0, False),
         "n": (0.0, 1.0, False),
         "h_s_mpa": (1.0, 1e6, False),
-        **_positive("e_d0", "e_c0", "e_i0", "alpha", "beta"),
+        "e_d0": (0.0, 5.0, False),
+        "e_c0": (0.0, 5.0, False),
+        "e_i0": (0.0, 5.0, False),
+        "alpha": (0.0, 1.0, False),
+        "beta": (0.0, 5.0, False),
     },
     "khw95": {
-        "pr_mpa": (-math.inf, 0.0, False),
-        "p0_mpa": (-math.inf, 0.0, False),
-        **_positive("er", "e0"),
+        "C1": (-1e5, 0.0, False),
+        **{f"C{i}": (-1e5, 1e5, False) for i in range(2, 7)},
+        "pr_mpa": (-1e3, 0.0, False),
+        "p0_mpa": (-1e3, 0.0, False),
+        "s0_mpa": (-1e3, 1e3, False),
+        "alpha": (0.0, 2.0, True),
+        "beta": (0.0, 2.0, True),
+        "er": (0.0, 5.0, False),
+        "e0": (0.0, 5.0, False),
     },
 }
 
@@ -174,7 +185,39 @@ def _check_constants(law: str, constants: dict[str, Any], where: str) -> dict[st
             f"{values['e_d0']:g}, {values['e_c0']:g}, {values['e_i0']:g})",
             "material",
         )
+    if law == "khw95":
+        _check_khw95(values, where)
     return values
+
+
+def _check_khw95(c: dict[str, float], where: str) -> None:
+    """The conditions that couple the KHW-1995 constants (docs/model.md §1, Eqs. 3, 5).
+
+    * e_r ≠ e_0: k of Eq. (5) divides by ln((1 + e_r)/(1 + e_0));
+    * isotropic compression stiffens and isotropic extension unloads: at ``T = t I`` (t < 0,
+      S left out) and ``D = ε I`` Eq. (3) gives ``T° = t [(3C1 + C2) ε + (C3 + C5) |ε|/√3] I``,
+      of the sign of −ε for either sign of ε only if ``3 C1 + C2 < −|C3 + C5|/√3``;
+    * C3…C6 not all zero: without the terms in ‖D‖ the law is linear in D and has no limit
+      state, hence no steady state (docs/model.md §5)."""
+    if c["er"] == c["e0"]:
+        raise InputError(
+            f"{where}: the reference void ratios must differ, er != e0 (Eq. 5 divides by "
+            f"ln((1 + er)/(1 + e0)); got {c['er']:g} twice)",
+            "material",
+        )
+    linear, nonlinear = 3 * c["C1"] + c["C2"], abs(c["C3"] + c["C5"]) / math.sqrt(3)
+    if not linear < -nonlinear:
+        raise InputError(
+            f"{where}: the constants must make isotropic compression stiffen, 3 C1 + C2 < "
+            f"-|C3 + C5|/sqrt(3) (Eq. 3; got {linear:g} against {-nonlinear:g})",
+            "material",
+        )
+    if not any(c[f"C{i}"] for i in range(3, 7)):
+        raise InputError(
+            f"{where}: C3, C4, C5, C6 must not all be 0: without the terms in |D| (Eq. 3) the law "
+            "has no limit state and no steady state",
+            "material",
+        )
 
 
 def _material_path(law: str | None, material: str | None) -> tuple[str, Path]:
@@ -216,13 +259,16 @@ def load_law(law: str | None = None, material: str | None = None) -> Law:
 
 #: (low, high, closed at low) of the intergranular constants; m_R ≥ m_T is checked separately.
 #: m_T ≥ 1: after a 90° turn the stiffness is m_T L, at least the law's own linear part; χ > 1:
-#: ρ^χ = (‖h‖/R)^χ is then differentiable at h = 0, where every element test starts
+#: ρ^χ = (‖h‖/R)^χ is then differentiable at h = 0, where every element test starts.  The high
+#: ends leave room around the published values (Niemunis & Herle 1997 and the calibrations since:
+#: R of order 1e-4, m_R and m_T of 2–8, β_r and χ of 0.1–0.5 and 1–10) and keep ρ^χ a smooth
+#: function of ‖h‖/R.
 _INTERGRANULAR_RANGES: dict[str, tuple[float, float, bool]] = {
-    "R": (0.0, math.inf, False),
-    "m_R": (1.0, math.inf, True),
-    "m_T": (1.0, math.inf, True),
-    "beta_r": (0.0, math.inf, False),
-    "chi": (1.0, math.inf, False),
+    "R": (0.0, 1e-2, False),
+    "m_R": (1.0, 50.0, True),
+    "m_T": (1.0, 50.0, True),
+    "beta_r": (0.0, 1.0, False),
+    "chi": (1.0, 20.0, False),
 }
 
 
@@ -230,7 +276,7 @@ def load_intergranular(material: str | None, law: Law) -> Intergranular:
     """The intergranular strain (Niemunis & Herle 1997) of ``material`` (as for :func:`load_law`;
     None: the default material of ``law``) on ``law``, from the file's ``[intergranular]`` table:
     the five constants R, m_R, m_T, beta_r, chi, each required, no other accepted, within
-    R > 0, m_R ≥ m_T ≥ 1, beta_r > 0, chi > 1."""
+    0 < R < 0.01, 50 > m_R ≥ m_T ≥ 1, 0 < beta_r < 1, 1 < chi < 20."""
     material, path = _material_path(law.law, material)
     data = _read(path)
     if data["law"] != law.law:

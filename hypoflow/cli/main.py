@@ -18,6 +18,7 @@ import argparse
 import csv
 import dataclasses
 import os
+import re
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -34,6 +35,7 @@ from hypoflow.cli.parser import (
     in_option_terms,
     launch_rank,
     option_names,
+    petsc_option_warnings,
     split_petsc_options,
 )
 from hypoflow.homogeneous.element import (
@@ -417,6 +419,8 @@ def parse(argv: Sequence[str]) -> argparse.Namespace:
         parser.error(f"PETSc options ({PETSC_PREFIX}...) are for 'solve', 'run' and 'sweep' only")
     args.petsc = petsc
     args.options = option_names(parser.commands[args.command])
+    for warning in petsc_option_warnings(argv):
+        _warn(args.command, warning)
     return args
 
 
@@ -445,9 +449,60 @@ def main(argv: Sequence[str] | None = None) -> int:
         _say_interrupted(args.command)
         return 130
     except Exception as exc:  # a defect: one line, and no rank left waiting
-        return _defect(args.command, exc)
+        user_option = _user_petsc_error(args, exc)
+        return _defect(args.command, exc) if user_option is None else user_option
     finally:
         _petsc_at_exit(args, status == 0)
+
+
+def _user_petsc_error(args: argparse.Namespace, exc: Exception) -> int | None:
+    """A PETSc error in setting up or running a solver that names one of the user's
+    ``-hypoflow_*`` options, or its value, is bad input: one line naming the option, exit status
+    2, every rank ended (the others may wait in the solver).  None: not such an error.  Most are
+    refused before any work (:func:`hypoflow.fe.solver.check_petsc_options`); these are those
+    PETSc meets only on the solver's own matrices."""
+    if not getattr(args, "petsc", None) or "petsc4py.PETSc" not in sys.modules:
+        return None
+    # already loaded by the command: no cost
+    from petsc4py import PETSc
+
+    from hypoflow.support import interrupt
+
+    if not isinstance(exc, PETSc.Error) or interrupt.received():
+        return None
+    text = str(exc)
+    key = next(
+        (key for key in args.petsc if re.search(_whole(f"{PETSC_PREFIX}{key}"), text)), None
+    ) or next(
+        (
+            key
+            for key, value in args.petsc.items()
+            if value and not _is_number(value) and re.search(_whole(value), text)
+        ),
+        None,
+    )
+    if key is None:
+        return None
+    if launch_rank() == 0:
+        reason = text.splitlines()[-1].removeprefix("[0] ").strip()
+        value = args.petsc[key]
+        shown = f"{PETSC_PREFIX}{key}" + (f" {value}" if value else "")
+        print(f"hypoflow {args.command}: error: PETSc option {shown}: {reason}", file=sys.stderr)
+    _abort_others(2)
+    return 2
+
+
+def _whole(text: str) -> str:
+    """``text`` as a whole word or option."""
+    return rf"(?<![\w-]){re.escape(text)}(?![\w-])"
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _say_interrupted(command: str) -> None:

@@ -45,6 +45,7 @@ __all__ = [
     "in_option_terms",
     "launch_rank",
     "option_names",
+    "petsc_option_warnings",
     "split_petsc_options",
 ]
 
@@ -212,8 +213,46 @@ def in_option_terms(text: str, options: Mapping[str, str], parameter: str | None
 def split_petsc_options(argv: Sequence[str]) -> tuple[list[str], dict[str, str]]:
     """Take ``-hypoflow_NAME [VALUE]`` out of ``argv`` (before argparse, which would read
     ``-hypoflow_…`` as ``-h``): ``-hypoflow_snes_max_it 40`` → ``{"snes_max_it": "40"}``."""
+    rest, options, _ = _petsc_tokens(argv)
+    return rest, options
+
+
+def petsc_option_warnings(argv: Sequence[str]) -> list[str]:
+    """What is doubtful in the ``-hypoflow_*`` options of ``argv``, one sentence each: an option
+    given twice (PETSc, like hypoflow, takes the last value), and one given without a value that
+    PETSc reads as a value (a type, a count, a tolerance, a MUMPS control): PETSc then ignores it
+    and keeps its default, without a word."""
+    _, options, given = _petsc_tokens(argv)
+    warnings = []
+    for key, values in given.items():
+        option = f"{PETSC_PREFIX}{key}"
+        if len(values) > 1:
+            shown = ", ".join(repr(v) if v else "(no value)" for v in values)
+            warnings.append(
+                f"PETSc option {option} is given {len(values)} times ({shown}): the "
+                f"last, {options[key] or '(no value)'}, is used"
+            )
+        if options[key] == "" and _TAKES_A_VALUE.search(key):
+            warnings.append(
+                f"PETSc option {option} is given without a value: PETSc ignores it and keeps "
+                "its default"
+            )
+    return warnings
+
+
+#: the options PETSc reads as a value rather than as a flag: a type, a count or limit, a tolerance
+#: or factor, a MUMPS control (flags: the monitors, views, converged_reason, …)
+_TAKES_A_VALUE = re.compile(
+    r"(_type|_it|_its|tol|_restart|_levels|_fill|_threshold|_damping|_maxstep|_max|_min"
+    r"|_(?:icntl|cntl)_\d+|_side|_ordering)$"
+)
+
+
+def _petsc_tokens(argv: Sequence[str]) -> tuple[list[str], dict[str, str], dict[str, list[str]]]:
+    """``(rest, options, given)``: the arguments but the PETSc options, each option's last value,
+    and every value each was given, in order."""
     rest: list[str] = []
-    options: dict[str, str] = {}
+    given: dict[str, list[str]] = {}
     i = 0
     while i < len(argv):
         token = argv[i]
@@ -223,11 +262,11 @@ def split_petsc_options(argv: Sequence[str]) -> tuple[list[str], dict[str, str]]
             if following is not None and (not following.startswith("-") or _is_number(following)):
                 value = following
                 i += 1
-            options[token[len(PETSC_PREFIX) :]] = value
+            given.setdefault(token[len(PETSC_PREFIX) :], []).append(value)
         else:
             rest.append(token)
         i += 1
-    return rest, options
+    return rest, {key: values[-1] for key, values in given.items()}, given
 
 
 def _is_number(text: str) -> bool:

@@ -40,6 +40,7 @@ preconditioner built from each Jacobian; the schemes then differ only in the war
 
 from __future__ import annotations
 
+import re
 import sys
 import weakref
 from collections.abc import Sequence
@@ -115,24 +116,82 @@ def check_newton_scheme(scheme: object) -> str:
 
 def check_petsc_options(options: dict[str, object], prefix: str = "hypoflow_") -> None:
     """Refuse a solver option PETSc cannot read (an unknown SNES/KSP/PC type, a number that is
-    not one) before any work, one option at a time so that the message names it.  Each is tried
-    on a throwaway serial SNES under a prefix of its own; options read only when a matrix is
-    factorised (``mat_mumps_*``) cannot be checked this way."""
+    not one, a factorisation package that is not there) before any work, one option at a time so
+    that the message names it.
+
+    Each is tried on a throwaway serial SNES under a prefix of its own, as PETSc reads it in the
+    solver: an option of a sub-solver (``fieldsplit_0_pc_type``) as its own (``pc_type``); one of
+    a preconditioner's implementation (``pc_fieldsplit_*``, ``pc_factor_*``, ``mat_mumps_*``)
+    with that preconditioner chosen, since PETSc reads it only then; and, but for the
+    preconditioners that need the solver's own fields or code (fieldsplit, shell, python), set
+    up on a 4 × 4 diagonal matrix, which is where a factorisation package is looked up and the
+    options of MUMPS are read."""
     database = PETSc.Options()
     probe = "hypoflowprobe_"
     for key, value in options.items():
-        database.setValue(probe + key, value)
-        snes = PETSc.SNES().create(PETSc.COMM_SELF)
-        snes.setOptionsPrefix(probe)
+        own = _as_read(key)
+        implied = {} if own.startswith("pc_type") else _implied_by(own)
+        for name, setting in {**implied, own: value}.items():
+            database.setValue(probe + name, setting)
         try:
-            snes.setFromOptions()
+            _probe(probe)
         except PETSc.Error as exc:
             reason = str(exc).splitlines()[-1].removeprefix("[0] ").strip()
+            reason = reason.replace(f"-{probe}", f"-{prefix}")
             shown = f"-{prefix}{key}" + (f" {value}" if value != "" else "")
             raise InputError(f"PETSc option {shown}: {reason}", "petsc") from None
         finally:
-            snes.destroy()
-            database.delValue(probe + key)
+            for name in {**implied, own: value}:
+                database.delValue(probe + name)
+
+
+#: a preconditioner's own options, and the preconditioner (and factorisation package) with which
+#: PETSc reads them
+_IMPLIED_PC: dict[str, dict[str, str]] = {
+    "pc_fieldsplit_": {"pc_type": "fieldsplit"},
+    "pc_factor_": {"pc_type": "lu"},
+    "mat_mumps_": {"pc_type": "lu", "pc_factor_mat_solver_type": "mumps"},
+    "pc_gamg_": {"pc_type": "gamg"},
+    "pc_mg_": {"pc_type": "mg"},
+    "pc_asm_": {"pc_type": "asm"},
+    "pc_bjacobi_": {"pc_type": "bjacobi"},
+    "pc_hypre_": {"pc_type": "hypre"},
+}
+
+#: preconditioners that cannot be set up without the solver's fields or the user's code
+_NOT_SET_UP = ("fieldsplit", "shell", "python", "composite")
+
+_OBJECT = re.compile(r"(?:^|_)((?:snes|ksp|pc|mat)_.*)$")
+
+
+def _as_read(key: str) -> str:
+    """The option as its solver object reads it: ``fieldsplit_0_pc_type`` → ``pc_type``."""
+    match = _OBJECT.search(key)
+    return match.group(1) if match else key
+
+
+def _implied_by(key: str) -> dict[str, str]:
+    return next((pc for start, pc in _IMPLIED_PC.items() if key.startswith(start)), {})
+
+
+def _probe(prefix: str) -> None:
+    """A serial SNES reading the options under ``prefix``, its KSP set up on a tiny matrix."""
+    snes = PETSc.SNES().create(PETSc.COMM_SELF)
+    matrix = PETSc.Mat().createAIJ([4, 4], nnz=1, comm=PETSc.COMM_SELF)
+    try:
+        snes.setOptionsPrefix(prefix)
+        snes.setFromOptions()
+        ksp = snes.getKSP()
+        if ksp.getPC().getType() in _NOT_SET_UP or ksp.getType() == "python":
+            return
+        for i in range(4):
+            matrix.setValue(i, i, 1.0)
+        matrix.assemble()
+        ksp.setOperators(matrix)
+        ksp.setUp()
+    finally:
+        matrix.destroy()
+        snes.destroy()
 
 
 def unused_petsc_options(options: dict[str, object], prefix: str = "hypoflow_") -> list[str]:

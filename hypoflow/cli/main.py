@@ -79,6 +79,17 @@ def _print_json(value: object) -> None:
     stream.flush()
 
 
+def _output(args: argparse.Namespace, document: object, text: Callable[[], None]) -> int:
+    """The one way a command prints its result: on rank 0 only (every rank computes it under
+    ``mpirun``), the JSON document with ``--json``, else the text report; exit status 0."""
+    if launch_rank() == 0:
+        if args.json:
+            _print_json(document)
+        else:
+            text()
+    return 0
+
+
 def _warn(command: str, message: str) -> None:
     if launch_rank() == 0:
         print(f"hypoflow {command}: warning: {message}", file=sys.stderr)
@@ -105,11 +116,7 @@ def _steady(args: argparse.Namespace) -> int:
     )
     if args.integrate_from is not None:
         result.update(_integrated(args, steady, law))
-    if args.json:
-        _print_json(result)
-    else:
-        report.print_steady(steady, result, args.integrate_from)
-    return 0
+    return _output(args, result, lambda: report.print_steady(steady, result, args.integrate_from))
 
 
 def _integrated(args: argparse.Namespace, steady, law) -> dict:
@@ -193,18 +200,11 @@ def _solve(args: argparse.Namespace) -> int:
             f"{100 * s['ellipticity_lost_fraction']:.1f} % of the area: k then depends on the mesh "
             f"(--l-over-b {DEFAULT_L_OVER_B:g} is mesh-independent)",
         )
-    if MPI.COMM_WORLD.rank != 0:
-        return 0
-    if args.json:
-        _print_json(s)
-    else:
-        report.print_solve(s, args.out)
-    return 0
+    return _output(args, s, lambda: report.print_solve(s, args.out))
 
 
 def _run(args: argparse.Namespace) -> int:
     # the finite-element stack (dolfinx, PETSc, MPI) loads for the commands that use it
-    from mpi4py import MPI
 
     from hypoflow.studies.run import run
 
@@ -220,13 +220,9 @@ def _run(args: argparse.Namespace) -> int:
         track_points=args.track_points,
     )
     result.driver.destroy()
-    if MPI.COMM_WORLD.rank != 0:
-        return 0
-    if args.json:
-        _print_json(result.summary)
-    else:
-        report.print_run(result.summary, result.records, result.out)
-    return 0
+    return _output(
+        args, result.summary, lambda: report.print_run(result.summary, result.records, result.out)
+    )
 
 
 def _run_case(args: argparse.Namespace):
@@ -259,7 +255,6 @@ def _run_case(args: argparse.Namespace):
 
 def _paper(args: argparse.Namespace) -> int:
     # the finite-element stack (dolfinx, PETSc, MPI) loads for the commands that use it
-    from mpi4py import MPI
 
     from hypoflow.studies.paper import run_paper
 
@@ -274,18 +269,11 @@ def _paper(args: argparse.Namespace) -> int:
         law=args.law,
         material=args.material,
     )
-    if MPI.COMM_WORLD.rank != 0:
-        return 0
-    if args.json:
-        _print_json(rows)
-    else:
-        report.print_paper(rows, args.out)
-    return 0
+    return _output(args, rows, lambda: report.print_paper(rows, args.out))
 
 
 def _sweep(args: argparse.Namespace) -> int:
     # the finite-element stack (dolfinx, PETSc, MPI) loads for the commands that use it
-    from mpi4py import MPI
 
     from hypoflow.fe.solver import check_petsc_options
     from hypoflow.studies.sweep import run_sweep
@@ -299,13 +287,7 @@ def _sweep(args: argparse.Namespace) -> int:
         ranks_per_case=args.ranks_per_case,
         overwrite=args.overwrite,
     )
-    if MPI.COMM_WORLD.rank != 0:
-        return 0
-    if args.json:
-        _print_json(rows)
-    else:
-        report.print_sweep(rows, args.out)
-    return 0
+    return _output(args, rows, lambda: report.print_sweep(rows, args.out))
 
 
 def _element(args: argparse.Namespace) -> int:
@@ -347,11 +329,11 @@ def _element(args: argparse.Namespace) -> int:
     if target is not None:
         with target as partial:
             on_rank0(target.comm, _write_element, result, law, partial)
-    if args.json:
-        _print_json(result.document())
-    else:
-        report.print_element(result, law, args.sigma0_kpa, args.out)
-    return 0
+    return _output(
+        args,
+        result.document(),
+        lambda: report.print_element(result, law, args.sigma0_kpa, args.out),
+    )
 
 
 def _element_path(args: argparse.Namespace) -> tuple[int, float]:

@@ -32,6 +32,7 @@ import fcntl
 import json
 import os
 import shutil
+import tempfile
 from pathlib import Path
 
 from mpi4py import MPI
@@ -216,7 +217,7 @@ class ResultDirectory:
             ancestor = ancestor.parent
         if not ancestor.is_dir():
             raise InputError(f"out {self.given!r}: {ancestor} is a file, not a directory", "out")
-        if not os.access(ancestor, os.W_OK | os.X_OK):
+        if not _can_make_directory_in(ancestor):
             raise InputError(f"out {self.given!r}: {ancestor} is not writable", "out")
 
     def _check_partial(self) -> None:
@@ -336,3 +337,16 @@ class ResultDirectory:
             pass
         if self.comm.rank == 0:
             self._release()
+
+
+def _can_make_directory_in(directory: Path) -> bool:
+    """Whether a directory can be made in ``directory``, found by making one (a name of its own,
+    removed at once): ``os.access`` answers yes to root everywhere, also in /proc or on a
+    read-only mount, so that the same OUT would be refused for one user only, and for root only
+    after the computation."""
+    try:
+        probe = tempfile.mkdtemp(prefix=".hypoflow-probe-", dir=directory)
+    except OSError:
+        return False
+    os.rmdir(probe)
+    return True

@@ -49,6 +49,14 @@ STUDY_CASES: dict[str, tuple[float, float]] = {"A": (1.1, 0.21), "B": (1.3, 0.21
 #: the largest mesh a case builds unless told otherwise (cells; about 7 unknowns a cell)
 DEFAULT_MAX_CELLS = 1_000_000
 
+#: the smallest d and δ/d: the law is rate independent, so k does not depend on d (measured: the
+#: same k to 16 digits for d from 1e-2 down to 1e-150 with δ/d = 1e-6, and for δ/d from 1e-9
+#: down to 1e-150, 2e-12 from δ/d = 1e-6's); Newton fails at once where δ = (δ/d) d falls
+#: below about 1e-160, as δ² in √(tr D² + δ²) leaves the doubles (d = 1e-200, or δ/d = 1e-200).
+#: 1e-60 each keeps δ² ≥ 1e-240, measured for both laws and the liquid at d = δ/d = 1e-60
+MIN_D = 1e-60
+MIN_DELTA_OVER_D = 1e-60
+
 Initial = Literal["steady", "paper", "isotropic"]
 MediumName = Literal["hypoplastic", "viscous"]
 
@@ -97,11 +105,15 @@ class CaseParameters:
     medium: MediumName = _option("hypoplastic", "the medium", choices=get_args(MediumName))
     h: float = _option(0.1, "bulk element size / b, in (0, (1 - r/b)/2]")
     h_core: float | None = _option(
-        None, "element size on the core / b, in (0, 2 pi (r/b) / 12]", "h/4"
+        None,
+        "element size on the core / b, in (0, 2 pi (r/b) / 12], and no smaller than max_cells "
+        "allows (1.3e-5 at the defaults: the error says how small)",
+        "h/4",
     )
     h_band: float | None = _option(
         None,
-        "element size / b in a band around the core, in (0, h] (docs/model.md §3 Meshes)",
+        "element size / b in a band around the core, in (0, h] and no smaller than max_cells "
+        "allows (docs/model.md §3 Meshes)",
         "no band; l/2 when band_width is given",
     )
     band_width: float | None = _option(
@@ -109,7 +121,7 @@ class CaseParameters:
         "width / b of that band from the core, in (0, 1 - r/b)",
         "no band; 20 l (at most 0.4) when h_band is given",
     )
-    d: float = _option(0.01, "loading parameter: boundary increment / b, in (0, 1]")
+    d: float = _option(0.01, f"loading parameter: boundary increment / b, in [{MIN_D:g}, 1]")
     initial: Initial = _option(
         "steady",
         "initial state: the law's computed steady state, the paper's Eq. (14) literally (KHW "
@@ -118,7 +130,9 @@ class CaseParameters:
     )
     sigma33_kpa: float = _option(-20.0, "out-of-plane stress, kPa, in [-100000, -0.01]")
     # δ must stay small against the increments (docs/model.md §1): k moves by 2e-4 at 1e-2
-    delta_over_d: float = _option(1e-6, "regularisation of ||D||, relative to d/b, in (0, 0.1]")
+    delta_over_d: float = _option(
+        1e-6, f"regularisation of ||D||, relative to d/b, in [{MIN_DELTA_OVER_D:g}, 0.1]"
+    )
     l_over_b: float | None = _option(
         None,
         "internal length l/b of the regularised hypoplastic medium, in [0, 1); 0: the paper's "
@@ -179,11 +193,11 @@ class CaseParameters:
         if self.medium == "hypoplastic" and self.initial == "steady":
             check_steady_a_over_b(self.a_over_b)
         # a step moves the boundary by d b; beyond one b a step is no increment (and 1e308
-        # overflows)
-        check_range("d", self.d, gt=0.0, le=1.0)
+        # overflows); below MIN_D, see there
+        check_range("d", self.d, ge=MIN_D, le=1.0)
         check_sigma33_kpa(self.sigma33_kpa)
         # δ must stay small against the increments (docs/model.md §1): k moves by 2e-4 at 1e-2
-        check_range("delta_over_d", self.delta_over_d, gt=0.0, le=0.1)
+        check_range("delta_over_d", self.delta_over_d, ge=MIN_DELTA_OVER_D, le=0.1)
         check_range("l_over_b", self.l_over_b, ge=0.0, lt=1.0)
         if self.l_over_b > 0 and self.medium != "hypoplastic":
             raise InputError(

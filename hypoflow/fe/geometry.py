@@ -198,13 +198,14 @@ class EllipseWithCore:
                 lowest = self._smallest_fitting(name, value, largest, max_cells)
                 raise InputError(
                     f"{name} must be in [{lowest:.3g}, {largest:.4g}] with h = {self.h:g} and "
-                    f"max_cells = {max_cells:,} ({name} = {value:g} would make about {cells:,} "
-                    "cells, about 7 unknowns a cell; raise max_cells if the machine holds more)",
+                    f"max_cells = {max_cells:,} ({name} = {value:g} would make about "
+                    f"{_count(cells)} cells, about 7 unknowns a cell; raise max_cells if the "
+                    "machine holds more)",
                     name,
                 )
         raise InputError(
             f"max_cells: h = {self.h:g} and h_core = {self.core_size:g} would make about "
-            f"{cells:,} cells, above the cap of {max_cells:,} (about 7 unknowns a cell); "
+            f"{_count(cells)} cells, above the cap of {max_cells:,} (about 7 unknowns a cell); "
             "raise max_cells if the machine holds that many",
             "max_cells",
         )
@@ -215,7 +216,7 @@ class EllipseWithCore:
         if self.h_band is not None:
             found.append(("h_band", self.h))
         if self.r_over_b is not None:
-            found.append(("h_core", min(self.h, 2 * math.pi * self.r / _MIN_ELEMENTS_AROUND_CORE)))
+            found.append(("h_core", 2 * math.pi * self.r / _MIN_ELEMENTS_AROUND_CORE))
         return found
 
     def _fits(self, name: str, value: float, max_cells: int) -> bool:
@@ -232,6 +233,11 @@ class EllipseWithCore:
             else:
                 low = middle
         return high
+
+
+def _count(cells: int) -> str:
+    """A count of cells as read: digits grouped, or a power of ten past a billion."""
+    return f"{cells:,}" if cells < 1e9 else f"{cells:.1e}"
 
 
 def _threshold(

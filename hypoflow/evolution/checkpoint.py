@@ -48,6 +48,7 @@ import dolfinx
 from mpi4py import MPI
 
 from hypoflow.support.collective import on_rank0
+from hypoflow.support.diskspace import NoSpaceError, SpaceGuard, is_no_space
 from hypoflow.support.errors import InputError
 
 __all__ = ["KEEP_CHECKPOINTS", "CheckpointStore", "file_damage", "file_records", "find_checkpoints"]
@@ -167,6 +168,8 @@ class CheckpointStore:
     def __init__(self, directory: Path, comm: MPI.Comm) -> None:
         self.directory, self.comm = Path(directory), comm
         self.manifest: dict = {}
+        # free space before each checkpoint for twice the last (support.diskspace)
+        self.space = SpaceGuard(comm, "checkpoint")
 
     # -- creation and opening
     @classmethod
@@ -333,14 +336,23 @@ class CheckpointStore:
             shutil.rmtree(partial, ignore_errors=True)
             partial.mkdir(parents=True)
 
+        self.space.before(self.directory)
         on_rank0(self.comm, fresh)
         state = partial / "state.bp"
-        for f in functions:
-            # numbered as the cells of mesh.bp, the order every run's mesh is read from
-            adios4dolfinx.write_function_on_input_mesh(state, f, time=float(step))
+        try:
+            for f in functions:
+                # numbered as the cells of mesh.bp, the order every run's mesh is read from
+                adios4dolfinx.write_function_on_input_mesh(state, f, time=float(step))
+        except (RuntimeError, OSError) as exc:
+            if not is_no_space(exc):
+                raise
+            # the incomplete checkpoint is debris: its space goes to the step log of the stop
+            on_rank0(self.comm, shutil.rmtree, partial, ignore_errors=True)
+            raise NoSpaceError(f"no space left on device writing {state}") from None
         on_rank0(self.comm, _write_json, partial / "log.json", log)
         self.comm.barrier()  # every rank's part of state.bp is written before it is recorded
         records = self._records(partial)
+        self.space.taken(sum(size for size, _ in records.values()))
 
         def complete() -> None:
             shutil.rmtree(final, ignore_errors=True)

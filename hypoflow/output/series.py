@@ -37,6 +37,7 @@ M blocks per step, then N; the geometry is copied with every step), and every at
 from __future__ import annotations
 
 import csv
+import ctypes
 import json
 import os
 import shutil
@@ -51,6 +52,7 @@ import numpy as np
 from hypoflow.evolution.checkpoint import file_damage, file_records
 from hypoflow.evolution.driver import LoadStepDriver, StepRecord
 from hypoflow.evolution.state import PointHistory, StateProjection
+from hypoflow.support.diskspace import NoSpaceError, SpaceGuard, is_no_space, tree_bytes
 from hypoflow.support.errors import InputError
 
 __all__ = ["TimeSeries", "merge_steps", "plot_step_log", "write_step_log"]
@@ -80,6 +82,8 @@ class TimeSeries:
         if image is not None:
             outputs.append(("state.bp", [image.sigma_kpa, image.void_ratio]))
         self._names = [name for name, _ in outputs]
+        # free space before each frame for twice the last (support.diskspace)
+        self.space = SpaceGuard(self.comm, "frame of the time series")
         self._earlier: dict[str, Path] = {}
         warnings = None
         if self.comm.rank == 0 and self.earlier is not None:
@@ -131,10 +135,41 @@ class TimeSeries:
         return self.directory / (name if self.earlier is None else _sibling(name, "segment"))
 
     def write(self, step: int) -> None:
+        """The frame of ``step`` in every file, after a check that the device holds it
+        (:class:`~hypoflow.support.diskspace.SpaceGuard`): a writer that met a full disk
+        cannot be closed without aborting the process (module docstring of
+        :mod:`hypoflow.support.diskspace`), and is left open (:meth:`_abandon`)."""
+        self.space.before(self.directory)
         if self._projection is not None:
             self._projection.update()
+        before = self._size()
         for writer in self._writers:
-            writer.write(float(step))
+            try:
+                writer.write(float(step))
+            except RuntimeError as exc:
+                if not is_no_space(exc):
+                    raise
+                self._abandon()
+                raise NoSpaceError(
+                    f"no space left on device writing {self.directory / self._names[0]} "
+                    f"(the time series, step {step})"
+                ) from None
+        self.space.taken(self._size() - before)
+
+    def _size(self) -> int:
+        """The bytes of this run's series files (rank 0; 0 elsewhere)."""
+        if self.comm.rank != 0:
+            return 0
+        return sum(tree_bytes(self._written(name)) for name in self._names)
+
+    def _abandon(self) -> None:
+        """Keep the writers from ever being destroyed: ADIOS2 throws again from the destructor's
+        close of an engine whose write failed, and an exception from a C++ destructor terminates
+        the process.  Their files stay as they are (the checkpoints are what a run continues
+        from)."""
+        for writer in self._writers:
+            ctypes.pythonapi.Py_IncRef(ctypes.py_object(writer))
+        self._writers = []
 
     def close(self) -> None:
         """Close the files and free the projection's solvers; after a restart, merge the earlier

@@ -31,6 +31,7 @@ from hypoflow.output.render import render_run_state
 from hypoflow.output.series import TimeSeries, plot_step_log, write_step_log
 from hypoflow.studies.tracking import RunTracking
 from hypoflow.support.collective import on_rank0
+from hypoflow.support.diskspace import RESERVE_BYTES, check_free_space
 from hypoflow.support.errors import HypoflowError, InadmissibleStateError, InputError, Interrupted
 from hypoflow.support.interrupt import StopBetweenSteps
 from hypoflow.support.resultdir import ResultDirectory
@@ -197,6 +198,7 @@ def run(
                 f"(got {controls.steps})",
                 "steps",
             )
+    _check_first_writes(p, partial, comm, source)
     with target as partial:
         if source is None:
             mesh, _, facets = build_mesh(p.geometry(), comm)
@@ -250,6 +252,26 @@ def run(
             raise
         # any other exception may be on one rank only: no collective cleanup (the command aborts)
     return RunResult(summary, records, out, driver)
+
+
+#: what the start of a run writes per cell, twice over: the mesh (120 B), a checkpoint (770 B) and
+#: two frames of the time series (270 B each), measured on case A's mesh at h = 0.2 (337 cells)
+_BYTES_PER_CELL = 2 * (120 + 770 + 2 * 270)
+
+
+def _check_first_writes(
+    p: CaseParameters, partial: Path, comm: MPI.Comm, source: Path | None
+) -> None:
+    """Space for what a new run writes first, before it knows its own sizes (afterwards each
+    checkpoint and frame checks for itself: :mod:`hypoflow.support.diskspace`)."""
+    if source is not None:
+        return
+    check_free_space(
+        comm,
+        partial,
+        p.geometry().estimated_cells() * _BYTES_PER_CELL + RESERVE_BYTES,
+        "the mesh, the first checkpoint and the first frames",
+    )
 
 
 def _resume_command(partial: Path, out: Path, controls: RunControls) -> str:

@@ -8,12 +8,19 @@ earlier hypoflow result and a failed run's ``OUT.partial`` with its checkpoints.
 
 from __future__ import annotations
 
+import errno
 import json
+import os
 import re
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
+from hypoflow.laws.materials import DEFAULT_MATERIAL, MATERIALS_DIR
+from hypoflow.support.diskspace import is_no_space
 from hypoflow.support.resultdir import MARKER
 
 from helpers.cli_run import assert_one_line_error, error_lines, hypoflow, listing
@@ -133,6 +140,45 @@ BAD_INPUT = [
         ],
         "--material",
     ),
+    # a material's constants: each within its range, the KHW constants' coupling, the steady
+    # state that every computation starts from (files of the area fixture)
+    (["steady", "--material", "no_limit_state.toml"], "--material"),
+    (["steady", "--material", "steep_back_stress.toml"], "--material"),
+    (["solve", "--material", "no_steady_state.toml"], "--material"),
+    (["steady", "--material", "soft_isotropic.toml"], "--material"),
+    (["steady", "--material", "flat_sand.toml"], "--material"),
+    (
+        [
+            "element",
+            "--material",
+            "jumpy_intergranular.toml",
+            "--test",
+            "triaxial",
+            "--strain",
+            "0.2",
+            "--void-ratio0",
+            "0.7",
+            "--intergranular",
+        ],
+        "--material",
+    ),
+    # PETSc options that PETSc reads only when it sets a solver up
+    (["solve", "-hypoflow_pc_fieldsplit_type", "bogus"], "-hypoflow_pc_fieldsplit_type"),
+    (
+        ["solve", "-hypoflow_pc_factor_mat_solver_type", "bogus"],
+        "-hypoflow_pc_factor_mat_solver_type",
+    ),
+    (["solve", "-hypoflow_fieldsplit_0_pc_type", "nope"], "-hypoflow_fieldsplit_0_pc_type"),
+    (["solve", "-hypoflow_mat_mumps_icntl_14", "abc"], "-hypoflow_mat_mumps_icntl_14"),
+    # read well, but no solver can be set up with it: met in the solve, named all the same
+    (["solve", "--h", "0.3", "-hypoflow_pc_type", "fieldsplit"], "-hypoflow_pc_type"),
+    # sizes where the computation does not work: each refused naming itself, with its range
+    (["solve", "--d", "1e-300"], "--d"),
+    (["solve", "--delta-over-d", "1e-300"], "--delta-over-d"),
+    (["solve", "--h-core", "1e-300"], "--h-core"),
+    (["solve", "--h-core", "1e-300", "--max-cells", "4000000"], "--h-core"),
+    (["solve", "--h-band", "0.0001", "--band-width", "0.01"], "--h-band"),
+    (["steady", "--strain", "1e308", "--integrate-from", "-20,-20,0,0.7"], "--strain"),
     # element: the start under the case's names
     (ELEMENT + ["--void-ratio0", "0.45"], "--void-ratio0"),
     (ELEMENT + ["--void-ratio0", "0.6", "--sigma33-kpa", "100"], "--sigma33-kpa"),
@@ -156,7 +202,28 @@ def area(tmp_path: Path) -> Path:
     checkpoints.mkdir(parents=True)
     (area / "unfinished.partial" / MARKER).write_text('{"command": "run"}\n')
     (checkpoints / "manifest.json").write_text(json.dumps({"checkpoints": [0]}))
+    for name, law, changes in BAD_MATERIALS:
+        text = (MATERIALS_DIR / f"{DEFAULT_MATERIAL[law]}.toml").read_text()
+        for line, value in changes.items():
+            text, count = re.subn(rf"(?m)^{line} = .*$", f"{line} = {value}", text)
+            assert count == 1, line
+        (area / name).write_text(text)
     return area
+
+
+#: materials a user may write, each wrong in one way: (file, law, {constant: value})
+BAD_MATERIALS = [
+    # without the terms in ||D|| the law is linear in D: no limit state, no steady state
+    ("no_limit_state.toml", "khw95", {"C3": 0.0, "C4": 0.0, "C5": 0.0, "C6": 0.0}),
+    # the back stress's exponent: (p/p0)^alpha overflows
+    ("steep_back_stress.toml", "khw95", {"alpha": -1e6}),
+    # each constant in range, but the steady equations cannot be solved
+    ("no_steady_state.toml", "khw95", {"alpha": 0.0, "s0_mpa": -900.0}),
+    # isotropic compression would soften: 3 C1 + C2 > -|C3 + C5|/sqrt(3)
+    ("soft_isotropic.toml", "khw95", {"C1": -1.0, "C2": -1.0}),
+    ("flat_sand.toml", "vw96", {"phi_c_deg": 1.0}),
+    ("jumpy_intergranular.toml", "vw96", {"chi": 500.0}),
+]
 
 
 @pytest.mark.parametrize(
@@ -230,3 +297,80 @@ def test_bad_input_under_mpirun_ends(args: list[str], name: str, area: Path) -> 
     assert len(lines) == 1 and name in lines[0], run.stderr[-2000:]
     assert "Traceback" not in run.stderr
     assert listing(area) == before
+
+
+@pytest.mark.skipif(
+    os.geteuid() != 0 or shutil.which("setpriv") is None, reason="needs root to become another"
+)
+def test_unwritable_out_is_refused_alike_for_any_user() -> None:
+    """OUT in the proc filesystem: the same line, exit 2, for root (whom ``os.access`` lets write
+    anywhere) and for an ordinary user; from a directory every user may enter."""
+    args = ("solve", "--medium", "viscous", "--h", "0.3", "--out", "/proc/hypoflow")
+    as_root = hypoflow(*args, cwd="/", timeout=120)
+    as_user = subprocess.run(
+        ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", sys.executable]
+        + ["-m", "hypoflow", *args],
+        capture_output=True,
+        text=True,
+        cwd="/",
+        timeout=120,
+        env={**os.environ, "HOME": "/tmp"},
+    )
+    line = assert_one_line_error(as_root, "--out")
+    assert assert_one_line_error(as_user, "--out") == line
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(os.geteuid() != 0, reason="mounting a small tmpfs needs root")
+def test_full_disk_stops_a_run_resumably(tmp_path: Path) -> None:
+    """A run on a 2 MB device: one line naming the full device, exit 2, the last good checkpoint
+    kept and the command that continues it; no abort from ADIOS2, nothing on stdout."""
+    device = tmp_path / "small"
+    device.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(device)])
+    if mounted.returncode != 0:
+        pytest.skip("tmpfs cannot be mounted here")
+    try:
+        run = hypoflow("run", "--out", str(device / "x"), "--h", "0.2", "--steps", "20")
+        assert run.returncode == 2, run.stderr[-3000:]
+        assert "Traceback" not in run.stderr and "ADIOS2" not in run.stderr
+        (line,) = error_lines(run)
+        assert "no space left on device" in line and "continue with: hypoflow run --restart" in line
+        assert run.stdout == ""
+        manifest = json.loads((device / "x.partial" / "checkpoints" / "manifest.json").read_text())
+        assert manifest["checkpoints"] and all(
+            (device / "x.partial" / "checkpoints" / f"step_{n:06d}" / "log.json").is_file()
+            for n in manifest["checkpoints"]
+        )
+    finally:
+        subprocess.run(["umount", str(device)])
+
+
+def test_adios2_full_disk_is_recognised() -> None:
+    """The text of ADIOS2's exception on a full device, and the OS's errors."""
+    adios2 = RuntimeError(
+        "[ADIOS2 EXCEPTION] <Toolkit> <transport::file::FilePOSIX> <Write> : couldn't write to "
+        "file x.bp/data.0 : errno = 28: No space left on device"
+    )
+    assert is_no_space(adios2) and is_no_space(OSError(errno.ENOSPC, "No space left on device"))
+    assert not is_no_space(RuntimeError("errno = 2: No such file")) and not is_no_space(
+        OSError(errno.EACCES, "Permission denied")
+    )
+
+
+def test_what_gmsh_prints_goes_to_stderr() -> None:
+    """C code's printf during meshing goes to stderr: stdout is for the report or the document."""
+    script = (
+        "import ctypes, sys\n"
+        "from hypoflow.fe.geometry import _stdout_to_stderr\n"
+        "with _stdout_to_stderr():\n"
+        "    ctypes.CDLL(None).printf(b'impossible\\n')\n"
+        "    print('python too')\n"
+        "print('after')\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == "after\n"
+    assert "impossible" in done.stderr and "python too" in done.stderr

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from hypoflow.cli.parser import petsc_option_warnings
 from hypoflow.homogeneous.steady import solve_steady_state
 
 from helpers.cli_run import assert_one_line_error, error_lines, hypoflow
@@ -410,3 +411,66 @@ def test_strict_json_writes_null_for_non_finite_numbers() -> None:
         {"k": float("nan"), "rows": [np.float64(1.5), float("inf")], "n": np.int64(3)}
     )
     assert json.loads(text) == {"k": None, "rows": [1.5, None], "n": 3}
+
+
+def test_petsc_option_twice_or_without_its_value_is_warned_about() -> None:
+    """PETSc takes the last of an option given twice, and ignores a value option given without
+    one: each is said, once; a flag (a monitor) is not."""
+    warnings = petsc_option_warnings(
+        [
+            "--h",
+            "0.3",
+            "-hypoflow_snes_rtol",
+            "1e-8",
+            "-hypoflow_snes_rtol",
+            "1e-9",
+            "-hypoflow_snes_max_it",
+            "-hypoflow_snes_monitor",
+        ]
+    )
+    assert len(warnings) == 2, warnings
+    assert "-hypoflow_snes_rtol" in warnings[0] and "1e-9" in warnings[0]
+    assert "-hypoflow_snes_max_it" in warnings[1] and "without a value" in warnings[1]
+    assert petsc_option_warnings(["-hypoflow_snes_monitor", "-hypoflow_ksp_type", "gmres"]) == []
+
+
+def test_petsc_option_warnings_are_one_line_each() -> None:
+    run = hypoflow(
+        "solve",
+        "--medium",
+        "viscous",
+        "--h",
+        "0.3",
+        "--json",
+        "-hypoflow_snes_max_it",
+        "-hypoflow_snes_rtol",
+        "1e-9",
+        "-hypoflow_snes_rtol",
+        "1e-10",
+    )
+    assert run.returncode == 0, run.stderr
+    json.loads(run.stdout)
+    lines = error_lines(run)
+    assert len(lines) == 2 and all(": warning: PETSc option -hypoflow_snes_" in x for x in lines)
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["steady"],
+        ["element", "--material", "karlsruhe", "--test", "triaxial", "--strain", "0.1"]
+        + ["--void-ratio0", "0.6"],
+    ],
+    ids=["steady", "element"],
+)
+def test_every_command_prints_once_under_mpirun(args: list[str]) -> None:
+    """Every rank computes, rank 0 alone prints: one JSON document, and the text once."""
+    document = hypoflow(*args, "--json", mpi=2, timeout=300)
+    assert document.returncode == 0, document.stderr[-2000:]
+    assert len(document.stdout.splitlines()) == 1
+    json.loads(document.stdout)
+    text = hypoflow(*args, mpi=2, timeout=300)
+    serial = hypoflow(*args, timeout=300)
+    assert text.returncode == 0 == serial.returncode, text.stderr[-2000:]
+    assert len(text.stdout.splitlines()) == len(serial.stdout.splitlines())

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, fields, replace
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Any, Literal, get_args
 
 import dolfinx
@@ -22,6 +22,7 @@ from hypoflow.fe.problem import CoreProblem, Loading, StepResult
 from hypoflow.fe.solver import DEFAULT_NEWTON_SCHEME, check_newton_scheme
 from hypoflow.homogeneous.plane import HomogeneousState
 from hypoflow.homogeneous.steady import (
+    SteadyState,
     check_sigma33_kpa,
     check_steady_a_over_b,
     paper_initial_state,
@@ -273,6 +274,10 @@ class CaseParameters:
                 f"void_ratio0 applies to initial 'isotropic' only (got initial {self.initial!r})",
                 "void_ratio0",
             )
+        if self.initial == "steady":
+            # every computation starts from it: a material without one is refused now, before
+            # any file is written (docs/model.md §5); solved once, and kept for the case
+            _steady_state(self.a_over_b, self.sigma33_kpa * 1e-3, law)
 
     @cached_property
     def constitutive_law(self) -> Law:
@@ -391,6 +396,13 @@ class SolvedCase:
     alignment: AlignmentMap  # per cell (docs/model.md §11), written by hypoflow.output.case_files
 
 
+@lru_cache(maxsize=64)
+def _steady_state(a_over_b: float, sigma33_mpa: float, law: Law) -> SteadyState:
+    """The steady state of ``law`` (docs/model.md §5), solved once for each (a/b, σ33, law):
+    checked when a case is made, used when it is computed."""
+    return solve_steady_state(a_over_b, sigma33_mpa, law=law)
+
+
 def initial_state(p: CaseParameters) -> HomogeneousState | None:
     """The homogeneous state the medium starts from (docs/model.md §5): the law's steady state,
     the paper's Eq. (14), or an isotropic state σ = σ33 I with e = ``void_ratio0``; the liquid has
@@ -399,7 +411,7 @@ def initial_state(p: CaseParameters) -> HomogeneousState | None:
         return None
     sigma33 = p.sigma33_kpa * 1e-3
     if p.initial == "steady":
-        return solve_steady_state(p.a_over_b, sigma33, law=p.constitutive_law).state
+        return _steady_state(p.a_over_b, sigma33, p.constitutive_law).state
     if p.initial == "isotropic":
         return HomogeneousState(sigma33, sigma33, 0.0, sigma33, p.void_ratio0)
     return paper_initial_state(sigma33)

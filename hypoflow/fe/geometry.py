@@ -285,6 +285,7 @@ def _stdout_to_stderr() -> Iterator[None]:
         os.dup2(2, 1)
         yield
     finally:
+        sys.stdout.flush()
         _libc_flush()
         os.dup2(saved, 1)
         os.close(saved)

@@ -238,7 +238,9 @@ def solve_steady_state(
     σ33 I``, the law's reference void ratio: 0.7 for KHW, e_c(p) for vW96) over a strain of 1, which
     the flow drives close to the fixed point. Converged when ``max |Ṫ_ij| / |σ33| < tol`` per unit
     ``‖D‖``, or when the Newton update is at round-off (the terms of Eq. 3 are some hundred times
-    ``|σ33|`` and cancel, so the residual floor is about 1e-13).
+    ``|σ33|`` and cancel, so the residual floor is about 1e-13).  Where it cannot be solved (no
+    convergence, a singular Newton matrix, an overflow, a path that leaves the law's domain, a
+    state that is not finite), :class:`InputError` names the material.
     """
     law = law or default_law()
     check_steady_a_over_b(a_over_b)

@@ -18,6 +18,7 @@ import argparse
 import csv
 import dataclasses
 import os
+import re
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -26,6 +27,7 @@ from typing import TYPE_CHECKING
 from hypoflow.cli import report
 from hypoflow.cli.parser import (
     DEFAULT_SAMPLES,
+    MAX_INTEGRATED_STRAIN,
     MAX_SAMPLES,
     PETSC_COMMANDS,
     PETSC_PREFIX,
@@ -33,6 +35,7 @@ from hypoflow.cli.parser import (
     in_option_terms,
     launch_rank,
     option_names,
+    petsc_option_warnings,
     split_petsc_options,
 )
 from hypoflow.homogeneous.element import (
@@ -76,6 +79,17 @@ def _print_json(value: object) -> None:
     stream.flush()
 
 
+def _output(args: argparse.Namespace, document: object, text: Callable[[], None]) -> int:
+    """The one way a command prints its result: on rank 0 only (every rank computes it under
+    ``mpirun``), the JSON document with ``--json``, else the text report; exit status 0."""
+    if launch_rank() == 0:
+        if args.json:
+            _print_json(document)
+        else:
+            text()
+    return 0
+
+
 def _warn(command: str, message: str) -> None:
     if launch_rank() == 0:
         print(f"hypoflow {command}: warning: {message}", file=sys.stderr)
@@ -102,11 +116,7 @@ def _steady(args: argparse.Namespace) -> int:
     )
     if args.integrate_from is not None:
         result.update(_integrated(args, steady, law))
-    if args.json:
-        _print_json(result)
-    else:
-        report.print_steady(steady, result, args.integrate_from)
-    return 0
+    return _output(args, result, lambda: report.print_steady(steady, result, args.integrate_from))
 
 
 def _integrated(args: argparse.Namespace, steady, law) -> dict:
@@ -118,12 +128,15 @@ def _integrated(args: argparse.Namespace, steady, law) -> dict:
 
     s11, s22, s12, e = args.integrate_from
     s33_mpa = steady.state.sigma33_mpa
-    check_range("strain", args.strain, gt=0.0)
+    check_range("strain", args.strain, gt=0.0, le=MAX_INTEGRATED_STRAIN)
     try:
         start = HomogeneousState(s11 * 1e-3, s22 * 1e-3, s12 * 1e-3, s33_mpa, e)
         end = homogeneous_flow(start, args.a_over_b, args.strain, law, samples=2).states[-1]
-    except InputError as exc:
-        raise InputError(f"integrate_from: {exc}", "integrate_from") from None
+    except (InputError, ArithmeticError) as exc:  # a state the law refuses, or the flow failed
+        raise InputError(
+            f"integrate_from: the flow from it over --strain {args.strain:g} fails: {exc}",
+            "integrate_from",
+        ) from None
     return {
         "integrated_from": [s11, s22, s12, e],
         "integrated_strain": args.strain,
@@ -187,18 +200,11 @@ def _solve(args: argparse.Namespace) -> int:
             f"{100 * s['ellipticity_lost_fraction']:.1f} % of the area: k then depends on the mesh "
             f"(--l-over-b {DEFAULT_L_OVER_B:g} is mesh-independent)",
         )
-    if MPI.COMM_WORLD.rank != 0:
-        return 0
-    if args.json:
-        _print_json(s)
-    else:
-        report.print_solve(s, args.out)
-    return 0
+    return _output(args, s, lambda: report.print_solve(s, args.out))
 
 
 def _run(args: argparse.Namespace) -> int:
     # the finite-element stack (dolfinx, PETSc, MPI) loads for the commands that use it
-    from mpi4py import MPI
 
     from hypoflow.studies.run import run
 
@@ -214,13 +220,9 @@ def _run(args: argparse.Namespace) -> int:
         track_points=args.track_points,
     )
     result.driver.destroy()
-    if MPI.COMM_WORLD.rank != 0:
-        return 0
-    if args.json:
-        _print_json(result.summary)
-    else:
-        report.print_run(result.summary, result.records, result.out)
-    return 0
+    return _output(
+        args, result.summary, lambda: report.print_run(result.summary, result.records, result.out)
+    )
 
 
 def _run_case(args: argparse.Namespace):
@@ -263,7 +265,6 @@ def _run_case(args: argparse.Namespace):
 
 def _paper(args: argparse.Namespace) -> int:
     # the finite-element stack (dolfinx, PETSc, MPI) loads for the commands that use it
-    from mpi4py import MPI
 
     from hypoflow.studies.paper import run_paper
 
@@ -278,18 +279,11 @@ def _paper(args: argparse.Namespace) -> int:
         law=args.law,
         material=args.material,
     )
-    if MPI.COMM_WORLD.rank != 0:
-        return 0
-    if args.json:
-        _print_json(rows)
-    else:
-        report.print_paper(rows, args.out)
-    return 0
+    return _output(args, rows, lambda: report.print_paper(rows, args.out))
 
 
 def _sweep(args: argparse.Namespace) -> int:
     # the finite-element stack (dolfinx, PETSc, MPI) loads for the commands that use it
-    from mpi4py import MPI
 
     from hypoflow.fe.solver import check_petsc_options
     from hypoflow.studies.sweep import run_sweep
@@ -303,13 +297,7 @@ def _sweep(args: argparse.Namespace) -> int:
         ranks_per_case=args.ranks_per_case,
         overwrite=args.overwrite,
     )
-    if MPI.COMM_WORLD.rank != 0:
-        return 0
-    if args.json:
-        _print_json(rows)
-    else:
-        report.print_sweep(rows, args.out)
-    return 0
+    return _output(args, rows, lambda: report.print_sweep(rows, args.out))
 
 
 def _element(args: argparse.Namespace) -> int:
@@ -351,11 +339,11 @@ def _element(args: argparse.Namespace) -> int:
     if target is not None:
         with target as partial:
             on_rank0(target.comm, _write_element, result, law, partial)
-    if args.json:
-        _print_json(result.document())
-    else:
-        report.print_element(result, law, args.sigma0_kpa, args.out)
-    return 0
+    return _output(
+        args,
+        result.document(),
+        lambda: report.print_element(result, law, args.sigma0_kpa, args.out),
+    )
 
 
 def _element_path(args: argparse.Namespace) -> tuple[int, float]:
@@ -423,6 +411,8 @@ def parse(argv: Sequence[str]) -> argparse.Namespace:
         parser.error(f"PETSc options ({PETSC_PREFIX}...) are for 'solve', 'run' and 'sweep' only")
     args.petsc = petsc
     args.options = option_names(parser.commands[args.command])
+    for warning in petsc_option_warnings(argv):
+        _warn(args.command, warning)
     return args
 
 
@@ -451,9 +441,60 @@ def main(argv: Sequence[str] | None = None) -> int:
         _say_interrupted(args.command)
         return 130
     except Exception as exc:  # a defect: one line, and no rank left waiting
-        return _defect(args.command, exc)
+        user_option = _user_petsc_error(args, exc)
+        return _defect(args.command, exc) if user_option is None else user_option
     finally:
         _petsc_at_exit(args, status == 0)
+
+
+def _user_petsc_error(args: argparse.Namespace, exc: Exception) -> int | None:
+    """A PETSc error in setting up or running a solver that names one of the user's
+    ``-hypoflow_*`` options, or its value, is bad input: one line naming the option, exit status
+    2, every rank ended (the others may wait in the solver).  None: not such an error.  Most are
+    refused before any work (:func:`hypoflow.fe.solver.check_petsc_options`); these are those
+    PETSc meets only on the solver's own matrices."""
+    if not getattr(args, "petsc", None) or "petsc4py.PETSc" not in sys.modules:
+        return None
+    # already loaded by the command: no cost
+    from petsc4py import PETSc
+
+    from hypoflow.support import interrupt
+
+    if not isinstance(exc, PETSc.Error) or interrupt.received():
+        return None
+    text = str(exc)
+    key = next(
+        (key for key in args.petsc if re.search(_whole(f"{PETSC_PREFIX}{key}"), text)), None
+    ) or next(
+        (
+            key
+            for key, value in args.petsc.items()
+            if value and not _is_number(value) and re.search(_whole(value), text)
+        ),
+        None,
+    )
+    if key is None:
+        return None
+    if launch_rank() == 0:
+        reason = text.splitlines()[-1].removeprefix("[0] ").strip()
+        value = args.petsc[key]
+        shown = f"{PETSC_PREFIX}{key}" + (f" {value}" if value else "")
+        print(f"hypoflow {args.command}: error: PETSc option {shown}: {reason}", file=sys.stderr)
+    _abort_others(2)
+    return 2
+
+
+def _whole(text: str) -> str:
+    """``text`` as a whole word or option."""
+    return rf"(?<![\w-]){re.escape(text)}(?![\w-])"
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _say_interrupted(command: str) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, fields, replace
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Any, Literal, get_args
 
 import dolfinx
@@ -22,6 +22,7 @@ from hypoflow.fe.problem import CoreProblem, Loading, StepResult
 from hypoflow.fe.solver import DEFAULT_NEWTON_SCHEME, check_newton_scheme
 from hypoflow.homogeneous.plane import HomogeneousState
 from hypoflow.homogeneous.steady import (
+    SteadyState,
     check_sigma33_kpa,
     check_steady_a_over_b,
     paper_initial_state,
@@ -48,6 +49,14 @@ STUDY_CASES: dict[str, tuple[float, float]] = {"A": (1.1, 0.21), "B": (1.3, 0.21
 
 #: the largest mesh a case builds unless told otherwise (cells; about 7 unknowns a cell)
 DEFAULT_MAX_CELLS = 1_000_000
+
+#: the smallest d and δ/d: the law is rate independent, so k does not depend on d (measured: the
+#: same k to 16 digits for d from 1e-2 down to 1e-150 with δ/d = 1e-6, and for δ/d from 1e-9
+#: down to 1e-150, 2e-12 from δ/d = 1e-6's); Newton fails at once where δ = (δ/d) d falls
+#: below about 1e-160, as δ² in √(tr D² + δ²) leaves the doubles (d = 1e-200, or δ/d = 1e-200).
+#: 1e-60 each keeps δ² ≥ 1e-240, measured for both laws and the liquid at d = δ/d = 1e-60
+MIN_D = 1e-60
+MIN_DELTA_OVER_D = 1e-60
 
 Initial = Literal["steady", "paper", "isotropic"]
 MediumName = Literal["hypoplastic", "viscous"]
@@ -97,11 +106,15 @@ class CaseParameters:
     medium: MediumName = _option("hypoplastic", "the medium", choices=get_args(MediumName))
     h: float = _option(0.1, "bulk element size / b, in (0, (1 - r/b)/2]")
     h_core: float | None = _option(
-        None, "element size on the core / b, in (0, 2 pi (r/b) / 12]", "h/4"
+        None,
+        "element size on the core / b, in (0, 2 pi (r/b) / 12], and no smaller than max_cells "
+        "allows (1.3e-5 at the defaults: the error says how small)",
+        "h/4",
     )
     h_band: float | None = _option(
         None,
-        "element size / b in a band around the core, in (0, h] (docs/model.md §3 Meshes)",
+        "element size / b in a band around the core, in (0, h] and no smaller than max_cells "
+        "allows (docs/model.md §3 Meshes)",
         "no band; l/2 when band_width is given",
     )
     band_width: float | None = _option(
@@ -109,7 +122,7 @@ class CaseParameters:
         "width / b of that band from the core, in (0, 1 - r/b)",
         "no band; 20 l (at most 0.4) when h_band is given",
     )
-    d: float = _option(0.01, "loading parameter: boundary increment / b, in (0, 1]")
+    d: float = _option(0.01, f"loading parameter: boundary increment / b, in [{MIN_D:g}, 1]")
     initial: Initial = _option(
         "steady",
         "initial state: the law's computed steady state, the paper's Eq. (14) literally (KHW "
@@ -118,7 +131,9 @@ class CaseParameters:
     )
     sigma33_kpa: float = _option(-20.0, "out-of-plane stress, kPa, in [-100000, -0.01]")
     # δ must stay small against the increments (docs/model.md §1): k moves by 2e-4 at 1e-2
-    delta_over_d: float = _option(1e-6, "regularisation of ||D||, relative to d/b, in (0, 0.1]")
+    delta_over_d: float = _option(
+        1e-6, f"regularisation of ||D||, relative to d/b, in [{MIN_DELTA_OVER_D:g}, 0.1]"
+    )
     l_over_b: float | None = _option(
         None,
         "internal length l/b of the regularised hypoplastic medium, in [0, 1); 0: the paper's "
@@ -179,11 +194,11 @@ class CaseParameters:
         if self.medium == "hypoplastic" and self.initial == "steady":
             check_steady_a_over_b(self.a_over_b)
         # a step moves the boundary by d b; beyond one b a step is no increment (and 1e308
-        # overflows)
-        check_range("d", self.d, gt=0.0, le=1.0)
+        # overflows); below MIN_D, see there
+        check_range("d", self.d, ge=MIN_D, le=1.0)
         check_sigma33_kpa(self.sigma33_kpa)
         # δ must stay small against the increments (docs/model.md §1): k moves by 2e-4 at 1e-2
-        check_range("delta_over_d", self.delta_over_d, gt=0.0, le=0.1)
+        check_range("delta_over_d", self.delta_over_d, ge=MIN_DELTA_OVER_D, le=0.1)
         check_range("l_over_b", self.l_over_b, ge=0.0, lt=1.0)
         if self.l_over_b > 0 and self.medium != "hypoplastic":
             raise InputError(
@@ -214,14 +229,7 @@ class CaseParameters:
         geometry = self.geometry()  # checks r/b, h, h_core now, before any mesh is built
         check_interface(self.core, self.wall_friction_deg, self.medium, self.r_over_b is not None)
         check_range("max_cells", self.max_cells, ge=1)
-        cells = geometry.estimated_cells()
-        if cells > self.max_cells:
-            raise InputError(
-                f"max_cells: h = {self.h:g} and h_core = {geometry.core_size:g} would make about "
-                f"{cells:,} cells, above the cap of {self.max_cells:,} (about 7 unknowns a cell); "
-                "raise max_cells if the machine holds that many",
-                "max_cells",
-            )
+        geometry.check_cells(self.max_cells)
 
     def _check_law(self) -> None:
         if self.law is None:  # the material says which law it is for; without one, the paper's
@@ -266,6 +274,10 @@ class CaseParameters:
                 f"void_ratio0 applies to initial 'isotropic' only (got initial {self.initial!r})",
                 "void_ratio0",
             )
+        if self.initial == "steady":
+            # every computation starts from it: a material without one is refused now, before
+            # any file is written (docs/model.md §5); solved once, and kept for the case
+            _steady_state(self.a_over_b, self.sigma33_kpa * 1e-3, law)
 
     @cached_property
     def constitutive_law(self) -> Law:
@@ -384,6 +396,13 @@ class SolvedCase:
     alignment: AlignmentMap  # per cell (docs/model.md §11), written by hypoflow.output.case_files
 
 
+@lru_cache(maxsize=64)
+def _steady_state(a_over_b: float, sigma33_mpa: float, law: Law) -> SteadyState:
+    """The steady state of ``law`` (docs/model.md §5), solved once for each (a/b, σ33, law):
+    checked when a case is made, used when it is computed."""
+    return solve_steady_state(a_over_b, sigma33_mpa, law=law)
+
+
 def initial_state(p: CaseParameters) -> HomogeneousState | None:
     """The homogeneous state the medium starts from (docs/model.md §5): the law's steady state,
     the paper's Eq. (14), or an isotropic state σ = σ33 I with e = ``void_ratio0``; the liquid has
@@ -392,7 +411,7 @@ def initial_state(p: CaseParameters) -> HomogeneousState | None:
         return None
     sigma33 = p.sigma33_kpa * 1e-3
     if p.initial == "steady":
-        return solve_steady_state(p.a_over_b, sigma33, law=p.constitutive_law).state
+        return _steady_state(p.a_over_b, sigma33, p.constitutive_law).state
     if p.initial == "isotropic":
         return HomogeneousState(sigma33, sigma33, 0.0, sigma33, p.void_ratio0)
     return paper_initial_state(sigma33)

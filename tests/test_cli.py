@@ -121,7 +121,8 @@ def test_solve_default_is_regularised_and_says_lead_or_lag() -> None:
     run = hypoflow("solve", "--h", "0.2")
     assert run.returncode == 0, run.stderr
     assert "(khw95, lavrikov2002, l/b = 0.05)" in run.stdout and "the core leads by" in run.stdout
-    assert run.stderr == ""
+    # h_core = h/4 = 0.05 > l/2: the one warning of a mesh that does not resolve l
+    assert run.stderr.splitlines() == [f"hypoflow solve: warning: {MESH_WARNING}"]
     viscous = hypoflow("solve", "--h", "0.2", "--medium", "viscous")
     assert "the core lags by" in viscous.stdout
 
@@ -219,6 +220,12 @@ def test_solve_nonlocal_json() -> None:
     assert result["newton_iterations"] <= 7
 
 
+#: the warning of h = 0.2 at l/b = 0.05 (CaseParameters.mesh_warning)
+MESH_WARNING = (
+    "the mesh does not resolve the internal length: element size on the core 0.05 > l/2 = 0.025, "
+    "so k depends on the mesh; --h-band 0.025 --band-width 0.395 resolves it (docs/model.md §3 "
+    "Meshes)"
+)
 RUN_CASE = ["--h", "0.2"]  # case A, the nonlocal medium (run's default l/b = 0.05), a coarse mesh
 
 
@@ -228,7 +235,8 @@ def test_run_json_files_and_restart(tmp_path) -> None:
         "run", *RUN_CASE, "--steps", "2", "--checkpoint-every", "1", "--out", str(out), "--json"
     )
     assert first.returncode == 0, first.stderr
-    assert first.stderr == ""  # no progress bar with --json
+    # no progress bar with --json; the mesh (h_core 0.05) is coarser than l/2
+    assert first.stderr.splitlines() == [f"hypoflow run: warning: {MESH_WARNING}"]
     result = json.loads(first.stdout)
     for key in (*SOLVE_KEYS, "steps", "steadiness_history", "frame", "stopped"):
         assert key in result, key

@@ -132,3 +132,66 @@ def test_band_from_internal_length() -> None:
     assert CaseParameters(h=0.05, l_over_b=0.05).band() == (None, 0.0)
     with pytest.raises(InputError, match="needs an internal length"):
         CaseParameters(h=0.05, l_over_b=0.0, band_width=0.1)
+
+
+def test_mesh_graded_from_internal_length() -> None:
+    """No mesh option and ℓ/2 below the default h_core = h/4: the band of the graded mesh from ℓ
+    (docs/model.md §3 Meshes), h_core = h_band = ℓ/2, width 20 ℓ (at most 0.4 b and half the
+    gap); the default ℓ/b = 0.05 (h_core = ℓ/2 already) and a given mesh option keep the mesh."""
+    from hypoflow.fe.case import CaseParameters
+
+    default = CaseParameters().geometry()
+    assert (default.h, default.core_size, default.h_band) == (0.1, 0.025, None)
+    assert default.band_width == 0
+    assert CaseParameters(l_over_b=0.1).geometry() == default
+    fine = CaseParameters(l_over_b=0.005).geometry()
+    assert (fine.h, fine.core_size, fine.h_band, fine.band_width) == (0.1, 0.0025, 0.0025, 0.1)
+    assert CaseParameters(l_over_b=0.01, a_over_b=1.3).geometry().band_width == pytest.approx(0.2)
+    gap_capped = CaseParameters(l_over_b=0.02, r_over_b=0.7).geometry()
+    assert (gap_capped.h_band, gap_capped.band_width) == (0.01, pytest.approx(0.15))
+    given = CaseParameters(l_over_b=0.005, h=0.05).geometry()
+    assert (given.core_size, given.h_band) == (0.0125, None)
+    assert CaseParameters(l_over_b=0.0).geometry() == default
+    assert CaseParameters(medium="viscous").geometry() == default
+
+
+def test_mesh_from_internal_length_resolves_it() -> None:
+    """The mesh graded from ℓ/b = 0.03 has cells of about ℓ/2 on the core and in the band, and
+    as many cells as estimated (to 15 %)."""
+    from hypoflow.fe.case import CaseParameters
+
+    g = CaseParameters(l_over_b=0.03).geometry()
+    assert (g.core_size, g.h_band, g.band_width) == (0.015, 0.015, 0.395)  # half the gap
+    mesh, _, _ = build_mesh(g)
+    tdim = mesh.topology.dim
+    cells = np.arange(mesh.topology.index_map(tdim).size_local, dtype=np.int32)
+    sizes = mesh.h(tdim, cells)  # longest edge
+    rho = np.hypot(*dolfinx.mesh.compute_midpoints(mesh, tdim, cells)[:, :2].T)
+    assert np.median(sizes[rho < 0.21 + 0.05]) < 1.5 * 0.015
+    assert np.median(sizes[rho < 0.21 + 0.35]) < 1.5 * 0.015
+    assert mesh.topology.index_map(tdim).size_global == pytest.approx(g.estimated_cells(), rel=0.15)
+
+
+def test_unresolving_mesh_warns() -> None:
+    """A mesh coarser than ℓ/2 on the core or in the band: one line naming the options that
+    resolve it; none for a resolving mesh, the local law, the liquid and no core."""
+    from hypoflow.fe.case import CaseParameters
+
+    for resolved in (
+        CaseParameters(),
+        CaseParameters(l_over_b=0.005),
+        CaseParameters(l_over_b=0.01, h=0.05, band_width=0.2),
+        CaseParameters(h=0.2, l_over_b=0.0),
+        CaseParameters(h=0.2, medium="viscous"),
+        CaseParameters(h=0.2, r_over_b=None),
+    ):
+        assert resolved.mesh_warning() is None, resolved
+    coarse = CaseParameters(h=0.2).mesh_warning()
+    assert "\n" not in coarse and "on the core 0.05 > l/2 = 0.025" in coarse
+    assert "--h-band 0.025 --band-width 0.395 resolves it" in coarse
+    assert "no mesh option" not in coarse  # h was given
+    small = CaseParameters(l_over_b=0.005, h=0.05).mesh_warning()
+    assert "--h-band 0.0025 --band-width 0.1 resolves it" in small
+    band = CaseParameters(l_over_b=0.005, h_band=0.01, band_width=0.1).mesh_warning()
+    assert "on the core 0.01 and in the band 0.01 > l/2 = 0.0025" in band
+    assert "(or no mesh option)" in band

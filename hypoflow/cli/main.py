@@ -81,6 +81,13 @@ def _warn(command: str, message: str) -> None:
         print(f"hypoflow {command}: warning: {message}", file=sys.stderr)
 
 
+def _warn_mesh(command: str, params) -> None:
+    """The warning of a mesh coarser than ℓ/2 where the regularised medium is sheared
+    (:meth:`hypoflow.fe.case.CaseParameters.mesh_warning`)."""
+    if (message := params.mesh_warning()) is not None:
+        _warn(command, message)
+
+
 # --- the commands
 
 
@@ -180,6 +187,7 @@ def _solve(args: argparse.Namespace) -> int:
     finally:
         case.problem.destroy()
     s = case.summary.as_json()
+    _warn_mesh("solve", params)
     if params.medium == "hypoplastic" and params.l_over_b == 0:
         _warn(
             "solve",
@@ -214,6 +222,8 @@ def _run(args: argparse.Namespace) -> int:
         track_points=args.track_points,
     )
     result.driver.destroy()
+    if args.restart is None:  # a restart's mesh is its checkpoint's, warned of when it began
+        _warn_mesh("run", params)
     if MPI.COMM_WORLD.rank != 0:
         return 0
     if args.json:

@@ -32,6 +32,7 @@ from hypoflow.support.errors import InputError, check_range
 
 __all__ = [
     "STUDY_CASES",
+    "DEFAULT_H",
     "DEFAULT_L_OVER_B",
     "CaseParameters",
     "SolvedCase",
@@ -57,6 +58,13 @@ MediumName = Literal["hypoplastic", "viscous"]
 #: given: the width in internal lengths ℓ, and at most this many b
 DEFAULT_BAND_WIDTH_OVER_L = 20.0
 MAX_DEFAULT_BAND_WIDTH = 0.4
+
+#: the bulk element size when none is given
+DEFAULT_H = 0.1
+
+#: the element size that resolves the regularised medium, in internal lengths ℓ, where it is
+#: sheared (at the core and in the band; docs/model.md §3 "Meshes", results.md "Graded meshes")
+RESOLVING_H_OVER_L = 0.5
 
 
 #: the internal length ℓ/b of the hypoplastic medium when none is given: the regularised medium,
@@ -95,19 +103,22 @@ class CaseParameters:
     )
     r_over_b: float | None = _option(0.21, "core radius / b, in (0, 1); 'none': no core")
     medium: MediumName = _option("hypoplastic", "the medium", choices=get_args(MediumName))
-    h: float = _option(0.1, "bulk element size / b, in (0, (1 - r/b)/2]")
+    h: float = _option(DEFAULT_H, "bulk element size / b, in (0, (1 - r/b)/2]")
     h_core: float | None = _option(
-        None, "element size on the core / b, in (0, 2 pi (r/b) / 12]", "h/4"
+        None,
+        "element size on the core / b, in (0, 2 pi (r/b) / 12]",
+        "h/4; l/2 when no mesh option is given and l/2 < h/4",
     )
     h_band: float | None = _option(
         None,
         "element size / b in a band around the core, in (0, h] (docs/model.md §3 Meshes)",
-        "no band; l/2 when band_width is given",
+        "no band; l/2 when band_width is given, or when no mesh option is given and l/2 < h/4",
     )
     band_width: float | None = _option(
         None,
         "width / b of that band from the core, in (0, 1 - r/b)",
-        "no band; 20 l (at most 0.4) when h_band is given",
+        "no band; 20 l (at most 0.4) when h_band is given, or when no mesh option is given "
+        "and l/2 < h/4",
     )
     d: float = _option(0.01, "loading parameter: boundary increment / b, in (0, 1]")
     initial: Initial = _option(
@@ -278,19 +289,80 @@ class CaseParameters:
 
     def geometry(self) -> EllipseWithCore:
         h_band, band_width = self.band()
+        h_core = self.h_core
+        if self.mesh_from_length:
+            h_core = h_band
         return EllipseWithCore(
             self.a_over_b,
             self.r_over_b,
             h=self.h,
-            h_core=self.h_core,
+            h_core=h_core,
             h_band=h_band,
             band_width=band_width,
         )
+
+    @property
+    def resolving_size(self) -> float:
+        """The element size that resolves the regularised medium where it is sheared,
+        :data:`RESOLVING_H_OVER_L` ℓ (0 without an internal length)."""
+        return RESOLVING_H_OVER_L * self.l_over_b
+
+    @property
+    def mesh_from_length(self) -> bool:
+        """Whether the mesh is graded from ℓ (docs/model.md §3 "Meshes"): no mesh option given
+        (``h`` at :data:`DEFAULT_H`, ``h_core``, ``h_band`` and ``band_width`` None), a core, and
+        a default ``h_core = h/4`` coarser than ℓ/2.  The band then has ``h_band = h_core = ℓ/2``
+        and a width of :data:`DEFAULT_BAND_WIDTH_OVER_L` ℓ (at most
+        :data:`MAX_DEFAULT_BAND_WIDTH`, and half the gap); the default ℓ/b = 0.05 keeps the
+        default mesh, whose h_core = 0.025 is ℓ/2."""
+        return (
+            self.medium == "hypoplastic"
+            and self.l_over_b > 0
+            and self.r_over_b is not None
+            and self.h == DEFAULT_H
+            and self.h_core is None
+            and self.h_band is None
+            and self.band_width is None
+            and _relaxed(self.resolving_size) < self.h / 4
+        )
+
+    def mesh_warning(self) -> str | None:
+        """One line when the mesh is coarser than ℓ/2 where the regularised medium is sheared
+        (on the core, and in the band if there is one), naming the options that resolve it; None
+        when it is resolved, for the local law and the liquid, and without a core."""
+        if self.medium != "hypoplastic" or self.l_over_b == 0 or self.r_over_b is None:
+            return None
+        g = self.geometry()
+        fine = self.resolving_size
+        coarse = []
+        at_core = float(g.size_at(np.array([g.r]))[0])
+        if at_core > _relaxed(fine):
+            coarse.append(f"on the core {at_core:.3g}")
+        if g.h_band is not None and g.h_band > _relaxed(fine):
+            coarse.append(f"in the band {g.h_band:.3g}")
+        if not coarse:
+            return None
+        # the band starts at the core, so its size is the core's too
+        remedy = f"--h-band {fine:.3g} --band-width {self._length_band_width():.3g}"
+        if self.h == DEFAULT_H:
+            remedy += " (or no mesh option)"
+        return (
+            f"the mesh does not resolve the internal length: element size {' and '.join(coarse)} "
+            f"> l/2 = {fine:.3g}, so k depends on the mesh; {remedy} resolves it "
+            "(docs/model.md §3 Meshes)"
+        )
+
+    def _length_band_width(self) -> float:
+        """The band's width taken from ℓ: 20 ℓ, at most 0.4 b and half the gap."""
+        gap = 1.0 - (self.r_over_b or 0.0)
+        return min(DEFAULT_BAND_WIDTH_OVER_L * self.l_over_b, MAX_DEFAULT_BAND_WIDTH, 0.5 * gap)
 
     def band(self) -> tuple[float | None, float]:
         """``(h_band, band_width)`` of the mesh, either given or taken from ℓ (docs/model.md §3
         "Meshes"): h_band = ℓ/2 and a width of :data:`DEFAULT_BAND_WIDTH_OVER_L` ℓ (at most
         :data:`MAX_DEFAULT_BAND_WIDTH`); ``(None, 0)``: no band."""
+        if self.mesh_from_length:
+            return self.resolving_size, self._length_band_width()
         if self.h_band is None and self.band_width is None:
             return None, 0.0
         if self.h_band is None and self.l_over_b == 0:
@@ -309,6 +381,11 @@ class CaseParameters:
                 "band_width",
             )
         return h_band, min(DEFAULT_BAND_WIDTH_OVER_L * self.l_over_b, MAX_DEFAULT_BAND_WIDTH)
+
+
+def _relaxed(size: float) -> float:
+    """``size`` with room for round-off: 0.1/4 and 0.05/2 are both the default 0.025."""
+    return size * (1 + 1e-9)
 
 
 @dataclass(frozen=True)

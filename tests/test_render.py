@@ -1,5 +1,7 @@
 """Pictures on the mesh (hypoflow.output.render) and the core-angle figure: files that open, of a
-sensible size, not blank; the same under `mpirun -n 2`."""
+sensible size, not blank, with axes in x1/b and x2/b and colour bars of round ticks; the
+regularised medium's ellipticity shows its long-wave map, not the constant short-wave one; the
+same under `mpirun -n 2`."""
 
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ import pytest
 
 from hypoflow.evolution.driver import RunControls
 from hypoflow.fe.case import CaseParameters, solve_case
+from hypoflow.output import render
 from hypoflow.output.figures import plot_core_angle
 from hypoflow.output.render import WINDOW_SIZE, render_case, render_run_state
 from hypoflow.studies.run import run
@@ -26,17 +29,24 @@ from helpers import script_path
 SMALL = dict(h=0.25, h_core=0.08)
 
 
+#: the width of the pictures on the mesh; their height follows the domain's aspect
+FIELD_WIDTH = (WINDOW_SIZE[0], None)
+
+
 def assert_picture(
-    path: Path, size: tuple[int, int] | None = WINDOW_SIZE, min_colours: int = 100
+    path: Path, size: tuple[int, int | None] | None = FIELD_WIDTH, min_colours: int = 100
 ) -> None:
-    """``path`` is a PNG of ``size`` (width, height) that is not blank."""
+    """``path`` is a PNG of ``size`` (width, height; a height of None: any) that is not
+    blank."""
     import matplotlib.image
 
     assert path.is_file(), path
     image = matplotlib.image.imread(path)
     assert image.ndim == 3 and image.shape[2] in (3, 4), image.shape
     if size is not None:
-        assert image.shape[1::-1] == size
+        assert image.shape[1] == size[0]
+        assert size[1] is None or image.shape[0] == size[1]
+        assert 200 < image.shape[0] < 2 * size[0]
     else:
         assert min(image.shape[:2]) > 200
     rgb = image[..., :3]
@@ -52,18 +62,92 @@ def assert_picture(
         ("hypoplastic", 0.05, ["du_mesh.png", "strain_rate_norm.png", "ellipticity.png"]),
     ],
 )
-def test_render_case(tmp_path: Path, medium: str, l_over_b: float, names: list[str]) -> None:
+def test_render_case(tmp_path: Path, drawn, medium: str, l_over_b: float, names: list[str]) -> None:
     case = solve_case(CaseParameters(medium=medium, l_over_b=l_over_b, **SMALL))
     try:
         paths = render_case(case, tmp_path)
     finally:
         case.problem.destroy()
     assert [p.name for p in paths] == names
-    for path in paths:
+    pictures, figures = drawn
+    assert [name for name, _ in figures] == names
+    for path, (_, fig) in zip(paths, figures, strict=True):
         assert_picture(path)
+        assert_field_axes(fig)
+    (du,) = [p for p in pictures if p.filename == "du_mesh.png"]
+    assert du.edges and "cells drawn" in du.title  # the mesh is shown
+    if medium == "hypoplastic":
+        (ellipticity,) = [p for p in pictures if p.filename == "ellipticity.png"]
+        det = np.concatenate([piece.cell_data["min_det"] for piece in ellipticity.pieces])
+        short = np.concatenate([piece.cell_data["short_det"] for piece in ellipticity.pieces])
+        # the short-wave determinant of the regularised medium is one number (λ held, §7); the
+        # picture is the long-wave map, lost in part of the area
+        assert np.ptp(short) <= 1e-6 * abs(short.max()) and short.min() > 0
+        assert det.min() < 0 < det.max() and np.ptp(det) > 100
+        assert "long waves" in ellipticity.title and "short waves" in ellipticity.title
 
 
-def test_render_run_state(tmp_path: Path) -> None:
+@pytest.fixture
+def drawn(monkeypatch):
+    """The pictures :mod:`hypoflow.output.render` draws and its matplotlib figures, kept open."""
+    import matplotlib.pyplot as plt
+
+    pictures, figures = [], []
+    draw = render._draw
+
+    def recording_draw(picture, boundary, directory):
+        pictures.append(picture)
+        return draw(picture, boundary, directory)
+
+    def keeping_save(fig, path):
+        figures.append((path.name, fig))
+        fig.savefig(path, dpi=render.DPI)
+
+    monkeypatch.setattr(render, "_draw", recording_draw)
+    monkeypatch.setattr(render, "_save", keeping_save)
+    yield pictures, figures
+    plt.close("all")
+
+
+def assert_round_ticks(values, log: bool = False) -> None:
+    """Tick values a reader can read: on a linear scale the multiples of one step of 1, 2, 2.5
+    or 5 times a power of ten; on a log scale 1, 2 or 5 times a power of ten."""
+    values = np.asarray(values, dtype=float)
+    assert len(values) >= 2, values
+
+    def mantissa(v: float) -> float:
+        return round(abs(v) / 10 ** math.floor(math.log10(abs(v))), 9)
+
+    if log:
+        assert all(mantissa(v) in (1.0, 2.0, 5.0) for v in values), values
+        return
+    steps = np.diff(values)
+    assert np.allclose(steps, steps[0], rtol=1e-9), values
+    assert mantissa(steps[0]) in (1.0, 2.0, 2.5, 5.0), values
+    assert np.allclose(values / steps[0], np.round(values / steps[0]), atol=1e-6), values
+
+
+def assert_field_axes(fig) -> None:
+    """The field's axes (x1/b, x2/b, equal aspect) and its colour bar, ticks round."""
+    ax, bar = fig.axes
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("x1 / b", "x2 / b")
+    assert ax.get_aspect() == 1.0
+    assert_round_ticks([t for t in ax.get_xticks() if ax.get_xlim()[0] <= t <= ax.get_xlim()[1]])
+    assert bar.get_ylabel()
+    low, high = sorted(bar.get_ylim())
+    log = bar.get_yscale() == "log"
+    ticks = [t for t in bar.get_yticks() if low * (1 - 1e-9) <= t <= high * (1 + 1e-9)]
+    if not log:
+        ticks = [t for t in bar.get_yticks() if low - 1e-9 * abs(high) <= t <= high]
+    assert_round_ticks(ticks, log=log)
+    shown = {label.get_position()[1]: label.get_text() for label in bar.get_yticklabels()}
+    for tick in ticks:  # each labelled with its value in full (no '%.3g' of an unround one)
+        text = shown[tick].replace("\u2212", "-")
+        if text and "$" not in text:
+            assert float(text) == pytest.approx(tick, rel=1e-9, abs=1e-12), (text, tick)
+
+
+def test_render_run_state(tmp_path: Path, drawn) -> None:
     result = run(
         CaseParameters(**SMALL, l_over_b=0.0),
         RunControls(steps=1),
@@ -75,9 +159,10 @@ def test_render_run_state(tmp_path: Path) -> None:
     finally:
         result.driver.destroy()
     assert [p.name for p in paths] == ["void_ratio.png", "trace_sigma.png"]
-    for path in paths:
+    for path, (_, fig) in zip(paths, drawn[1][-2:], strict=True):  # run() drew its own too
         assert path.parent == result.out
         assert_picture(path)
+        assert_field_axes(fig)
 
 
 def test_render_run_state_viscous_has_none(tmp_path: Path) -> None:

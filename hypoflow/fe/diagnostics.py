@@ -74,7 +74,11 @@ class EllipticityMap:
 
 
 def ellipticity_map(
-    problem: CoreProblem, sigma33_mpa: float, samples: int = 180, points: np.ndarray | None = None
+    problem: CoreProblem,
+    sigma33_mpa: float,
+    samples: int = 180,
+    points: np.ndarray | None = None,
+    long_waves: bool = False,
 ) -> EllipticityMap:
     """Strong ellipticity of the tangent of the step just solved: per cell, the least over
     ``points`` (reference coordinates; default the midpoint, and the state's quadrature points
@@ -83,8 +87,11 @@ def ellipticity_map(
     The tangent is ``dΔσ/d∇Δu`` with the spin terms, linearised about the solved increment, and Δε33
     condensed by the plane-stress condition (as in
     :func:`hypoflow.homogeneous.plane.condensed_tangent`, here from ``ufl.diff`` of the same law).
-    For the nonlocal medium this is the local tangent, i.e. its limit for waves much longer than ℓ:
-    where it is lost, ℓ decides.
+    For the nonlocal medium λ is held: the tangent seen by waves much shorter than ℓ (the terms
+    linear in D and the spin, docs/model.md §7); ``long_waves`` takes ‖D‖ of the increment
+    instead of λ, the local law's tangent, the limit for waves much longer than ℓ: where that is
+    lost, waves longer than about 100 ℓ are unstable and ℓ decides (§7 "Why it helps").  For the
+    local law both are the same.
     """
     medium = problem.medium
     if not isinstance(medium, Hypoplastic):
@@ -92,7 +99,8 @@ def ellipticity_map(
     mesh = problem.mesh
     L = ufl.variable(problem.grad_du)
     d33 = ufl.variable(medium.d33(problem.grad_du, problem.extras))
-    increment = medium.increment(L, d33, medium.norm_field(problem.extras))
+    norm = None if long_waves else medium.norm_field(problem.extras)  # None: ‖D‖ of L and d33
+    increment = medium.increment(L, d33, norm)
     points = np.array([[1.0 / 3.0, 1.0 / 3.0]]) if points is None else points
     cells = _local_cells(mesh)
     dL = (

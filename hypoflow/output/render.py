@@ -233,7 +233,7 @@ def _lines(segments: np.ndarray):
 
 @dataclass
 class _Picture:
-    """One PNG: a scalar field over the gathered mesh, with its colour bar and title."""
+    """One PNG: a scalar field over the gathered mesh, with its colour bar, axes and title."""
 
     filename: str
     pieces: list[_Piece]
@@ -242,70 +242,56 @@ class _Picture:
     title: str
     cmap: str = "viridis"
     clim: tuple[float, float] | None = None
-    above_color: str | None = None  # colour of the values above clim (shown beside the bar)
+    above_color: str | None = None  # colour of the values above clim (the bar's end)
     arrows: tuple[np.ndarray, np.ndarray] | None = None  # points, vectors
     outline_where: str | None = None  # cell array: draw the outline of the cells where it is > 0
     log_scale: bool = False
     robust: bool = False  # colours over the 1st-99th percentile, beyond them above/below colours
+    edges: bool = False  # draw the cells' (curved) edges
 
 
-def _font_file() -> str | None:
-    """A TrueType font with Greek letters and ‖ (VTK's own fonts have neither): matplotlib's
-    DejaVu Sans; None (VTK's Arial) if it cannot be found."""
-    try:
-        from matplotlib import font_manager
-
-        return font_manager.findfont("DejaVu Sans", fallback_to_default=False)
-    except Exception:  # only the look of the text depends on it
-        return None
-
-
-def _use_font(prop, font_file: str | None) -> None:
-    import vtk
-
-    if font_file is not None:
-        prop.SetFontFamily(vtk.VTK_FONT_FILE)
-        prop.SetFontFile(font_file)
+#: the largest mesh whose cells' edges are drawn (beyond, they would only darken the picture)
+MAX_EDGES_CELLS = 20_000
+#: the PNG's resolution; WINDOW_SIZE / DPI is the figure's size in inches
+DPI = 150
+#: the field's image, in pixels along the domain's height (drawn by VTK, placed by matplotlib)
+_IMAGE_HEIGHT = 1400
+#: room around the domain, as a fraction of its size (the outline's width must not be cut)
+_PAD = 0.02
 
 
-def _draw(picture: _Picture, boundary: np.ndarray, directory: Path) -> Path:
+def _colour_range(picture: _Picture, values: np.ndarray):
+    """``(clim, above, below)``: the colour limits and the colours of the values beyond them."""
+    clim, above, below = picture.clim, picture.above_color, None
+    if picture.log_scale:
+        values = values[values > 0]
+    if clim is None:
+        clim = (float(values.min()), float(values.max()))
+    if picture.robust:
+        low, high = np.percentile(values, [1, 99])
+        if high > low:
+            clim = (float(low), float(high))
+            above = "#ff00ff" if values.max() > high else None
+            below = "#00ffff" if values.min() < low else None
+    if clim[1] <= clim[0]:  # a constant field: one colour, a bar of some width around it
+        pad = abs(clim[0]) * 0.01 or 1.0
+        clim = (clim[0] - pad, clim[1] + pad)
+    return clim, above, below
+
+
+def _field_image(
+    picture: _Picture, grid, boundary: np.ndarray, clim, above, below, extent
+) -> np.ndarray:
+    """The field drawn by VTK over exactly ``extent`` (x0, x1, y0, y1), as RGB pixels."""
     import pyvista as pv
 
-    ensure_display()
-    font_file = _font_file()
-    grid = _grid(picture.pieces)
     surface = grid.extract_surface(nonlinear_subdivision=3)
-    width = float(np.ptp(surface.points[:, 0]))
-    plotter = pv.Plotter(off_screen=True, window_size=list(WINDOW_SIZE))
+    (x0, x1, y0, y1) = extent
+    height = _IMAGE_HEIGHT
+    width = int(round(height * (x1 - x0) / (y1 - y0)))
+    plotter = pv.Plotter(off_screen=True, window_size=[width, height])
     try:
         plotter.set_background("white")
-        bar = dict(
-            title=picture.bar_title,
-            color="black",
-            vertical=True,
-            position_x=0.84,
-            position_y=0.12,
-            width=0.07,
-            height=0.76,
-            title_font_size=22,
-            label_font_size=18,
-            n_labels=6,
-            fmt="%.3g",
-        )
-        clim, above, below = picture.clim, picture.above_color, None
-        if picture.robust:
-            values = surface[picture.scalars]
-            low, high = np.percentile(values, [1, 99])
-            if high > low:
-                clim = (float(low), float(high))
-                if values.max() > high:
-                    above = "#ff00ff"
-                if values.min() < low:
-                    below = "#00ffff"
-        if above is not None:
-            bar["above_label"] = "above"
-        if below is not None:
-            bar["below_label"] = "below"
         plotter.add_mesh(
             surface,
             scalars=picture.scalars,
@@ -313,26 +299,36 @@ def _draw(picture: _Picture, boundary: np.ndarray, directory: Path) -> Path:
             clim=clim,
             above_color=above,
             below_color=below,
-            scalar_bar_args=bar,
             log_scale=picture.log_scale,
+            show_scalar_bar=False,
             show_edges=False,
             lighting=False,
         )
-        for scalar_bar in plotter.scalar_bars.values():
-            _use_font(scalar_bar.GetTitleTextProperty(), font_file)
-            _use_font(scalar_bar.GetLabelTextProperty(), font_file)
-            _use_font(scalar_bar.GetAnnotationTextProperty(), font_file)
-        if picture.outline_where is not None:
-            marked = grid.threshold(0.5, scalars=picture.outline_where)
-            if marked.n_cells:
-                edges = marked.extract_surface(nonlinear_subdivision=3).extract_feature_edges(
+        if picture.edges and grid.n_cells <= MAX_EDGES_CELLS:
+            # each cell on its own: all its (curved) edges are boundary edges
+            edges = (
+                grid.separate_cells()
+                .extract_surface(nonlinear_subdivision=2)
+                .extract_feature_edges(
                     boundary_edges=True,
                     feature_edges=False,
                     manifold_edges=False,
                     non_manifold_edges=False,
                 )
-                edges.points[:, 2] = 0.5 * _LIFT
-                plotter.add_mesh(edges, color="black", line_width=1.5)
+            )
+            edges.points[:, 2] = 0.3 * _LIFT
+            plotter.add_mesh(edges, color="#404040", line_width=1.0, opacity=0.6)
+        if picture.outline_where is not None:
+            marked = grid.threshold(0.5, scalars=picture.outline_where)
+            if marked.n_cells:
+                outline = marked.extract_surface(nonlinear_subdivision=3).extract_feature_edges(
+                    boundary_edges=True,
+                    feature_edges=False,
+                    manifold_edges=False,
+                    non_manifold_edges=False,
+                )
+                outline.points[:, 2] = 0.5 * _LIFT
+                plotter.add_mesh(outline, color="black", line_width=2.0)
         if picture.arrows is not None:
             points, vectors = picture.arrows
             cloud = pv.PolyData(np.column_stack([points[:, :2], np.full(len(points), 0.2 * _LIFT)]))
@@ -341,25 +337,100 @@ def _draw(picture: _Picture, boundary: np.ndarray, directory: Path) -> Path:
             glyphs = cloud.glyph(
                 orient="vectors",
                 scale="vectors",
-                factor=0.9 * width / ARROWS_ACROSS / longest,
+                factor=0.9 * (x1 - x0) / ARROWS_ACROSS / longest,
                 geom=pv.Arrow(tip_length=0.35, tip_radius=0.12, shaft_radius=0.04),
             )
             plotter.add_mesh(glyphs, color="white", lighting=False)
-        plotter.add_mesh(_lines(boundary), color="black", line_width=2.5)
-        plotter.add_text(
-            picture.title, position="upper_edge", font_size=11, color="black", font_file=font_file
-        )
-        plotter.view_xy()
+        plotter.add_mesh(_lines(boundary), color="black", line_width=3.0)
         plotter.enable_parallel_projection()
-        plotter.reset_camera(bounds=surface.bounds)
-        plotter.camera.zoom(1.25)
-        shift = np.array([0.12 * width, 0.0, 0.0])  # room for the colour bar on the right
-        plotter.camera.focal_point = np.array(plotter.camera.focal_point) + shift
-        plotter.camera.position = np.array(plotter.camera.position) + shift
-        path = Path(directory) / picture.filename
-        plotter.screenshot(str(path))
+        centre = np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.0])
+        plotter.camera.focal_point = centre
+        plotter.camera.position = centre + np.array([0.0, 0.0, 10.0])
+        plotter.camera.up = (0.0, 1.0, 0.0)
+        plotter.camera.parallel_scale = 0.5 * (y1 - y0)  # the window's half height, exactly
+        plotter.reset_camera_clipping_range()
+        return np.asarray(plotter.screenshot(return_img=True))
     finally:
         plotter.close()
+
+
+def field_figure(picture: _Picture, image: np.ndarray, extent, clim, above, below):
+    """The matplotlib figure of a field's image: axes x1/b and x2/b (the length scale), the colour
+    bar with round ticks (1, 2, 5 times the decades on a log scale), the title above; the figure
+    WINDOW_SIZE[0] pixels wide at DPI and as high as the domain's aspect needs, without margins
+    beyond the labels."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.colors as mcolors
+    import matplotlib.pyplot as plt
+    from matplotlib import ticker
+
+    cmap = plt.get_cmap(picture.cmap).copy()
+    extend = {(False, False): "neither", (True, False): "max", (False, True): "min"}.get(
+        (above is not None, below is not None), "both"
+    )
+    if above is not None:
+        cmap.set_over(above)
+    if below is not None:
+        cmap.set_under(below)
+    norm = mcolors.LogNorm(*clim) if picture.log_scale else mcolors.Normalize(*clim)
+    # inches: the axes' labels on the left and below, the colour bar and its label on the right
+    width = WINDOW_SIZE[0] / DPI
+    left, bottom, right, gap, bar_width = 0.8, 0.6, 1.35, 0.25, 0.22
+    axes_width = width - left - right
+    axes_height = axes_width * (extent[3] - extent[2]) / (extent[1] - extent[0])
+    title_height = 0.2 + 0.165 * (picture.title.count("\n") + 1)
+    height = bottom + axes_height + title_height
+    fig = plt.figure(figsize=(width, height), dpi=DPI)
+    ax = fig.add_axes((left / width, bottom / height, axes_width / width, axes_height / height))
+    ax.imshow(image, extent=extent, origin="upper", interpolation="antialiased")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x1 / b")
+    ax.set_ylabel("x2 / b")
+    ax.set_title(picture.title, fontsize=8.5, loc="left")
+    cax = fig.add_axes(
+        (
+            (left + axes_width + gap) / width,
+            bottom / height,
+            bar_width / width,
+            axes_height / height,
+        )
+    )
+    bar = fig.colorbar(matplotlib.cm.ScalarMappable(norm=norm, cmap=cmap), cax=cax, extend=extend)
+    if picture.log_scale:
+        cax.yaxis.set_major_locator(ticker.LogLocator(subs=(1.0, 2.0, 5.0)))
+        cax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+        cax.yaxis.set_minor_formatter(ticker.NullFormatter())
+    bar.set_label(picture.bar_title)
+    return fig
+
+
+def _save(fig, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+
+
+def _draw(picture: _Picture, boundary: np.ndarray, directory: Path) -> Path:
+    ensure_display()
+    grid = _grid(picture.pieces)
+    values = np.asarray(
+        grid.point_data[picture.scalars]
+        if picture.scalars in grid.point_data
+        else grid.cell_data[picture.scalars]
+    )
+    clim, above, below = _colour_range(picture, values)
+    low, high = (
+        boundary[..., :2].reshape(-1, 2).min(axis=0),
+        boundary[..., :2].reshape(-1, 2).max(axis=0),
+    )
+    pad = _PAD * float(np.max(high - low))
+    extent = (low[0] - pad, high[0] + pad, low[1] - pad, high[1] + pad)
+    image = _field_image(picture, grid, boundary, clim, above, below, extent)
+    path = Path(directory) / picture.filename
+    _save(field_figure(picture, image, extent, clim, above, below), path)
     return path
 
 
@@ -454,12 +525,18 @@ def render_case(
     norm, norm_name, norm_what = _strain_rate_norm(case)
     norm_piece = _space_piece(norm.function_space, norm=np.maximum(norm.x.array, 1e-12))
 
-    ellipticity_piece = None
+    ellipticity_piece, long_waves, lost_area = None, None, None
     if case.ellipticity is not None:
-        min_det = case.ellipticity.min_det
+        ellipticity, long_waves = _ellipticity_shown(case)
+        lost_area = ellipticity.lost_fraction
         cells = np.arange(_owned_cells(mesh), dtype=np.int32)
+        min_det = ellipticity.min_det
         det = min_det.x.array[min_det.function_space.dofmap.list[cells, 0]]
-        ellipticity_piece = _mesh_piece(mesh, min_det=det, lost=(det <= 0).astype(float))
+        short = case.ellipticity.min_det
+        short_det = short.x.array[short.function_space.dofmap.list[cells, 0]]
+        ellipticity_piece = _mesh_piece(
+            mesh, min_det=det, lost=(det <= 0).astype(float), short_det=short_det
+        )
 
     gathered = _gather(
         comm, (du_piece, arrows, norm_piece, ellipticity_piece, _boundary_lines(mesh))
@@ -477,8 +554,9 @@ def render_case(
                 list(du_pieces),
                 "speed",
                 "|Δu| / d",
-                f"increment |Δu|/d, arrows Δu\n{label}{k_text}",
+                f"increment |Δu|/d, arrows Δu, {_edges_note(du_pieces)}\n{label}{k_text}",
                 arrows=(points[pick], vectors[pick]),
+                edges=True,
             ),
             _Picture(
                 "strain_rate_norm.png",
@@ -491,35 +569,73 @@ def render_case(
             ),
         ]
         if ell_pieces[0] is not None:
-            det = np.concatenate([p.cell_data["min_det"] for p in ell_pieces])
-            # centred at 0 with the lost side in full: clipped at the most negative value (the
-            # positive values are often 10-100 times larger and would wash the lost region out)
-            bound = float(-det.min()) if det.min() < 0 else float(np.median(det))
-            bound = bound or 1.0
-            clipped = det.max() > bound
-            lost = case.ellipticity.lost_fraction
-            title = (
-                f"ellipticity, per cell min over n of det A(n)/σ33²: red < 0 lost "
-                f"(outlined), lost area {100 * lost:.3g} %\n{label}{k_text}"
-            )
-            if clipped:
-                title += f"\ncolours clipped at +{bound:.3g} (largest value {det.max():.3g})"
             pictures.append(
-                _Picture(
-                    "ellipticity.png",
-                    list(ell_pieces),
-                    "min_det",
-                    "min det A / σ33²",
-                    title,
-                    cmap="RdBu",
-                    clim=(-bound, bound),
-                    outline_where="lost",
-                    above_color="#052060" if clipped else None,
-                )
+                _ellipticity_picture(list(ell_pieces), long_waves, lost_area, label + k_text)
             )
         return [_draw(p, boundary, directory) for p in pictures]
 
     return on_rank0(comm, draw, failure=_render_failed)
+
+
+def _edges_note(pieces) -> str:
+    cells = sum(len(p.topology) for p in pieces)
+    if cells <= MAX_EDGES_CELLS:
+        return f"the mesh's {cells:,} cells drawn"
+    return f"{cells:,} cells (too many to draw)"
+
+
+def _ellipticity_shown(case: SolvedCase):
+    """The ellipticity map that decides well-posedness (collective): the case's for the local
+    law; for the regularised medium, whose short-wave tangent (λ held) is elliptic by
+    construction, the long-wave one (docs/model.md §7), and True."""
+    from hypoflow.fe.diagnostics import ellipticity_map
+
+    medium = case.problem.medium
+    if not (isinstance(medium, Hypoplastic) and medium.nonlocal_):
+        return case.ellipticity, False
+    sigma33 = case.parameters.sigma33_kpa * 1e-3
+    return ellipticity_map(case.problem, sigma33, long_waves=True), True
+
+
+def _ellipticity_picture(
+    pieces: list[_Piece], long_waves: bool, lost_area: float, label: str
+) -> _Picture:
+    """Per cell min over n of det A(n)/σ33², a diverging map centred at 0 (red: lost), the lost
+    cells outlined; for the regularised medium the long-wave map, with the short-wave range."""
+    det = np.concatenate([p.cell_data["min_det"] for p in pieces])
+    # centred at 0 with the lost side in full: clipped at the most negative value (the positive
+    # values are often 10-100 times larger and would wash the lost region out)
+    bound = float(-det.min()) if det.min() < 0 else float(np.median(det))
+    bound = bound or 1.0
+    clipped = det.max() > bound
+    lost = 100 * lost_area
+    if long_waves:
+        short = np.concatenate([p.cell_data["short_det"] for p in pieces])
+        title = (
+            "ellipticity for long waves (≫ ℓ: the local tangent, ‖D‖ of the increment), per cell "
+            f"min over n of det A(n)/σ33²;\nred < 0 (outlined, {lost:.3g} % of the area): "
+            "unstable for waves longer than about 100 ℓ, so ℓ decides there;\nshort waves "
+            f"(λ held): min det A/σ33² = {short.min():.4g} to {short.max():.4g}, elliptic "
+            f"everywhere\n{label}"
+        )
+    else:
+        title = (
+            "ellipticity, per cell min over n of det A(n)/σ33²: red < 0 lost (outlined, "
+            f"{lost:.3g} % of the area)\n{label}"
+        )
+    if clipped:
+        title += f"\ncolours clipped at +{bound:.3g} (largest value {det.max():.3g})"
+    return _Picture(
+        "ellipticity.png",
+        pieces,
+        "min_det",
+        "min det A / σ33²" + (" (long waves)" if long_waves else ""),
+        title,
+        cmap="RdBu",
+        clim=(-bound, bound),
+        outline_where="lost",
+        above_color="#052060" if clipped else None,
+    )
 
 
 def _extremes(pieces: list[_Piece], name: str) -> str:

@@ -165,6 +165,24 @@ def test_render_run_state(tmp_path: Path, drawn) -> None:
         assert_field_axes(fig)
 
 
+def test_failed_run_draws_its_last_state(tmp_path: Path, drawn) -> None:
+    """A run that stops on an error (d = 0.05 b: tension near the core in step 1) leaves the
+    pictures of its last state in OUT.partial, the stopping point marked."""
+    from hypoflow.support.errors import HypoflowError
+
+    with pytest.raises(HypoflowError) as stopped:
+        run(CaseParameters(**SMALL, d=0.05), RunControls(steps=3), tmp_path / "run", progress=False)
+    point = stopped.value.summary["stop"]["point"]
+    partial = tmp_path / "run.partial"
+    pictures, figures = drawn
+    assert [name for name, _ in figures] == ["void_ratio.png", "trace_sigma.png"]
+    for picture, (name, fig) in zip(pictures, figures, strict=True):
+        assert_picture(partial / name)
+        assert_field_axes(fig)
+        assert "the run stopped in step 1" in picture.title
+        assert picture.mark == pytest.approx(tuple(point[:2]))
+
+
 def test_render_run_state_viscous_has_none(tmp_path: Path) -> None:
     result = run(
         CaseParameters(medium="viscous", **SMALL),

@@ -17,7 +17,7 @@ from mpi4py import MPI
 
 from hypoflow.fe.case import SolvedCase
 from hypoflow.fe.media import Hypoplastic
-from hypoflow.output.render import RenderError, render_case
+from hypoflow.output.render import ARROWS_ACROSS, RenderError, regular_subset, render_case
 from hypoflow.support import strictjson
 from hypoflow.support.collective import on_rank0
 from hypoflow.support.resultdir import ResultDirectory
@@ -100,6 +100,7 @@ def _draw_increment(case: SolvedCase, path: Path, gathered: list) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
     from matplotlib.tri import Triangulation
 
     problem = case.problem
@@ -113,16 +114,19 @@ def _draw_increment(case: SolvedCase, path: Path, gathered: list) -> None:
     tri.set_mask(inside_core | outside)
     speed = np.linalg.norm(values, axis=1) / problem.d
     fig, ax = plt.subplots(figsize=(7, 6.4))
-    shade = ax.tricontourf(tri, speed, levels=30, cmap="viridis")
-    fig.colorbar(shade, ax=ax, label=r"$|\Delta u| / d$")
-    step = max(1, len(xy) // 600)
+    # round colour levels, so that the colour bar's ticks are round too
+    levels = MaxNLocator(nbins=12).tick_values(float(speed.min()), float(speed.max()))
+    shade = ax.tricontourf(tri, speed, levels=levels, cmap="viridis", extend="neither")
+    fig.colorbar(shade, ax=ax, label=r"$|\Delta u| / d$", shrink=0.85)
+    # arrows on a regular grid: at the dofs they crowd where the mesh is fine
+    pick = regular_subset(xy, ARROWS_ACROSS)
     ax.quiver(
-        xy[::step, 0],
-        xy[::step, 1],
-        values[::step, 0],
-        values[::step, 1],
+        xy[pick, 0],
+        xy[pick, 1],
+        values[pick, 0],
+        values[pick, 1],
         color="w",
-        scale=30 * problem.d,
+        scale=ARROWS_ACROSS * problem.d,
     )
     t = np.linspace(0, 2 * np.pi, 200)
     ax.plot(g.a * np.cos(t), g.b * np.sin(t), "k", lw=1)
@@ -132,6 +136,8 @@ def _draw_increment(case: SolvedCase, path: Path, gathered: list) -> None:
         f"{s.medium}, a/b = {g.a_over_b:g}, r/b = {g.r_over_b:g}: k = {s.reduction_coefficient:.5f}"
     )
     ax.set_aspect("equal")
+    ax.set_xlabel("x1 / b")
+    ax.set_ylabel("x2 / b")
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
 

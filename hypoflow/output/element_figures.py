@@ -16,6 +16,7 @@ import numpy as np
 from hypoflow.homogeneous.element import ElementResult
 from hypoflow.laws import Law
 from hypoflow.laws.algebra import NUMPY
+from hypoflow.output.figures import LEGEND_FONTSIZE
 
 __all__ = [
     "CYCLIC_FIGURE",
@@ -47,6 +48,16 @@ _STRAIN_LABEL = {
     "isotropic": "−ε_v (volumetric compression)",
     "isochoric-shear": "γ = 2 ε12",
 }
+
+
+def kpa_ticks(axis) -> None:
+    """A log axis labelled in plain values (20, 50, 100 kPa), at 1, 2 and 5 times the decades,
+    not 2×10¹."""
+    from matplotlib import ticker
+
+    axis.set_major_locator(ticker.LogLocator(subs=(1.0, 2.0, 5.0)))
+    axis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+    axis.set_minor_formatter(ticker.NullFormatter())
 
 
 def _pyplot():
@@ -85,7 +96,7 @@ def _label(result: ElementResult) -> str:
 def _finish(fig, ax, path: Path, title: str, legend: str = "best") -> None:
     ax.set_title(title, fontsize=9)
     ax.grid(True, lw=0.4, color="0.85")
-    ax.legend(fontsize=7, loc=legend, framealpha=0.7)
+    ax.legend(fontsize=LEGEND_FONTSIZE, loc=legend, framealpha=0.7)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
 
@@ -109,7 +120,7 @@ def plot_cyclic(results: Sequence[ElementResult], law: Law, path: Path) -> Path:
     title = f"{r0.test}, {r0.cycles} cycles of amplitude {r0.strain:g}, {law.law} ({law.material})"
     for ax in (left, right):
         ax.grid(True, lw=0.4, color="0.85")
-        ax.legend(fontsize=7, loc="best", framealpha=0.7)
+        ax.legend(fontsize=LEGEND_FONTSIZE, loc="best", framealpha=0.7)
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
@@ -155,6 +166,7 @@ def plot_element(
         for values, style, name in ((e_i, ":", "e_i"), (e_c, "--", "e_c"), (e_d, "-.", "e_d")):
             ax.plot(p, values, style, color="k", lw=0.9, label=f"{name}(p) (Bauer 1996)")
     ax.set_xscale("log")
+    kpa_ticks(ax.xaxis)
     ax.set_xlabel("p = −tr σ/3, kPa")
     ax.set_ylabel("void ratio e")
     # the paths run between e_d and e_i, from the left: the corner below e_d is free

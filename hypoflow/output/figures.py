@@ -11,7 +11,12 @@ import numpy as np
 from hypoflow.evolution.trajectories import TrajectoryResult
 from hypoflow.fe.geometry import EllipseWithCore
 
-__all__ = ["plot_core_angle", "plot_sweep", "plot_trajectories"]
+__all__ = ["LEGEND_FONTSIZE", "plot_core_angle", "plot_sweep", "plot_trajectories"]
+
+#: the legends' font size, points (the axes' labels are 10)
+LEGEND_FONTSIZE = 9
+#: the most paths drawn in a panel: more turn the domain grey
+MAX_PATHS = 9
 
 
 def _pyplot():
@@ -31,15 +36,26 @@ def _outline(ax, g: EllipseWithCore) -> None:
     ax.set_aspect("equal")
     ax.set_xlim(-1.05 * g.a, 1.05 * g.a)
     ax.set_ylim(-1.05 * g.b, 1.05 * g.b)
+    ax.set_xlabel("x1 / b")
+    ax.set_ylabel("x2 / b")
+
+
+def drawn_paths(count: int, most: int = MAX_PATHS) -> np.ndarray:
+    """The indices of the points whose paths are drawn: at most ``most``, evenly along the line
+    and with both ends."""
+    return np.unique(np.round(np.linspace(0, count - 1, min(count, most))).astype(int))
 
 
 def draw_trajectories(ax, result: TrajectoryResult, g: EllipseWithCore, title: str) -> None:
-    """Paths (grey), the initially straight line of points and its images at each snapshot, and a
-    radius of the core at each snapshot's core angle."""
+    """Paths (grey, of at most :data:`MAX_PATHS` of the points, evenly along the line: all of
+    them turn the domain grey), the initially straight line of points and its images at each
+    snapshot, and a radius of the core at each snapshot's core angle."""
     _outline(ax, g)
     paths = result.paths
-    for i in range(paths.shape[1]):
-        ax.plot(paths[:, i, 0], paths[:, i, 1], color="0.55", lw=0.4)
+    shown = drawn_paths(paths.shape[1])
+    for n, i in enumerate(shown):
+        label = f"paths of {len(shown)} of the {paths.shape[1]} points" if n == 0 else None
+        ax.plot(paths[:, i, 0], paths[:, i, 1], color="0.6", lw=0.3, alpha=0.6, label=label)
     colours = ["C0", "C3", "C2", "C1"]
     ax.plot(
         result.initial[:, 0], result.initial[:, 1], "o-", color="k", ms=2.5, lw=1, label="start"
@@ -51,8 +67,8 @@ def draw_trajectories(ax, result: TrajectoryResult, g: EllipseWithCore, title: s
             ax.plot([0, g.r * math.cos(angle)], [0, g.r * math.sin(angle)], color=colour, lw=2)
     if g.r_over_b is not None:
         ax.plot([0, g.r], [0, 0], color="k", lw=2)
-    ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=7, loc="lower left")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=LEGEND_FONTSIZE, loc="lower left", framealpha=0.85)
 
 
 def plot_trajectories(
@@ -82,9 +98,17 @@ def relative_core_angle_deg(core_angle: dict[int, float]) -> tuple[np.ndarray, n
     return cycles, np.degrees(angles - 2 * math.pi * cycles)
 
 
+#: what :func:`plot_core_angle` draws, in its title
+FROZEN_TITLE = (
+    "the core's angle relative to the loading, extrapolated: the first step's field frozen\n"
+    "over the cycles (slope 360 (k − 1)); the state does not evolve (an evolving run: hypoflow run)"
+)
+
+
 def plot_core_angle(results: Sequence[tuple[TrajectoryResult, str]], path: Path) -> None:
     """The core's angle relative to the loading, in degrees, cycle by cycle (slope 360 (k − 1)
-    for a frozen field): above 0 the core leads the boundary, below it lags."""
+    for a frozen field, which is what ``hypoflow paper`` follows, so the title says it is an
+    extrapolation, :data:`FROZEN_TITLE`): above 0 the core leads the boundary, below it lags."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7.2, 4.8))
     longest = 1.0
@@ -105,9 +129,9 @@ def plot_core_angle(results: Sequence[tuple[TrajectoryResult, str]], path: Path)
     ax.set_xlim(0, longest)
     ax.set_xlabel("loading cycles (boundary revolutions)")
     ax.set_ylabel("core angle − boundary angle, degrees\n(> 0: core leads)")
-    ax.set_title("the core's angle relative to the loading", fontsize=9)
+    ax.set_title(FROZEN_TITLE, fontsize=9)
     ax.grid(True, lw=0.4, color="0.85")
-    ax.legend(fontsize=7, loc="best")
+    ax.legend(fontsize=LEGEND_FONTSIZE, loc="best")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -150,7 +174,7 @@ def plot_run_core_angle(
     ax.set_ylabel("core angle − boundary angle, degrees\n(> 0: core leads)")
     ax.set_title(title, fontsize=9)
     ax.grid(True, lw=0.4, color="0.85")
-    ax.legend(fontsize=7, loc="best")
+    ax.legend(fontsize=LEGEND_FONTSIZE, loc="best")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -169,7 +193,7 @@ def plot_sweep(rows: Sequence[dict], path: Path, title: str) -> None:
     if len(a) > 1 and len(rr) > 1:
         shade = ax.contourf(a, rr, k, levels=20, cmap="viridis")
         lines = ax.contour(a, rr, k, levels=10, colors="k", linewidths=0.5)
-        ax.clabel(lines, fontsize=7)
+        ax.clabel(lines, fontsize=8)
         fig.colorbar(shade, ax=ax, label="k")
         failed = np.isnan(k)
         A, R = np.meshgrid(a, rr)

@@ -43,7 +43,7 @@ from hypoflow.support.errors import HypoflowError
 if TYPE_CHECKING:
     from hypoflow.evolution.driver import LoadStepDriver
 
-__all__ = ["RenderError", "render_case", "render_run_state"]
+__all__ = ["RenderError", "render_case", "render_run_state", "render_stopped_state"]
 
 #: pixels of every picture
 WINDOW_SIZE = (1200, 1000)
@@ -248,6 +248,7 @@ class _Picture:
     log_scale: bool = False
     robust: bool = False  # colours over the 1st-99th percentile, beyond them above/below colours
     edges: bool = False  # draw the cells' (curved) edges
+    mark: tuple[float, float] | None = None  # a point to mark (where a run stopped)
 
 
 #: the largest mesh whose cells' edges are drawn (beyond, they would only darken the picture)
@@ -269,13 +270,15 @@ def _colour_range(picture: _Picture, values: np.ndarray):
         clim = (float(values.min()), float(values.max()))
     if picture.robust:
         low, high = np.percentile(values, [1, 99])
-        if high > low:
+        if high - low > 1e-9 * max(abs(low), abs(high)):  # not a constant field
             clim = (float(low), float(high))
             above = "#ff00ff" if values.max() > high else None
             below = "#00ffff" if values.min() < low else None
-    if clim[1] <= clim[0]:  # a constant field: one colour, a bar of some width around it
-        pad = abs(clim[0]) * 0.01 or 1.0
-        clim = (clim[0] - pad, clim[1] + pad)
+    if clim[1] - clim[0] <= 1e-9 * max(abs(clim[0]), abs(clim[1])):
+        # a constant field (to round-off): one colour, a bar of some width around it
+        middle = 0.5 * (clim[0] + clim[1])
+        pad = abs(middle) * 0.01 or 1.0
+        clim = (middle - pad, middle + pad)
     return clim, above, below
 
 
@@ -389,6 +392,9 @@ def field_figure(picture: _Picture, image: np.ndarray, extent, clim, above, belo
     ax.set_xlabel("x1 / b")
     ax.set_ylabel("x2 / b")
     ax.set_title(picture.title, fontsize=8.5, loc="left")
+    if picture.mark is not None:
+        ax.plot(*picture.mark, "x", color="red", ms=12, mew=2.5, label="where the run stopped")
+        ax.legend(loc="lower left", fontsize=9, framealpha=0.85)
     cax = fig.add_axes(
         (
             (left + axes_width + gap) / width,
@@ -434,7 +440,7 @@ def _draw(picture: _Picture, boundary: np.ndarray, directory: Path) -> Path:
     return path
 
 
-def _regular_subset(points: np.ndarray, across: int) -> np.ndarray:
+def regular_subset(points: np.ndarray, across: int) -> np.ndarray:
     """Indices of the points nearest to the nodes of a square grid of ``across`` nodes over the
     points' width (grid nodes with no point within half a spacing are skipped)."""
     from scipy.spatial import cKDTree
@@ -547,7 +553,7 @@ def render_case(
         boundary = np.concatenate(lines)
         points = np.concatenate([a[0] for a in arrow_parts])
         vectors = np.concatenate([a[1] for a in arrow_parts])
-        pick = _regular_subset(points[:, :2], ARROWS_ACROSS)
+        pick = regular_subset(points[:, :2], ARROWS_ACROSS)
         pictures = [
             _Picture(
                 "du_mesh.png",
@@ -652,6 +658,37 @@ def render_run_state(driver: LoadStepDriver, directory: Path) -> list[Path]:
     quadrature state L²-projected onto DG1 (:class:`hypoflow.evolution.state.StateProjection`), on
     the current mesh (moved, in the Lagrangian frame).  The viscous medium has no state: returns
     ``[]``.  Raises :class:`RenderError` on every rank if drawing fails."""
+    where = f"step {driver.step_index}, {driver.frame} frame"
+    return _render_state(driver, directory, where)
+
+
+def render_stopped_state(driver: LoadStepDriver, directory: Path, summary: dict) -> list[Path]:
+    """The pictures of :func:`render_run_state` for a run that stopped on an error (``summary``
+    of the steps done, ``stopped`` "error"): the last state it reached, the point where it
+    stopped marked (an inadmissible state's, ``summary["stop"]["point"]``), the error in the
+    title; what a user needs to see to understand the stop.  ``[]`` for any other stop
+    (an interrupted run is left alone)."""
+    if summary.get("stopped") != "error":
+        return []
+    stop = summary.get("stop") or {}
+    point = stop.get("point")
+    mark = (float(point[0]), float(point[1])) if point else None
+    error = str(summary.get("error", "")).split(";")[0]
+    if len(error) > 150:
+        error = error[:147] + "..."
+    where = (
+        f"the last state, step {driver.step_index}, {driver.frame} frame: the run stopped in step "
+        f"{stop.get('step', driver.step_index + 1)}\n{error}"
+    )
+    return _render_state(driver, directory, where, mark)
+
+
+def _render_state(
+    driver: LoadStepDriver,
+    directory: Path,
+    where: str,
+    mark: tuple[float, float] | None = None,
+) -> list[Path]:
     if driver.state is None:
         return []
     from hypoflow.evolution.state import StateProjection
@@ -667,7 +704,7 @@ def render_run_state(driver: LoadStepDriver, directory: Path) -> list[Path]:
     finally:
         projection.destroy()
     mesh, comm = driver.mesh, driver.comm
-    where = f"step {driver.step_index}, {driver.frame} frame\n{_case_label(driver.parameters)}"
+    where = f"{where}\n{_case_label(driver.parameters)}"
     gathered = _gather(comm, (piece, _boundary_lines(mesh)))
 
     def draw() -> list[Path]:
@@ -681,6 +718,7 @@ def render_run_state(driver: LoadStepDriver, directory: Path) -> list[Path]:
                 "e",
                 f"void ratio e, {where}{_extremes(pieces, 'e')}",
                 robust=True,
+                mark=mark,
             ),
             _Picture(
                 "trace_sigma.png",
@@ -689,6 +727,7 @@ def render_run_state(driver: LoadStepDriver, directory: Path) -> list[Path]:
                 "tr σ, kPa",
                 f"tr σ, kPa (< 0: compression), {where}{_extremes(pieces, 'trace')}",
                 robust=True,
+                mark=mark,
             ),
         ]
         return [_draw(p, boundary, directory) for p in pictures]

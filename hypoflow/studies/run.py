@@ -27,7 +27,7 @@ from hypoflow.fe.geometry import build_mesh
 from hypoflow.laws import DEFAULT_MATERIAL
 from hypoflow.output.case_files import render_pictures, write_json
 from hypoflow.output.figures import plot_run_core_angle, run_core_angles_deg
-from hypoflow.output.render import render_run_state
+from hypoflow.output.render import render_run_state, render_stopped_state
 from hypoflow.output.series import TimeSeries, plot_step_log, write_step_log
 from hypoflow.studies.tracking import RunTracking
 from hypoflow.support.collective import on_rank0
@@ -349,6 +349,7 @@ def _advance(
         summary.update(error=str(what), stop=_stop_of(what, driver.step_index + 1))
         if tracking is not None:
             tracking.write(partial, summary)
+        render_pictures(render_stopped_state, driver, partial, summary)
         on_rank0(driver.comm, _write_partial_results, records, summary, partial)
         raised = type(what)(
             f"{what}; last good checkpoint: step {store.last_step} in {store.directory}; "

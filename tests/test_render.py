@@ -247,3 +247,76 @@ def test_stale_display_is_not_used() -> None:
     from hypoflow.output.render import _can_open
 
     assert not _can_open(":54321")
+
+
+@pytest.fixture
+def kept_figures(monkeypatch):
+    """The matplotlib figures the plotting functions make, kept open after they save them."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+    monkeypatch.setattr(plt, "close", lambda *args: None)
+    yield lambda: [plt.figure(n) for n in plt.get_fignums()]
+    monkeypatch.undo()
+    plt.close("all")
+
+
+def test_core_angle_says_it_is_frozen(tmp_path: Path, kept_figures) -> None:
+    """paper's core_angle.png extrapolates the first step's field: its title says so; legends
+    are readable (>= 9 pt)."""
+    results = [(SimpleNamespace(core_angle={c: 2 * math.pi * 1.004 * c for c in range(1, 7)}), "k")]
+    plot_core_angle(results, tmp_path / "core_angle.png")
+    (fig,) = kept_figures()
+    (ax,) = fig.axes
+    assert "extrapolated" in ax.get_title() and "frozen" in ax.get_title()
+    assert min(t.get_fontsize() for t in ax.get_legend().get_texts()) >= 9
+
+
+def test_trajectories_draw_few_paths(tmp_path: Path, kept_figures) -> None:
+    """41 points over many steps: at most 9 paths drawn (the domain stays white), axes in
+    x1/b, x2/b, legend >= 9 pt."""
+    from hypoflow.fe.geometry import EllipseWithCore
+    from hypoflow.output.figures import MAX_PATHS, plot_trajectories
+
+    g = EllipseWithCore(1.1, 0.21)
+    t = np.linspace(0, 2 * np.pi * 3, 2000)[:, None]
+    radius = np.linspace(0.22, 1.0, 41)[None, :]
+    paths = np.stack([1.1 * radius * np.cos(t), radius * np.sin(t)], axis=-1)
+    result = SimpleNamespace(
+        paths=paths,
+        initial=paths[0],
+        snapshots={3: paths[-1]},
+        core_angle={3: 2 * math.pi * 3.01},
+    )
+    plot_trajectories([(result, g, "synthetic")], tmp_path / "trajectories.png")
+    (fig,) = kept_figures()
+    (ax,) = fig.axes
+    long_lines = [line for line in ax.get_lines() if len(line.get_xdata()) == len(t)]
+    assert 2 <= len(long_lines) <= MAX_PATHS
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("x1 / b", "x2 / b")
+    assert min(t.get_fontsize() for t in ax.get_legend().get_texts()) >= 9
+
+
+def test_compression_axis_in_kpa(tmp_path: Path, kept_figures) -> None:
+    """e against log p: the p axis labelled in plain kPa values (20, 50, 100), not 2×10¹."""
+    from hypoflow.homogeneous.element import element_test
+    from hypoflow.laws import load_law
+    from hypoflow.output.element_figures import plot_element
+
+    law = load_law("vw96", "karlsruhe")
+    plot_element([element_test(law, "oedometer", 0.82, -0.1, 0.05)], law, tmp_path)
+    compression = [f for f in kept_figures() if "p = " in f.axes[0].get_xlabel()]
+    ax = compression[0].axes[0]
+    assert ax.get_xscale() == "log"
+    compression[0].canvas.draw()
+    labels = [t.get_text() for t in ax.get_xticklabels() if t.get_text()]
+    assert len(labels) >= 2 and all("^" not in x and "times" not in x for x in labels), labels
+    low, high = ax.get_xlim()
+    shown = [v for v in ax.get_xticks() if low <= v <= high]
+    assert_round_ticks(shown, log=True)
+    for fig in kept_figures():
+        legend = fig.axes[0].get_legend()
+        assert legend is None or min(t.get_fontsize() for t in legend.get_texts()) >= 9

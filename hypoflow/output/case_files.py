@@ -115,9 +115,12 @@ def _draw_increment(case: SolvedCase, path: Path, gathered: list) -> None:
     speed = np.linalg.norm(values, axis=1) / problem.d
     fig, ax = plt.subplots(figsize=(7, 6.4))
     # round colour levels, so that the colour bar's ticks are round too
-    levels = MaxNLocator(nbins=12).tick_values(float(speed.min()), float(speed.max()))
+    levels = MaxNLocator(nbins=12, steps=[1, 2, 5, 10]).tick_values(
+        float(speed.min()), float(speed.max())
+    )
     shade = ax.tricontourf(tri, speed, levels=levels, cmap="viridis", extend="neither")
-    fig.colorbar(shade, ax=ax, label=r"$|\Delta u| / d$", shrink=0.85)
+    bar = fig.colorbar(shade, ax=ax, label=r"$|\Delta u| / d$", shrink=0.85)
+    bar.set_ticks(levels[:: max(1, len(levels) // 8)])
     # arrows on a regular grid: at the dofs they crowd where the mesh is fine
     pick = regular_subset(xy, ARROWS_ACROSS)
     ax.quiver(

@@ -110,7 +110,7 @@ def plot_core_angle(results: Sequence[tuple[TrajectoryResult, str]], path: Path)
     for a frozen field, which is what ``hypoflow paper`` follows, so the title says it is an
     extrapolation, :data:`FROZEN_TITLE`): above 0 the core leads the boundary, below it lags."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7.2, 4.8))
+    fig, ax = plt.subplots(figsize=(10.4, 4.8))
     longest = 1.0
     markers = "osD^vP*X"
     for i, (result, label) in enumerate(results):
@@ -131,7 +131,8 @@ def plot_core_angle(results: Sequence[tuple[TrajectoryResult, str]], path: Path)
     ax.set_ylabel("core angle − boundary angle, degrees\n(> 0: core leads)")
     ax.set_title(FROZEN_TITLE, fontsize=9)
     ax.grid(True, lw=0.4, color="0.85")
-    ax.legend(fontsize=LEGEND_FONTSIZE, loc="best")
+    # beside the axes: inside, the legend of nine cases covers their lines
+    ax.legend(fontsize=LEGEND_FONTSIZE, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -25,6 +25,7 @@ import shutil
 import signal
 import subprocess
 import tempfile
+import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -673,9 +674,8 @@ def render_stopped_state(driver: LoadStepDriver, directory: Path, summary: dict)
     stop = summary.get("stop") or {}
     point = stop.get("point")
     mark = (float(point[0]), float(point[1])) if point else None
-    error = str(summary.get("error", "")).split(";")[0]
-    if len(error) > 150:
-        error = error[:147] + "..."
+    # the error's own sentence, on lines as wide as the title's others
+    error = textwrap.fill(str(summary.get("error", "")).split(";")[0], 115, max_lines=3)
     where = (
         f"the last state, step {driver.step_index}, {driver.frame} frame: the run stopped in step "
         f"{stop.get('step', driver.step_index + 1)}\n{error}"

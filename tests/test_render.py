@@ -320,3 +320,19 @@ def test_compression_axis_in_kpa(tmp_path: Path, kept_figures) -> None:
     for fig in kept_figures():
         legend = fig.axes[0].get_legend()
         assert legend is None or min(t.get_fontsize() for t in legend.get_texts()) >= 9
+
+
+def test_sweep_ticks_are_round(tmp_path: Path, kept_figures) -> None:
+    """k(a/b, r/b): the colour bar's ticks are round (levels at steps of 1, 2 or 5)."""
+    from hypoflow.output.figures import plot_sweep
+
+    rows = [
+        {"a_over_b": a, "r_over_b": r, "reduction_coefficient": 1 + 0.3 * (a - 1) ** 1.3 / r}
+        for a in (1.05, 1.1, 1.2, 1.3)
+        for r in (0.15, 0.21, 0.3, 0.4)
+    ]
+    plot_sweep(rows, tmp_path / "sweep.png", "synthetic")
+    (fig,) = kept_figures()
+    bar = fig.axes[1]
+    low, high = bar.get_ylim()
+    assert_round_ticks([t for t in bar.get_yticks() if low <= t <= high])

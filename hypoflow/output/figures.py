@@ -192,10 +192,16 @@ def plot_sweep(rows: Sequence[dict], path: Path, title: str) -> None:
             k[rr.index(r["r_over_b"]), a.index(r["a_over_b"])] = r["reduction_coefficient"]
     fig, ax = plt.subplots(figsize=(6.4, 4.8))
     if len(a) > 1 and len(rr) > 1:
-        shade = ax.contourf(a, rr, k, levels=20, cmap="viridis")
-        lines = ax.contour(a, rr, k, levels=10, colors="k", linewidths=0.5)
+        from matplotlib.ticker import MaxNLocator
+
+        # levels at round steps (1, 2 or 5 times a power of ten), so the bar's ticks are round
+        levels = MaxNLocator(nbins=20, steps=[1, 2, 5, 10]).tick_values(
+            float(np.nanmin(k)), float(np.nanmax(k))
+        )
+        shade = ax.contourf(a, rr, k, levels=levels, cmap="viridis")
+        lines = ax.contour(a, rr, k, levels=levels[::2], colors="k", linewidths=0.5)
         ax.clabel(lines, fontsize=8)
-        fig.colorbar(shade, ax=ax, label="k")
+        fig.colorbar(shade, ax=ax, label="k", ticks=levels[::2])
         failed = np.isnan(k)
         A, R = np.meshgrid(a, rr)
         ax.plot(A[failed], R[failed], "rx", label="failed")

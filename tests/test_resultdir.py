@@ -219,7 +219,7 @@ def test_ctrl_c_stops_a_run_cleanly_and_it_restarts(tmp_path: Path) -> None:
     assert process.returncode == 130, stderr[-2000:]
     last = stderr.splitlines()[-1]
     assert (
-        last.startswith("hypoflow run: error: interrupted after step ") and "--restart" in last
+        last.startswith("hypoflow run: interrupted (SIGINT) after step ") and "--restart" in last
     ), stderr[-2000:]
     assert "Traceback" not in stderr
     partial = tmp_path / "run.partial"

@@ -1,8 +1,10 @@
 """The ``hypoflow`` command: one subcommand per computation.
 
 Errors in the input or in a solve end the command with one line on stderr naming the option and
-its accepted range, and exit status 2 (130 after Ctrl-C); nothing is written before the input and
-the output directory are checked (:mod:`hypoflow.support.resultdir`).  Under ``mpirun`` every
+its accepted range, and exit status 2; nothing is written before the input and the output
+directory are checked (:mod:`hypoflow.support.resultdir`).  SIGINT and SIGTERM, in any phase from
+the start of :func:`main` to its end, are one line (``interrupted (SIGINT)``) and exit status 130
+or 143 (:mod:`hypoflow.support.interrupt`).  Under ``mpirun`` every
 error is met by every rank (:mod:`hypoflow.support.collective`); an unexpected one on a single
 rank aborts the run rather than leave the others waiting.  ``--json`` prints exactly one strict
 JSON document.  The options are in :mod:`hypoflow.cli.parser`, the text reports in
@@ -43,8 +45,8 @@ from hypoflow.homogeneous.element import (
 )
 from hypoflow.laws import load_intergranular, load_law
 from hypoflow.output.element_figures import plot_element
-from hypoflow.support import strictjson
-from hypoflow.support.errors import HypoflowError, InputError, check_range
+from hypoflow.support import interrupt, strictjson
+from hypoflow.support.errors import HypoflowError, InputError, Interrupted, check_range
 
 if TYPE_CHECKING:
     from hypoflow.fe.case import CaseParameters
@@ -417,16 +419,20 @@ def parse(argv: Sequence[str]) -> argparse.Namespace:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = parse(sys.argv[1:] if argv is None else list(argv))
-    # MPI loads once the command line is good: --help, --version and usage errors answer at once
-    from hypoflow.support import interrupt
-
+    # the one handler of SIGINT and SIGTERM, from the first moment (the module loads no MPI)
     interrupt.install()
+    try:
+        args = parse(sys.argv[1:] if argv is None else list(argv))
+    except KeyboardInterrupt:
+        _say_interrupted("")
+        return interrupt.exit_status()
     if getattr(args, "json", False):
         _keep_stdout_for_the_document()
     status = 3
     try:
         status = COMMANDS[args.command](args)
+        # a signal whose KeyboardInterrupt a library swallowed (an import, a Fortran callback)
+        interrupt.check()
         return status
     except HypoflowError as exc:
         # every rank meets the same error (input checks, broadcast file work, SNES reasons):
@@ -435,11 +441,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             if getattr(args, "json", False) and getattr(exc, "summary", None) is not None:
                 _print_json(exc.summary)  # what a run did before it stopped
             message = in_option_terms(str(exc), args.options, getattr(exc, "parameter", None))
-            print(f"hypoflow {args.command}: error: {message}", file=sys.stderr)
+            kind = "" if isinstance(exc, Interrupted) else "error: "
+            print(f"hypoflow {args.command}: {kind}{message}", file=sys.stderr)
         return exc.exit_status
     except KeyboardInterrupt:
+        # raised where the signal landed, outside a place where every rank agrees on it: under
+        # mpirun the others may be waiting for this rank
         _say_interrupted(args.command)
-        return 130
+        _abort_others(interrupt.exit_status())
+        return interrupt.exit_status()
     except Exception as exc:  # a defect: one line, and no rank left waiting
         return _defect(args.command, exc)
     finally:
@@ -448,18 +458,17 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _say_interrupted(command: str) -> None:
     if launch_rank() == 0:
-        print(f"hypoflow {command}: interrupted", file=sys.stderr)
+        name = f"hypoflow {command}" if command else "hypoflow"
+        print(f"{name}: interrupted ({interrupt.signal_name()})", file=sys.stderr)
 
 
 def _defect(command: str, exc: Exception) -> int:
     """An unexpected exception: one line (or the traceback with HYPOFLOW_TRACEBACK), and every
     rank ended; Ctrl-C inside PETSc arrives as a PETSc error."""
-    from hypoflow.support import interrupt  # loaded by main already
-
     if interrupt.received():
         _say_interrupted(command)
-        _abort_others(130)
-        return 130
+        _abort_others(interrupt.exit_status())
+        return interrupt.exit_status()
     if os.environ.get("HYPOFLOW_TRACEBACK"):
         raise exc
     first_line = (str(exc).splitlines() or [""])[0]

@@ -28,6 +28,7 @@ from hypoflow.homogeneous.plane import (
 from hypoflow.laws import Law, default_law
 from hypoflow.laws.algebra import NUMPY
 from hypoflow.laws.numerics import complex_step_jacobian
+from hypoflow.support import interrupt
 from hypoflow.support.errors import ConvergenceError, InputError, check_finite, check_range
 
 __all__ = [
@@ -119,18 +120,20 @@ def homogeneous_flow(
     L = kepler_direction(a_over_b)
     s33 = initial.sigma33_mpa
 
-    failures: list[Exception] = []
+    failures: list[BaseException] = []
 
     def rhs(_t: float, y: np.ndarray) -> np.ndarray:
         # an exception raised inside LSODA's Fortran callback is printed by f2py and lost:
-        # keep it, let the integration coast to its end, and raise it afterwards
+        # keep it, let the integration coast to its end, and raise it afterwards; Ctrl-C too
+        # (the KeyboardInterrupt of hypoflow.support.interrupt), lest f2py print it and go on
         if failures:
             return np.zeros(4)
         try:
+            interrupt.phase("steady-state")
             state = _state(y, s33)
             d33 = plane_stress_d33(state, L, law)
             rate = stress_increment(state.tensor(), state.void_ratio, L, d33, law, NUMPY)
-        except Exception as exc:  # re-raised below, outside the Fortran frame
+        except (Exception, KeyboardInterrupt) as exc:  # re-raised below, outside the Fortran frame
             failures.append(exc)
             return np.zeros(4)
         return np.array([rate[0, 0], rate[1, 1], rate[0, 1], (1 + y[3]) * d33])

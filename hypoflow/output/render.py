@@ -37,6 +37,7 @@ from mpi4py import MPI
 
 from hypoflow.fe.case import STUDY_CASES, CaseParameters, SolvedCase
 from hypoflow.fe.media import Hypoplastic
+from hypoflow.support import interrupt
 from hypoflow.support.collective import on_rank0
 from hypoflow.support.errors import HypoflowError
 
@@ -117,6 +118,9 @@ def ensure_display(timeout: float = 20.0) -> str:
             stdout=subprocess.DEVNULL,
             stderr=log,
             preexec_fn=_die_with_parent,
+            # its own process group: a terminal's Ctrl-C interrupts hypoflow, which then stops
+            # drawing (hypoflow.support.interrupt), and does not pull the display from under VTK
+            start_new_session=True,
         )
     finally:
         os.close(write)
@@ -519,7 +523,18 @@ def render_case(
             )
         return [_draw(p, boundary, directory) for p in pictures]
 
-    return on_rank0(comm, draw, failure=_render_failed)
+    return _drawn(comm, draw)
+
+
+def _drawn(comm: MPI.Comm, draw) -> list[Path]:
+    """``draw()`` on rank 0 with SIGINT and SIGTERM deferred to its end (VTK swallows the
+    ``KeyboardInterrupt`` raised inside its imports and draws on without the module), then the
+    interruption raised on every rank (collective; a second signal stops at once)."""
+    with interrupt.Deferred(check_at_exit=False):
+        interrupt.phase("render")
+        paths = on_rank0(comm, draw, failure=_render_failed)
+    interrupt.check("while rendering", comm)
+    return paths
 
 
 def _extremes(pieces: list[_Piece], name: str) -> str:
@@ -577,4 +592,4 @@ def render_run_state(driver: LoadStepDriver, directory: Path) -> list[Path]:
         ]
         return [_draw(p, boundary, directory) for p in pictures]
 
-    return on_rank0(comm, draw, failure=_render_failed)
+    return _drawn(comm, draw)

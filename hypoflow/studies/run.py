@@ -1,19 +1,34 @@
 """A run: the load-step driver with its checkpoints, restart and result files.
 
-Everything is written into ``OUT.partial`` and renamed to ``OUT`` when the run ends well.  A
-run that fails (Newton, an inadmissible state, a folded mesh) or is interrupted (Ctrl-C) leaves
-``OUT.partial`` with its checkpoints, its step log and the summary of the steps done (``stopped``:
-``error`` or ``interrupted``, with where and how a state stopped), and says which is the last good
-checkpoint; ``--restart OUT.partial`` continues from it.  The error carries that summary
-(``summary`` attribute) for ``--json``.
+Everything is written into ``OUT.partial`` and renamed to ``OUT`` when the run ends well.  The step
+log and the summary are written with every checkpoint (``stopped: running``), each file atomically,
+so that a run killed at any moment (SIGKILL) leaves them beside the checkpoints.
+
+A run that stops leaves ``OUT.partial`` with its checkpoints, its step log and the summary of the
+steps done (``stopped``: ``error`` or ``interrupted``, with where and how a state stopped); the
+error carries that summary (``summary`` attribute) for ``--json``.  Two kinds of stop
+(README "What each writes"):
+
+* an interruption (SIGINT, SIGTERM: :mod:`hypoflow.support.interrupt`) in any phase, or a failure
+  a restart can get past (e.g. writing a file): the message names the last good checkpoint and
+  the command that continues the run, ``--restart OUT.partial`` with the same ``--steps``; when
+  every step was done (an interruption while the final files were written) that command writes
+  the files the partial lacks;
+* a stop of the physics (:data:`PHYSICS_STOPS`: the state leaves the law's admissible range,
+  Newton does not converge, the mesh folds): the step is a function of the checkpoint's state, so
+  a restart stops at the same step again; the message says what stopped the run and offers no
+  command (docs/results.md, "Through the loading cycles").
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
-import functools
+import json
 import math
+import os
 import shlex
+import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +37,7 @@ from mpi4py import MPI
 
 from hypoflow.evolution.checkpoint import CheckpointStore, find_checkpoints
 from hypoflow.evolution.driver import LoadStepDriver, RunControls
+from hypoflow.evolution.frames import MeshFoldedError
 from hypoflow.fe.case import CaseParameters, case_keys, summarise
 from hypoflow.fe.geometry import build_mesh
 from hypoflow.laws import DEFAULT_MATERIAL
@@ -30,12 +46,23 @@ from hypoflow.output.figures import plot_run_core_angle, run_core_angles_deg
 from hypoflow.output.render import render_run_state
 from hypoflow.output.series import TimeSeries, plot_step_log, write_step_log
 from hypoflow.studies.tracking import RunTracking
+from hypoflow.support import interrupt
 from hypoflow.support.collective import on_rank0
-from hypoflow.support.errors import HypoflowError, InadmissibleStateError, InputError, Interrupted
+from hypoflow.support.errors import (
+    ConvergenceError,
+    HypoflowError,
+    InadmissibleStateError,
+    InputError,
+    Interrupted,
+)
 from hypoflow.support.interrupt import StopBetweenSteps
 from hypoflow.support.resultdir import ResultDirectory
 
-__all__ = ["RunResult", "run", "restart_parameters"]
+__all__ = ["PHYSICS_STOPS", "RunResult", "run", "restart_parameters"]
+
+#: the stops of the physics: the step is a function of the state it starts from, so a restart from
+#: a checkpoint computes the same step and stops again; no command to continue is offered
+PHYSICS_STOPS = (InadmissibleStateError, ConvergenceError, MeshFoldedError)
 
 
 @dataclass
@@ -184,20 +211,9 @@ def run(
         source_store = CheckpointStore.open(
             source, comm, step=restart_step
         )  # checked before any read
-        if controls.steps <= source_store.last_step and controls.cycles is not None:
-            raise InputError(
-                f"cycles = {controls.cycles:g} makes {controls.steps} steps, not more than the "
-                f"{source_store.last_step} of the checkpoint in {source}: cycles count from the "
-                "start of the run",
-                "cycles",
-            )
-        if controls.steps <= source_store.last_step:
-            raise InputError(
-                f"steps must be > {source_store.last_step}, the step of the checkpoint in {source} "
-                f"(got {controls.steps})",
-                "steps",
-            )
+        _check_restart_steps(controls, source_store.last_step, source)
     with target as partial:
+        interrupt.phase("setup")
         if source is None:
             mesh, _, facets = build_mesh(p.geometry(), comm)
             store = CheckpointStore.create(
@@ -213,20 +229,18 @@ def run(
             store = source_store.copy_to(partial / "checkpoints", source_store.last_step)
         mesh, facets = store.read_mesh()  # the run always computes on the checkpoint's mesh
         driver = LoadStepDriver(p, mesh, facets, controls.frame)
+        records: list[dict] = []
+        resume = _resume_command(partial, out, controls)
+        finishing = False
         try:
             tracking = RunTracking(driver, track_points) if track_points is not None else None
-            if source is None:
-                records: list[dict] = []
-                store.write(0, driver.checkpoint_functions(), records)
-            else:
-                records = store.read(store.last_step, driver.checkpoint_functions())
-                driver.restore(store.last_step)
-            # the summary of the run as it stands when it stops: the steps appended to records
-            summary_of = functools.partial(
-                _summary, driver, controls, records, restart=restart, tracking=tracking
-            )
-            resume = _resume_command(partial, out, controls)
             earlier = source.parent if source is not None and source.name == "checkpoints" else None
+            summary_of = _RunSummary(driver, controls, records, restart, tracking, earlier)
+            if source is None:
+                _checkpoint(store, 0, driver, records, partial, summary_of)
+            else:
+                records += store.read(store.last_step, driver.checkpoint_functions())
+                driver.restore(store.last_step)
             stopped = _advance(
                 driver,
                 controls,
@@ -239,17 +253,119 @@ def run(
                 summary_of,
                 tracking,
             )
-            summary = summary_of(stopped)
+            finishing = True  # every step done: the final files
+            interrupt.phase("final")
+            summary = summary_of(stopped, full=True)
             if tracking is not None:
                 tracking.write(partial, summary)
             render_pictures(render_run_state, driver, partial)
+            # a signal a library swallowed, on any rank
+            interrupt.check("while writing the final files", comm)
             summary["wall_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
             on_rank0(comm, _write_results, p, controls, records, summary, partial)
-        except (HypoflowError, KeyboardInterrupt):
-            driver.destroy()  # every rank is here: the error is collective
-            raise
+        except (HypoflowError, KeyboardInterrupt) as exc:
+            # every rank is here: the error is collective (a signal outside the steps on one rank
+            # only aborts the command, cli.main)
+            driver.destroy()
+            if isinstance(exc, HypoflowError) and not _unreported_interruption(exc):
+                raise
+            # outside the steps (whose interruption _advance reports): the set-up after the first
+            # checkpoint, or the final files; continued, or finished, from the last checkpoint
+            raise _interrupted_outside_steps(
+                store, records, partial, resume, summary_of, finishing
+            ) from None
         # any other exception may be on one rank only: no collective cleanup (the command aborts)
     return RunResult(summary, records, out, driver)
+
+
+def _check_restart_steps(controls: RunControls, last_step: int, source: Path) -> None:
+    """A restart computes up to ``controls.steps``, at least the checkpoint's step: as many steps
+    as the checkpoint's compute none and write the final files (a run interrupted while it
+    wrote them is finished so)."""
+    if controls.steps < last_step and controls.cycles is not None:
+        raise InputError(
+            f"cycles = {controls.cycles:g} makes {controls.steps} steps, fewer than the "
+            f"{last_step} of the checkpoint in {source}: cycles count from the start of the run",
+            "cycles",
+        )
+    if controls.steps < last_step:
+        raise InputError(
+            f"steps must be >= {last_step}, the step of the checkpoint in {source} (got "
+            f"{controls.steps})",
+            "steps",
+        )
+
+
+def _unreported_interruption(error: HypoflowError) -> bool:
+    """An interruption raised outside the steps (:func:`interrupt.check`), not yet told what the
+    run keeps (an interruption of the steps carries the run's ``summary``)."""
+    return isinstance(error, Interrupted) and getattr(error, "summary", None) is None
+
+
+def _interrupted_outside_steps(
+    store: CheckpointStore,
+    records: list[dict],
+    partial: Path,
+    resume: str,
+    summary_of,
+    finishing: bool,
+) -> Interrupted:
+    """The interruption of a run between its steps' end and its result (``finishing``: the final
+    files), or between its first checkpoint and its first step: the summary written beside the
+    checkpoints, and the message with the command that continues (or finishes) the run.  Before
+    the first checkpoint nothing is kept (:class:`~hypoflow.support.resultdir.ResultDirectory`)."""
+    if not store.manifest["checkpoints"]:
+        return interrupt.interrupted("while setting up the run; nothing was kept")
+    summary = summary_of("interrupted", full=finishing)  # all steps done: the last one's keys
+    done = records[-1]["step"] if records else 0
+    where = "while writing the final files" if finishing else f"after step {done}"
+    summary.update(error=f"interrupted ({interrupt.signal_name()}) {where}", stop=None)
+    on_rank0(store.comm, _write_partial_results, records, summary, partial)
+    exc = interrupt.interrupted(
+        f"{where}; last good checkpoint: step {store.last_step} in {store.directory}; "
+        f"{'finish' if finishing else 'continue'} with: {resume}"
+    )
+    exc.summary = summary
+    return exc
+
+
+def _checkpoint(
+    store: CheckpointStore,
+    step: int,
+    driver: LoadStepDriver,
+    records: list[dict],
+    partial: Path,
+    summary_of: _RunSummary,
+    final: bool = False,
+) -> None:
+    """Checkpoint ``step``, with the step log and the summary (``stopped: running``) written
+    before it beside the checkpoints, so that they exist whenever a checkpoint does
+    (collective).  At the ``final`` step the summary has the step's own keys, which a restart
+    that finishes the run takes up (:class:`_RunSummary`)."""
+    summary = summary_of("running", full=final)
+    on_rank0(driver.comm, _write_progress, records, summary, partial)
+    store.write(step, driver.checkpoint_functions(), records)
+
+
+def _write_progress(records: list[dict], summary: dict, partial: Path) -> None:
+    """The step log and the summary as they stand, each file replaced atomically (rank 0)."""
+    _replace_atomically(partial, lambda d: write_step_log(records, d))
+    _replace_atomically(partial, lambda d: write_json(d / "summary.json", summary))
+
+
+def _replace_atomically(directory: Path, write) -> None:
+    """``write(scratch)`` into a scratch directory, then each file it wrote moved into
+    ``directory`` by ``os.replace``: a process killed at any moment leaves each file whole, the
+    old one or the new (rank 0)."""
+    scratch = Path(directory) / ".writing"
+    shutil.rmtree(scratch, ignore_errors=True)  # a killed write's
+    scratch.mkdir()
+    try:
+        write(scratch)
+        for path in sorted(scratch.iterdir()):
+            os.replace(path, Path(directory) / path.name)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
 
 
 def _resume_command(partial: Path, out: Path, controls: RunControls) -> str:
@@ -299,19 +415,18 @@ def _advance(
         series.write(driver.step_index)
     bar = _progress(controls.steps, driver.step_index, progress)
     stopped = "steps" if controls.cycles is None else "cycles"
+    if records and _steady(controls, records[-1]):
+        stopped = "steady"  # a restart of a run that was steady at its last checkpoint
     try:
         with StopBetweenSteps() as stop:
-            while driver.step_index < controls.steps:
+            while driver.step_index < controls.steps and stopped != "steady":
+                interrupt.phase(f"step-{driver.step_index + 1}")
                 record = driver.step().as_dict()
                 records.append(record)
                 if tracking is not None:
                     tracking.after_step(record)
                 n = record["step"]
-                steady = (
-                    controls.steady_tol is not None
-                    and record["steadiness_max"] is not None
-                    and record["steadiness_max"] < controls.steady_tol
-                )
+                steady = _steady(controls, record)
                 interrupted = stop.requested(driver.comm)
                 if n % controls.series_every == 0 or n == controls.steps or steady or interrupted:
                     series.write(n)
@@ -321,7 +436,8 @@ def _advance(
                     or steady
                     or interrupted
                 ):
-                    store.write(n, driver.checkpoint_functions(), records)
+                    final = n == controls.steps or steady
+                    _checkpoint(store, n, driver, records, partial, summary_of, final)
                 bar.set_postfix(
                     omega=f"{record['omega']:.4e}",
                     newton=record["newton_iterations"],
@@ -331,7 +447,7 @@ def _advance(
                 )
                 bar.update(1)
                 if interrupted:
-                    raise Interrupted(f"interrupted after step {n}")
+                    raise interrupt.interrupted(f"after step {n}")
                 if steady:
                     stopped = "steady"
                     break
@@ -341,19 +457,21 @@ def _advance(
         bar.close()
         series.close()
         what = (
-            Interrupted(f"interrupted during step {driver.step_index + 1}")
+            interrupt.interrupted(f"during step {driver.step_index + 1}")
             if isinstance(exc, KeyboardInterrupt)
             else exc
         )
-        summary = summary_of("interrupted" if isinstance(what, Interrupted) else "error")
+        # stopped after a step on request, the problem holds that step: its own keys
+        summary = summary_of(
+            "interrupted" if isinstance(what, Interrupted) else "error",
+            full=isinstance(exc, Interrupted),
+        )
         summary.update(error=str(what), stop=_stop_of(what, driver.step_index + 1))
         if tracking is not None:
             tracking.write(partial, summary)
         on_rank0(driver.comm, _write_partial_results, records, summary, partial)
-        raised = type(what)(
-            f"{what}; last good checkpoint: step {store.last_step} in {store.directory}; "
-            f"continue with: {resume}"
-        )
+        raised = copy.copy(what)  # its kind, exit status and where a state stopped
+        raised.args = (_stop_message(what, store, partial, resume),)
         raised.summary = summary
         raise raised from None
     except BaseException:
@@ -363,6 +481,30 @@ def _advance(
     bar.close()
     series.close()
     return stopped
+
+
+def _steady(controls: RunControls, record: dict) -> bool:
+    """Whether the step of ``record`` was steady (``--steady-tol``)."""
+    return (
+        controls.steady_tol is not None
+        and record["steadiness_max"] is not None
+        and record["steadiness_max"] < controls.steady_tol
+    )
+
+
+def _stop_message(error: HypoflowError, store: CheckpointStore, partial: Path, resume: str) -> str:
+    """What stopped the run, and the command that continues it if a restart can help (an
+    interruption, a transient failure), or why none can (a stop of the physics)."""
+    if isinstance(error, PHYSICS_STOPS):
+        return (
+            f"{error}; the run stopped where its physics does: a restart from a checkpoint "
+            f"recomputes the same step from the same state and stops there again, so none is "
+            f"offered; the steps done are in {partial}"
+        )
+    return (
+        f"{error}; last good checkpoint: step {store.last_step} in {store.directory}; "
+        f"continue with: {resume}"
+    )
 
 
 def _stop_of(error: BaseException, step: int) -> dict:
@@ -377,19 +519,40 @@ def _stop_of(error: BaseException, step: int) -> dict:
     return stop
 
 
-def _summary(
-    driver: LoadStepDriver,
-    controls: RunControls,
-    records: list[dict],
-    stopped: str,
-    restart: Path | None,
-    tracking: RunTracking | None = None,
-) -> dict:
-    """The keys of ``hypoflow solve --json`` for the last step, and the run's own.  After an
-    error the problem holds the failed attempt, so the step's own keys are those of the last
-    good step in the step log, not recomputed."""
-    p = driver.parameters
-    if stopped in ("error", "interrupted") or not records:
+class _RunSummary:
+    """The summary of the run as it stands (collective): the steps appended to ``records``.
+    ``summary(stopped, full=True)`` has the keys of ``hypoflow solve --json`` for the last step
+    (computed once per step), ``full=False`` those the step log holds: after an error the problem
+    holds the failed attempt, and the summary written with each checkpoint costs no more than the
+    step log.  A restart that computes no step (it finishes a run whose steps were all done) takes
+    the last step's keys from the run's ``summary.json`` in ``earlier``, written with its last
+    checkpoint, if that is of the same step."""
+
+    def __init__(
+        self,
+        driver: LoadStepDriver,
+        controls: RunControls,
+        records: list[dict],
+        restart: Path | None,
+        tracking: RunTracking | None,
+        earlier: Path | None,
+    ) -> None:
+        self.driver, self.controls, self.records = driver, controls, records
+        self.restart, self.tracking, self.earlier = restart, tracking, earlier
+        self._full: tuple[int, dict] | None = None  # (step, its summary)
+
+    def __call__(self, stopped: str, full: bool = False) -> dict:
+        step = self.driver.step_index
+        if not full or not self.records:
+            return _summary(self, self._step_log_keys(), stopped)
+        if self._full is None or self._full[0] != step:
+            keys = self._solved_keys() if self.driver.last is not None else self._earlier_keys()
+            self._full = (step, keys or self._step_log_keys())
+        return _summary(self, dict(self._full[1]), stopped)
+
+    def _step_log_keys(self) -> dict:
+        driver, records = self.driver, self.records
+        p = driver.parameters
         summary = {
             **case_keys(p, driver.problem),
             "core": p.core if driver.problem.has_core else None,
@@ -408,12 +571,44 @@ def _summary(
                     )
                 }
             )
-    else:
+        return summary
+
+    def _solved_keys(self) -> dict:
+        driver = self.driver
         points = driver.state.points if driver.state is not None else None
-        step, _, _ = summarise(p, driver.problem, driver.last, ellipticity_points=points)
+        step, _, _ = summarise(
+            driver.parameters, driver.problem, driver.last, ellipticity_points=points
+        )
         if driver.last_interface is not None:  # the wall as the last step left it, not recomputed
             step = dataclasses.replace(step, **driver.last_interface)
-        summary = step.as_json()
+        return step.as_json()
+
+    def _earlier_keys(self) -> dict | None:
+        """The last step's keys in the earlier ``summary.json``, if of this step (every rank)."""
+        path = None if self.earlier is None else self.earlier / "summary.json"
+        text = None
+        if self.driver.comm.rank == 0 and path is not None and path.is_file():
+            text = path.read_text(errors="replace")
+        text = self.driver.comm.bcast(text, root=0)
+        try:
+            kept = json.loads(text) if text else None
+        except ValueError:
+            return None
+        if (
+            not isinstance(kept, dict)
+            or kept.get("steps") != self.driver.step_index
+            or "newton_iterations" not in kept
+        ):
+            return None  # not the full summary of this step
+        for key in ("error", "stop", "wall_s"):
+            kept.pop(key, None)
+        return kept
+
+
+def _summary(of: _RunSummary, summary: dict, stopped: str) -> dict:
+    """``summary`` (the step's keys) with the run's own."""
+    driver, controls, records, tracking = of.driver, of.controls, of.records, of.tracking
+    p = driver.parameters
     last = records[-1] if records else {}
     # the steadiness of the last step is that of its increment about the state *before* it was
     # promoted (the step log's value); recomputed now it would mix the new state and the old Δu
@@ -448,7 +643,7 @@ def _summary(
             for key in ("critical_ratio_min", "critical_ratio_mean", "critical_ratio_max")
         },
         trace_abs_min_kpa=last.get("trace_abs_min_kpa"),
-        restarted_from=str(restart) if restart else None,
+        restarted_from=str(of.restart) if of.restart else None,
     )
     return summary
 
@@ -468,9 +663,9 @@ def _relative_core_angles(records: list[dict], steps_per_cycle: float) -> dict |
 def _write_partial_results(records: list[dict], summary: dict, partial: Path) -> None:
     """What a run that stopped leaves beside its checkpoints: the step log, its figures and the
     summary (rank 0)."""
-    write_step_log(records, partial, summary.get("stop"))
+    _replace_atomically(partial, lambda d: write_step_log(records, d, summary.get("stop")))
     _plot_run(records, summary, partial)
-    write_json(partial / "summary.json", summary)
+    _replace_atomically(partial, lambda d: write_json(d / "summary.json", summary))
 
 
 def _plot_run(records: list[dict], summary: dict, partial: Path) -> None:
@@ -495,6 +690,6 @@ def _write_results(
     p: CaseParameters, controls: RunControls, records: list[dict], summary: dict, partial: Path
 ) -> None:
     """The step log, its figures and the summary (rank 0)."""
-    write_step_log(records, partial)
+    _replace_atomically(partial, lambda d: write_step_log(records, d))
     _plot_run(records, summary, partial)
-    write_json(partial / "summary.json", summary)
+    _replace_atomically(partial, lambda d: write_json(d / "summary.json", summary))

@@ -232,10 +232,11 @@ def run(
         records: list[dict] = []
         resume = _resume_command(partial, out, controls)
         finishing = False
+        earlier = source.parent if source is not None and source.name == "checkpoints" else None
+        summary_of = _RunSummary(driver, controls, records, restart, None, earlier)
         try:
             tracking = RunTracking(driver, track_points) if track_points is not None else None
-            earlier = source.parent if source is not None and source.name == "checkpoints" else None
-            summary_of = _RunSummary(driver, controls, records, restart, tracking, earlier)
+            summary_of.tracking = tracking
             if source is None:
                 _checkpoint(store, 0, driver, records, partial, summary_of)
             else:

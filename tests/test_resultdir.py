@@ -163,17 +163,20 @@ def test_empty_directory_is_used(tmp_path: Path) -> None:
 
 
 def test_failed_run_keeps_its_checkpoints_until_told(tmp_path: Path) -> None:
-    """d = 0.05 b puts the stress near the core into tension at step 1: OUT.partial keeps the
-    step-0 checkpoint; running again into OUT is refused and says how to go on."""
+    """d = 0.05 b puts the stress near the core into tension at step 1, a stop of the physics:
+    OUT.partial keeps the step-0 checkpoint, no command to continue is offered (it would stop
+    there again); running again into OUT is refused and says how to go on."""
     failed = hypoflow(
         "run", "--h", "0.2", "--d", "0.05", "--steps", "2", "--out", "run", cwd=tmp_path
     )
-    assert failed.returncode == 2 and "--restart" in failed.stderr.splitlines()[-1]
+    last = failed.stderr.splitlines()[-1]
+    assert failed.returncode == 2 and "so none is offered" in last and "continue with" not in last
+    assert json.loads((tmp_path / "run.partial" / "summary.json").read_text())["resumable"] is False
     before = listing(tmp_path)
     line = assert_one_line_error(
-        hypoflow("run", "--h", "0.2", "--steps", "2", "--out", "run", cwd=tmp_path), "--restart"
+        hypoflow("run", "--h", "0.2", "--steps", "2", "--out", "run", cwd=tmp_path), "--overwrite"
     )
-    assert "run.partial" in line and "--overwrite" in line
+    assert "run.partial" in line and "physics stopped" in line
     assert listing(tmp_path) == before
 
 

@@ -467,7 +467,11 @@ def _advance(
             "interrupted" if isinstance(what, Interrupted) else "error",
             full=isinstance(exc, Interrupted),
         )
-        summary.update(error=str(what), stop=_stop_of(what, driver.step_index + 1))
+        summary.update(
+            error=str(what),
+            stop=_stop_of(what, driver.step_index + 1),
+            resumable=not isinstance(what, PHYSICS_STOPS),
+        )
         if tracking is not None:
             tracking.write(partial, summary)
         on_rank0(driver.comm, _write_partial_results, records, summary, partial)

@@ -63,6 +63,15 @@ def _has_checkpoints(directory: Path) -> bool:
         return True
 
 
+def _resumable(directory: Path) -> bool:
+    """Whether the run in ``directory`` can go on from its checkpoints: its ``summary.json`` does
+    not say ``resumable: false``, a stop of its physics (:mod:`hypoflow.studies.run`)."""
+    try:
+        return json.loads((Path(directory) / "summary.json").read_text()).get("resumable", True)
+    except (ValueError, OSError, AttributeError):
+        return True  # in doubt, as before: the checkpoints are there
+
+
 def _contents(directory: Path) -> list[str]:
     """Every file and folder below ``directory``, relative, sorted (the marker itself excluded)."""
     return sorted(
@@ -236,6 +245,13 @@ class ResultDirectory:
                 "out",
             )
         if _has_checkpoints(partial) and not self.overwrite:
+            if not _resumable(partial):
+                raise InputError(
+                    f"out: {partial} holds a run its physics stopped (its summary.json says "
+                    "where; a --restart would stop there again): move it away, or add "
+                    "--overwrite to discard it",
+                    "out",
+                )
             raise InputError(
                 f"out: {partial} holds the checkpoints of an unfinished run: continue it with "
                 f"--restart {partial}, or add --overwrite to discard it",

@@ -211,7 +211,7 @@ def run(
         source_store = CheckpointStore.open(
             source, comm, step=restart_step
         )  # checked before any read
-        _check_restart_steps(controls, source_store.last_step, source)
+        _check_restart_steps(controls, source_store.last_step, source, comm)
     with target as partial:
         interrupt.phase("setup")
         if source is None:
@@ -279,22 +279,36 @@ def run(
     return RunResult(summary, records, out, driver)
 
 
-def _check_restart_steps(controls: RunControls, last_step: int, source: Path) -> None:
-    """A restart computes up to ``controls.steps``, at least the checkpoint's step: as many steps
-    as the checkpoint's compute none and write the final files (a run interrupted while it
-    wrote them is finished so)."""
-    if controls.steps < last_step and controls.cycles is not None:
+def _check_restart_steps(
+    controls: RunControls, last_step: int, source: Path, comm: MPI.Comm
+) -> None:
+    """A restart computes up to ``controls.steps``, more than the checkpoint's step; as many as
+    the checkpoint's only to finish a run that did its steps but not its final files (an
+    interruption while it wrote them): that restart computes no step and writes them."""
+    fewest = last_step if on_rank0(comm, _unfinished, source.parent) else last_step + 1
+    if controls.steps < fewest and controls.cycles is not None:
         raise InputError(
-            f"cycles = {controls.cycles:g} makes {controls.steps} steps, fewer than the "
+            f"cycles = {controls.cycles:g} makes {controls.steps} steps, not more than the "
             f"{last_step} of the checkpoint in {source}: cycles count from the start of the run",
             "cycles",
         )
-    if controls.steps < last_step:
+    if controls.steps < fewest:
+        relation = ">=" if fewest == last_step else ">"
         raise InputError(
-            f"steps must be >= {last_step}, the step of the checkpoint in {source} (got "
+            f"steps must be {relation} {last_step}, the step of the checkpoint in {source} (got "
             f"{controls.steps})",
             "steps",
         )
+
+
+def _unfinished(directory: Path) -> bool:
+    """Whether the run in ``directory`` stopped before writing its final files: its summary
+    says ``interrupted`` or ``running`` (killed), or there is none (rank 0)."""
+    try:
+        stopped = json.loads((Path(directory) / "summary.json").read_text()).get("stopped")
+    except (ValueError, OSError, AttributeError):
+        return True
+    return stopped in ("interrupted", "running")
 
 
 def _unreported_interruption(error: HypoflowError) -> bool:

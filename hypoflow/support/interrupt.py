@@ -37,6 +37,7 @@ __all__ = [
     "check",
     "exit_status",
     "install",
+    "interrupted",
     "phase",
     "received",
     "signal_name",

@@ -516,9 +516,10 @@ def _stop_message(error: HypoflowError, store: CheckpointStore, partial: Path, r
     interruption, a transient failure), or why none can (a stop of the physics)."""
     if isinstance(error, PHYSICS_STOPS):
         return (
-            f"{error}; the run stopped where its physics does: a restart from a checkpoint "
-            f"recomputes the same step from the same state and stops there again, so none is "
-            f"offered; the steps done are in {partial}"
+            f"{error}; last good checkpoint: step {store.last_step} in {store.directory}; the "
+            "run stopped where its physics does: a restart from a checkpoint recomputes the same "
+            f"step from the same state and stops there again, so none is offered; the steps done "
+            f"are in {partial}"
         )
     return (
         f"{error}; last good checkpoint: step {store.last_step} in {store.directory}; "

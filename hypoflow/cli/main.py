@@ -35,6 +35,7 @@ from hypoflow.cli.parser import (
     PETSC_PREFIX,
     build_parser,
     in_option_terms,
+    is_number,
     launch_rank,
     option_names,
     petsc_option_warnings,
@@ -488,7 +489,7 @@ def _user_petsc_error(args: argparse.Namespace, exc: Exception) -> int | None:
         (
             key
             for key, value in args.petsc.items()
-            if value and not _is_number(value) and re.search(_whole(value), text)
+            if value and not is_number(value) and re.search(_whole(value), text)
         ),
         None,
     )
@@ -506,14 +507,6 @@ def _user_petsc_error(args: argparse.Namespace, exc: Exception) -> int | None:
 def _whole(text: str) -> str:
     """``text`` as a whole word or option."""
     return rf"(?<![\w-]){re.escape(text)}(?![\w-])"
-
-
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
 
 
 def _say_interrupted(command: str) -> None:

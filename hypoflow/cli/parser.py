@@ -43,6 +43,7 @@ __all__ = [
     "CommandParser",
     "build_parser",
     "in_option_terms",
+    "is_number",
     "launch_rank",
     "option_names",
     "petsc_option_warnings",
@@ -259,7 +260,7 @@ def _petsc_tokens(argv: Sequence[str]) -> tuple[list[str], dict[str, str], dict[
         if token.startswith(PETSC_PREFIX):
             value = ""
             following = argv[i + 1] if i + 1 < len(argv) else None
-            if following is not None and (not following.startswith("-") or _is_number(following)):
+            if following is not None and (not following.startswith("-") or is_number(following)):
                 value = following
                 i += 1
             given.setdefault(token[len(PETSC_PREFIX) :], []).append(value)
@@ -269,7 +270,8 @@ def _petsc_tokens(argv: Sequence[str]) -> tuple[list[str], dict[str, str], dict[
     return rest, {key: values[-1] for key, values in given.items()}, given
 
 
-def _is_number(text: str) -> bool:
+def is_number(text: str) -> bool:
+    """Whether ``text`` reads as a number (a negative one is a value, not an option)."""
     try:
         float(text)
     except ValueError:

@@ -497,7 +497,7 @@ def test_checkpoints_change_nothing_and_an_interrupted_run_continues_exactly(
 
     with monkeypatch.context() as m:
         m.setattr(StopBetweenSteps, "requested", after_step_two)
-        with pytest.raises(Interrupted, match="interrupted after step 2"):
+        with pytest.raises(Interrupted, match=r"interrupted \(SIGINT\) after step 2"):
             go("cut", 3)
     manifest = json.loads((tmp_path / "cut.partial" / "checkpoints" / "manifest.json").read_text())
     assert manifest["checkpoints"] == [0, 2]

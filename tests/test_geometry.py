@@ -63,8 +63,8 @@ def test_band_around_core() -> None:
     """A graded mesh (docs/model.md §3 Meshes): cells of about h_band out to band_width from the
     core and about h far away; the cell count is what ``estimated_cells`` promised (to 15 %)."""
     g = EllipseWithCore(1.1, 0.21, h=0.1, h_core=0.025, h_band=0.02, band_width=0.15)
-    assert g.size_at(np.array([0.21, 0.3, 0.36]))[:3] == pytest.approx([0.02, 0.02, 0.02])
-    assert g.size_at(np.array([0.36 + g.grading]))[0] == pytest.approx(0.1)
+    assert g.size_at(np.array([0.21, 0.3, 0.36]) - 0.21)[:3] == pytest.approx([0.02, 0.02, 0.02])
+    assert g.size_at(np.array([0.36 + g.grading - 0.21]))[0] == pytest.approx(0.1)
     mesh, _, _ = build_mesh(g)
     tdim = mesh.topology.dim
     cells = np.arange(mesh.topology.index_map(tdim).size_local, dtype=np.int32)

@@ -355,7 +355,7 @@ def _case_options(parser: argparse.ArgumentParser, skip: Sequence[str] = ()) -> 
 
     hints = typing.get_type_hints(CaseParameters)
     options = [item for item in dataclasses.fields(CaseParameters) if "help" in item.metadata]
-    spelling = {item.name: _spelt(item.name) for item in options}
+    spelling = {item.name: item.metadata.get("option", _spelt(item.name)) for item in options}
     for item in options:
         if item.name not in skip:
             _case_option(parser, item, hints[item.name], spelling)
@@ -383,6 +383,7 @@ def _case_option(
         default = f"{default:g}"
     parser.add_argument(
         spelling[item.name],
+        dest=item.name,
         default=argparse.SUPPRESS,
         help=in_option_terms(f"{item.metadata['help']} (default {default})", spelling),
         **kwargs,

@@ -14,11 +14,26 @@ from mpi4py import MPI
 
 from hypoflow.fe.alignment import AlignmentMap, alignment_map, alignment_means
 from hypoflow.fe.diagnostics import EllipticityMap, ellipticity_map, steadiness
-from hypoflow.fe.geometry import EllipseWithCore, build_mesh
+from hypoflow.fe.geometry import (
+    CORE_SHAPES,
+    MAX_CORE_ASPECT,
+    Core,
+    EllipseWithCore,
+    build_mesh,
+    narrowest_gap,
+)
 from hypoflow.fe.interface import CoreInterface, CoreWall, check_interface
 from hypoflow.fe.linear_solver import DEFAULT_LINEAR_SOLVER, LINEAR_SOLVERS, check_linear_solver
 from hypoflow.fe.media import COUPLINGS, Coupling, Hypoplastic, Polar, Viscous
-from hypoflow.fe.problem import WALL_ROTATIONS, CoreProblem, Loading, StepResult, WallRotation
+from hypoflow.fe.placement import read_cores
+from hypoflow.fe.problem import (
+    CORE_MOTIONS,
+    WALL_ROTATIONS,
+    CoreProblem,
+    Loading,
+    StepResult,
+    WallRotation,
+)
 from hypoflow.fe.solver import DEFAULT_NEWTON_SCHEME, check_newton_scheme
 from hypoflow.homogeneous.plane import HomogeneousState
 from hypoflow.homogeneous.steady import (
@@ -80,6 +95,8 @@ MAX_DEFAULT_BAND_WIDTH = 0.4
 
 #: the bulk element size when none is given
 DEFAULT_H = 0.1
+#: the aspect of ``--core-shape ellipse`` without ``--core-aspect``
+DEFAULT_CORE_ASPECT = 2.0
 
 #: the element size that resolves the regularised medium, in internal lengths ℓ, where it is
 #: sheared (at the core and in the band; docs/model.md §3 "Meshes", results.md "Graded meshes")
@@ -97,11 +114,12 @@ def _option(
     help: str,
     default_text: str | None = None,
     choices: tuple[str, ...] | None = None,
+    option: str | None = None,
 ) -> Any:
     """A field that is also an option of ``hypoflow solve``, ``run`` and ``sweep``: its help in
     the parameters' own names (the command shows them as its options), what a default of None
-    means, and the values it takes."""
-    metadata = {"help": help, "default_text": default_text, "choices": choices}
+    means, the values it takes, and the option's spelling when it is not the name's."""
+    metadata = {"help": help, "default_text": default_text, "choices": choices, "option": option}
     return field(default=default, metadata={k: v for k, v in metadata.items() if v is not None})
 
 
@@ -120,7 +138,38 @@ class CaseParameters:
         1.1,
         "ellipse axis ratio a/b: >= 1.001 for the sand from its steady state, >= 1 otherwise",
     )
-    r_over_b: float | None = _option(0.21, "core radius / b, in (0, 1); 'none': no core")
+    r_over_b: float | None = _option(
+        0.21, "core radius / b (an elliptic core's long semi-axis), in (0, 1); 'none': no core"
+    )
+    core_shape: str = _option(
+        "circle",
+        "the core's section: the study's disc, or an ellipse of aspect core_aspect with r/b its "
+        "long semi-axis (docs/model.md §13)",
+        choices=CORE_SHAPES,
+    )
+    core_aspect: float | None = _option(
+        None,
+        f"the elliptic core's aspect R, long / short semi-axis, in [1, {MAX_CORE_ASPECT:g}]",
+        f"{DEFAULT_CORE_ASPECT:g} with core_shape ellipse; 1 with circle",
+    )
+    core_angle_deg: float = _option(
+        0.0,
+        "the angle of the core's long axis from x1 at the start, degrees, in [-360, 360]",
+        option="--core-angle",
+    )
+    cores: str | None = _option(
+        None,
+        "a TOML file placing several cores, one [[core]] table each (docs/model.md §13), in "
+        "place of r_over_b and the core's shape",
+        "none: the single centred core",
+    )
+    core_motion: str = _option(
+        "auto",
+        "rotate: the cores turn about their centres; rigid: they also translate under zero "
+        "force; auto: rotate for the single centred core (its force vanishes by symmetry), "
+        "rigid otherwise (docs/model.md §13)",
+        choices=CORE_MOTIONS,
+    )
     medium: MediumName = _option(
         "hypoplastic",
         "the medium: the regularised hypoplastic sand, the viscous liquid, or the polar "
@@ -269,10 +318,55 @@ class CaseParameters:
                 "initial",
             )
         self._check_law()
+        self._check_cores()
         geometry = self.geometry()  # checks r/b, h, h_core now, before any mesh is built
         check_interface(self.core, self.wall_friction_deg, self.medium, self.r_over_b is not None)
         check_range("max_cells", self.max_cells, ge=1)
         geometry.check_cells(self.max_cells)
+
+    def _check_cores(self) -> None:
+        """The core's shape, or the file of several cores (docs/model.md §13)."""
+        if self.core_shape not in CORE_SHAPES:
+            raise InputError(
+                f"core_shape must be one of {', '.join(CORE_SHAPES)} (got {self.core_shape!r})",
+                "core_shape",
+            )
+        if self.core_motion not in CORE_MOTIONS:
+            raise InputError(
+                f"core_motion must be one of {', '.join(CORE_MOTIONS)} (got {self.core_motion!r})",
+                "core_motion",
+            )
+        if self.cores is not None:
+            for name, value, default in (
+                ("core_shape", self.core_shape, "circle"),
+                ("core_aspect", self.core_aspect, None),
+                ("core_angle_deg", self.core_angle_deg, 0.0),
+                ("r_over_b", self.r_over_b, 0.21),
+            ):
+                if value != default:
+                    raise InputError(
+                        f"{name} is the single centred core's; with cores the file gives each "
+                        f"core's (got {name} {value!r})",
+                        name,
+                    )
+            return
+        if self.core_aspect is None:
+            aspect = DEFAULT_CORE_ASPECT if self.core_shape == "ellipse" else 1.0
+            object.__setattr__(self, "core_aspect", aspect)
+        if self.core_shape == "circle" and self.core_aspect != 1.0:
+            raise InputError(
+                f"core_aspect applies to core_shape ellipse (got core_aspect {self.core_aspect:g} "
+                "with a circle)",
+                "core_aspect",
+            )
+        check_range("core_aspect", self.core_aspect, ge=1.0, le=MAX_CORE_ASPECT)
+        check_range("core_angle_deg", self.core_angle_deg, ge=-360.0, le=360.0)
+        if self.r_over_b is None and (self.core_shape != "circle" or self.core_angle_deg != 0):
+            raise InputError(
+                f"core_shape {self.core_shape!r} and core_angle_deg need a core (got r_over_b "
+                "none)",
+                "core_shape",
+            )
 
     @property
     def granular(self) -> bool:
@@ -369,14 +463,25 @@ class CaseParameters:
         h_core = self.h_core
         if self.mesh_from_length:
             h_core = h_band
+        if self.cores is not None:
+            placement: dict[str, Any] = {"placed_cores": self.placed_cores()}
+            r_over_b = None
+        else:
+            placement = {"core_aspect": self.core_aspect, "core_angle_deg": self.core_angle_deg}
+            r_over_b = self.r_over_b
         return EllipseWithCore(
             self.a_over_b,
-            self.r_over_b,
+            r_over_b,
             h=self.h,
             h_core=h_core,
             h_band=h_band,
             band_width=band_width,
+            **placement,
         )
+
+    def build_mesh(self, comm: MPI.Comm = MPI.COMM_WORLD):
+        """Mesh, cell tags and facet tags of the case's domain (collective)."""
+        return build_mesh(self.geometry(), comm)
 
     @property
     def internal_length(self) -> float:
@@ -421,7 +526,7 @@ class CaseParameters:
         g = self.geometry()
         fine = self.resolving_size
         coarse = []
-        at_core = float(g.size_at(np.array([g.r]))[0])
+        at_core = float(g.size_at(np.zeros(1))[0])
         if at_core > _relaxed(fine):
             coarse.append(f"on the core {at_core:.3g}")
         if g.h_band is not None and g.h_band > _relaxed(fine):
@@ -443,10 +548,22 @@ class CaseParameters:
 
     def _length_band_width(self) -> float:
         """The band's width taken from ℓ: 20 ℓ, at most 0.4 b and half the gap."""
-        gap = 1.0 - (self.r_over_b or 0.0)
+        gap = self.geometry_gap()
         return min(
             DEFAULT_BAND_WIDTH_OVER_L * self.internal_length, MAX_DEFAULT_BAND_WIDTH, 0.5 * gap
         )
+
+    def geometry_gap(self) -> float:
+        """The narrowest medium between the boundaries, / b: 1 − r/b for the study's core."""
+        return narrowest_gap(self.a_over_b, self.placed_cores())
+
+    def placed_cores(self) -> tuple[Core, ...]:
+        """The cores of the case: those of the file ``cores``, or the single centred one."""
+        if self.cores is not None:
+            return _read_cores(self.cores)
+        if self.r_over_b is None:
+            return ()
+        return (Core(self.r_over_b, self.core_aspect, self.core_angle_deg),)
 
     def band(self) -> tuple[float | None, float]:
         """``(h_band, band_width)`` of the mesh, either given or taken from ℓ (docs/model.md §3
@@ -472,6 +589,11 @@ class CaseParameters:
                 "band_width",
             )
         return h_band, min(DEFAULT_BAND_WIDTH_OVER_L * self.internal_length, MAX_DEFAULT_BAND_WIDTH)
+
+
+@lru_cache(maxsize=16)
+def _read_cores(path: str):
+    return read_cores(path)
 
 
 def _relaxed(size: float) -> float:
@@ -621,6 +743,7 @@ def make_problem(
         linear_solver=p.solver,
         wall=_core_wall(p, state, sigma, wall_state, options),
         wall_rotation=p.wall_rotation,
+        core_motion=p.core_motion,
     )
 
 
@@ -717,7 +840,7 @@ def summarise(
 def solve_case(p: CaseParameters, comm: MPI.Comm = MPI.COMM_WORLD) -> SolvedCase:
     """Solve one load step of case ``p``; raises :class:`~hypoflow.support.errors.HypoflowError`."""
     start = time.perf_counter()
-    mesh, _, facets = build_mesh(p.geometry(), comm)
+    mesh, _, facets = p.build_mesh(comm)
     state = initial_state(p)
     problem = make_problem(p, mesh, facets, state)
     result = problem.solve()

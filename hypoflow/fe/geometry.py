@@ -1,5 +1,8 @@
-"""The domain (docs/model.md §3): the ellipse x1²/a² + x2²/b² ≤ 1 minus the concentric core disc of
-radius r.
+"""The domain (docs/model.md §3): the ellipse x1²/a² + x2²/b² ≤ 1 minus its rigid cores.
+
+The study's core is the concentric disc of radius r; a core may also be an ellipse of aspect R
+turned by φ0 (:class:`Core`, docs/model.md §13), and there may be several, placed anywhere inside
+(each its own facet tag, :func:`core_tag`).
 
 One definition, built with the gmsh Python API on rank 0 and distributed by
 :mod:`dolfinx.io.gmshio`.  The element size grows from ``h_core`` on the core to ``h`` in the bulk
@@ -28,16 +31,31 @@ from hypoflow.support.errors import InputError, check_finite, check_range
 
 __all__ = [
     "CORE",
+    "CORE_SHAPES",
     "OUTER",
+    "Core",
     "EllipseWithCore",
     "build_mesh",
+    "core_tag",
     "ellipse_perimeter",
+    "narrowest_gap",
     "outer_tangent",
 ]
 
 OUTER = 1  #: facet tag of the outer boundary (the ellipse)
-CORE = 2  #: facet tag of the core's boundary (the circle)
+CORE = 2  #: facet tag of the (first) core's boundary
 
+#: the shapes of a built-in core: the study's disc, or an ellipse of aspect R ≥ 1
+CORE_SHAPES: tuple[str, ...] = ("circle", "ellipse")
+
+
+def core_tag(i: int) -> int:
+    """The facet tag of core ``i`` (0-based): :data:`CORE` for the first, then 3, 4, …"""
+    return CORE + i
+
+
+#: the longest core accepted: beyond it the short axis is thinner than the elements resolve
+MAX_CORE_ASPECT = 20.0
 _MIN_ELEMENTS_AROUND_CORE = 12
 _MIN_ELEMENTS_ACROSS_GAP = 2
 _CELLS_PER_H2 = 2.45
@@ -66,6 +84,59 @@ def outer_curvature(x: np.ndarray, a: float, b: float) -> np.ndarray:
 
 
 @dataclass(frozen=True)
+class Core:
+    """A rigid core of elliptic section (docs/model.md §13), lengths in units of b: long
+    semi-axis ``r_over_b``, short semi-axis ``r_over_b / aspect`` (``aspect`` R ≥ 1; R = 1 is the
+    disc of radius r), the long axis at ``angle_deg`` φ0 from x1, centred at ``centre``."""
+
+    r_over_b: float
+    aspect: float = 1.0
+    angle_deg: float = 0.0
+    centre: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        check_range("r_over_b", self.r_over_b, gt=0.0, lt=1.0)
+        check_range("core_aspect", self.aspect, ge=1.0, le=MAX_CORE_ASPECT)
+        check_range("core_angle_deg", self.angle_deg, ge=-360.0, le=360.0)
+        for x in self.centre:
+            check_finite("centre", x)
+
+    @property
+    def circular(self) -> bool:
+        return self.aspect == 1.0
+
+    def semi_axes(self, b: float = 1.0) -> tuple[float, float]:
+        """(long, short) semi-axes."""
+        return self.r_over_b * b, self.r_over_b * b / self.aspect
+
+    def perimeter(self, b: float = 1.0) -> float:
+        return ellipse_perimeter(*self.semi_axes(b))
+
+    def outline(self, b: float = 1.0, n: int = 256, angle_deg: float | None = None) -> np.ndarray:
+        """(n, 2) points of the core's boundary, counter-clockwise; at its own angle or at
+        ``angle_deg`` (a core that has turned)."""
+        t = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+        long, short = self.semi_axes(b)
+        phi = math.radians(self.angle_deg if angle_deg is None else angle_deg)
+        c, s = math.cos(phi), math.sin(phi)
+        x, y = long * np.cos(t), short * np.sin(t)
+        return np.column_stack(
+            [self.centre[0] * b + c * x - s * y, self.centre[1] * b + s * x + c * y]
+        )
+
+    def distance(self, x: np.ndarray, b: float = 1.0) -> np.ndarray:
+        """Approximate distance of the points ``x`` (shape (2, n)) from the core's boundary,
+        negative inside: the distance from the centre less the core's radius in that direction
+        (exact for the disc; for mesh estimates)."""
+        dx, dy = x[0] - self.centre[0] * b, x[1] - self.centre[1] * b
+        rho = np.hypot(dx, dy)
+        theta = np.arctan2(dy, dx) - math.radians(self.angle_deg)
+        long, short = self.semi_axes(b)
+        radius = long * short / np.hypot(short * np.cos(theta), long * np.sin(theta))
+        return rho - radius
+
+
+@dataclass(frozen=True)
 class EllipseWithCore:
     """Geometry and mesh parameters, lengths in units of b (b = 1 by default)."""
 
@@ -78,23 +149,36 @@ class EllipseWithCore:
     grading_length: float | None = None  # default: half the gap b − r
     h_band: float | None = None  # element size in the band around the core (None: no band)
     band_width: float = 0.0  # its width, from the core outwards
+    # the single centred core's shape (docs/model.md §13): r_over_b is its long semi-axis
+    core_aspect: float = 1.0
+    core_angle_deg: float = 0.0
+    # several cores anywhere inside (docs/model.md §13); r_over_b is then the largest one's
+    placed_cores: tuple[Core, ...] = ()
 
     def __post_init__(self) -> None:
         check_range("a_over_b", self.a_over_b, ge=1.0)
         check_range("b", self.b, gt=0.0)
-        if self.r_over_b is not None:
+        if self.placed_cores:
+            if self.r_over_b is not None:
+                raise InputError(
+                    "r_over_b: give the core's size or placed cores, not both", "r_over_b"
+                )
+            object.__setattr__(self, "r_over_b", max(c.r_over_b for c in self.placed_cores))
+            self._check_placement()
+        elif self.r_over_b is not None:
             check_range("r_over_b", self.r_over_b, gt=0.0, lt=1.0)
-        gap = self.b - self.r
+        gap = self.narrowest_gap
         check_finite("h", self.h)
+        across = "b - r" if self._study_core else "between the boundaries"
         if not 0 < self.h <= gap / _MIN_ELEMENTS_ACROSS_GAP:
             raise InputError(
                 f"h must be in (0, {gap / _MIN_ELEMENTS_ACROSS_GAP:.4g}] (at least "
-                f"{_MIN_ELEMENTS_ACROSS_GAP} elements across the gap b - r) (got {self.h:g})",
+                f"{_MIN_ELEMENTS_ACROSS_GAP} elements across the gap {across}) (got {self.h:g})",
                 "h",
             )
         if self.r_over_b is not None:
             check_finite("h_core", self.core_size)
-            resolve = 2 * math.pi * self.r / _MIN_ELEMENTS_AROUND_CORE
+            resolve = min(c.perimeter(self.b) for c in self.cores) / _MIN_ELEMENTS_AROUND_CORE
             if not 0 < self.core_size <= resolve:
                 raise InputError(
                     f"h_core must be in (0, {resolve:.4g}] to resolve the core (at least "
@@ -123,15 +207,69 @@ class EllipseWithCore:
             )
         check_finite("band_width", self.band_width)
         if not 0 < self.band_width < gap:
+            across = "b - r" if self._study_core else "between the boundaries"
             raise InputError(
-                f"band_width must be in (0, b - r) = (0, {gap:.4g}) (got {self.band_width:g})",
+                f"band_width must be in (0, {across}) = (0, {gap:.4g}) (got {self.band_width:g})",
                 "band_width",
             )
+
+    def _check_placement(self) -> None:
+        """Every placed core inside the ellipse and apart from the others, by a positive gap."""
+        for i, core in enumerate(self.placed_cores):
+            if _outer_gap(self.a, self.b, core) <= 0:
+                raise InputError(
+                    f"cores: core {i + 1} (centre {core.centre}, r/b {core.r_over_b:g}) reaches "
+                    "the outer ellipse; every core must lie inside it",
+                    "cores",
+                )
+            for j in range(i):
+                if _cores_gap(core, self.placed_cores[j], self.b) <= 0:
+                    raise InputError(
+                        f"cores: cores {j + 1} and {i + 1} overlap; each core needs a gap around "
+                        "it",
+                        "cores",
+                    )
+
+    @property
+    def _study_core(self) -> bool:
+        """The paper's geometry: at most one core, at the centre."""
+        return not self.placed_cores
+
+    @property
+    def cores(self) -> tuple[Core, ...]:
+        """The rigid cores, in the order of their facet tags (:func:`core_tag`)."""
+        if self.placed_cores:
+            return self.placed_cores
+        if self.r_over_b is None:
+            return ()
+        return (Core(self.r_over_b, self.core_aspect, self.core_angle_deg),)
+
+    @property
+    def narrowest_gap(self) -> float:
+        """The narrowest medium between the boundaries (:func:`narrowest_gap`)."""
+        return narrowest_gap(self.a_over_b, self.cores, self.b)
+
+    def core_centres(self) -> list[tuple[float, float]]:
+        """The cores' centres, in the mesh's lengths (the points they turn about)."""
+        return [(c.centre[0] * self.b, c.centre[1] * self.b) for c in self.cores]
+
+    # -- the outer boundary, as the problem and the moving mesh see it (docs/model.md Eq. 8)
+    def outer_tangent(self, x: np.ndarray) -> np.ndarray:
+        return outer_tangent(x, self.a, self.b)
+
+    def outer_curvature(self, x: np.ndarray) -> np.ndarray:
+        return outer_curvature(x, self.a, self.b)
+
+    def project_outer(self, points: np.ndarray) -> np.ndarray:
+        """Points (n, 2) put back on the ellipse, radially (its own radius)."""
+        return (
+            points / np.sqrt((points[:, 0] / self.a) ** 2 + (points[:, 1] / self.b) ** 2)[:, None]
+        )
 
     @property
     def grading(self) -> float:
         """The length over which the size grows to ``h`` (default half the gap b − r)."""
-        return self.grading_length if self.grading_length is not None else 0.5 * (self.b - self.r)
+        return self.grading_length if self.grading_length is not None else 0.5 * self.narrowest_gap
 
     @property
     def a(self) -> float:
@@ -149,19 +287,19 @@ class EllipseWithCore:
     def perimeter(self) -> float:
         return ellipse_perimeter(self.a, self.b)
 
-    def size_at(self, rho: np.ndarray) -> np.ndarray:
-        """The element size the mesh asks for at distance ``rho`` from the centre: ``h_core``
+    def size_at(self, distance: np.ndarray) -> np.ndarray:
+        """The element size the mesh asks for at ``distance`` from the nearest core: ``h_core``
         on the core, growing linearly to ``h`` over the grading length; with a band, the smaller
         of that and ``h_band`` out to ``band_width``, growing to ``h`` over the grading length
         beyond (the gmsh fields of :func:`build_mesh`)."""
         if self.r_over_b is None:
-            return np.full_like(rho, self.h)
-        size = _threshold(rho - self.r, self.core_size, self.h, 0.0, self.grading)
+            return np.full_like(distance, self.h)
+        size = _threshold(distance, self.core_size, self.h, 0.0, self.grading)
         if self.h_band is not None:
             size = np.minimum(
                 size,
                 _threshold(
-                    rho - self.r,
+                    distance,
                     self.h_band,
                     self.h,
                     self.band_width,
@@ -177,17 +315,17 @@ class EllipseWithCore:
         radius = np.linspace(0.0, 1.0, 801)[1:]
         angle = np.linspace(0.0, 2 * np.pi, 721)[:-1]
         R, A = np.meshgrid(0.5 * (radius[1:] + radius[:-1]), angle)
-        x1, x2 = self.a * R * np.cos(A), self.b * R * np.sin(A)
-        rho = np.hypot(x1, x2)
-        inside = rho >= self.r
+        x = np.stack([self.a * R * np.cos(A), self.b * R * np.sin(A)])
+        distance = self._core_distance(x)
         jacobian = self.a * self.b * R * (radius[1] - radius[0]) * (angle[1] - angle[0])
-        density = np.where(inside, 1.0 / self.size_at(rho) ** 2, 0.0)
+        density = np.where(distance >= 0, 1.0 / self.size_at(distance) ** 2, 0.0)
         estimate = _CELLS_PER_H2 * float(np.sum(density * jacobian))
         # the quadrature's rings (1/800 of the radius) do not see a layer finer than themselves
-        # on the core: bound it below by the graded layer's own integral, 2π r ∫ ds / h(s)²
-        # = 2π r G / (h h_core) over the grading length G
+        # on a core: bound it below by the graded layers' own integral, P ∫ ds / h(s)²
+        # = P G / (h h_core) over the grading length G, P the cores' perimeters
         if self.r_over_b is not None:
-            layer = 2 * np.pi * self.r * self.grading / (self.h * self.core_size)
+            perimeters = sum(c.perimeter(self.b) for c in self.cores)
+            layer = perimeters * self.grading / (self.h * self.core_size)
             estimate = max(estimate, _CELLS_PER_H2 * layer)
         return int(round(min(estimate, 1e18)))  # an absurdly small h must not overflow the count
 
@@ -223,8 +361,18 @@ class EllipseWithCore:
         if self.h_band is not None:
             found.append(("h_band", self.h))
         if self.r_over_b is not None:
-            found.append(("h_core", 2 * math.pi * self.r / _MIN_ELEMENTS_AROUND_CORE))
+            perimeter = min(c.perimeter(self.b) for c in self.cores)
+            found.append(("h_core", perimeter / _MIN_ELEMENTS_AROUND_CORE))
         return found
+
+    def _core_distance(self, x: np.ndarray) -> np.ndarray:
+        """Distance of the points ``x`` (2, n…) from the nearest core (:meth:`Core.distance`);
+        the distance from the centre less r for the study's disc."""
+        if self.r_over_b is None:
+            return np.full(x.shape[1:], np.inf)
+        if self._study_core and self.core_aspect == 1.0:
+            return np.hypot(x[0], x[1]) - self.r
+        return np.min([c.distance(x, self.b) for c in self.cores], axis=0)
 
     def _fits(self, name: str, value: float, max_cells: int) -> bool:
         return dataclasses.replace(self, **{name: value}).estimated_cells() <= max_cells
@@ -240,6 +388,32 @@ class EllipseWithCore:
             else:
                 low = middle
         return high
+
+
+def narrowest_gap(a_over_b: float, cores: tuple[Core, ...], b: float = 1.0) -> float:
+    """The narrowest medium between the ellipse and the ``cores`` and between the cores: b − r
+    for a single centred disc; else sampled at 256 points of each core."""
+    if not cores:
+        return b
+    if len(cores) == 1 and cores[0].circular and cores[0].centre == (0.0, 0.0):
+        return b - cores[0].r_over_b * b
+    gaps = [_outer_gap(a_over_b * b, b, c) for c in cores]
+    gaps += [_cores_gap(c, other, b) for i, c in enumerate(cores) for other in cores[:i]]
+    return min(gaps)
+
+
+def _outer_gap(a: float, b: float, core: Core) -> float:
+    """The gap between ``core`` and the ellipse, along the ellipse's own radius."""
+    x = core.outline(b)
+    return b * (1.0 - float(np.max(np.hypot(x[:, 0] / a, x[:, 1] / b))))
+
+
+def _cores_gap(one: Core, other: Core, b: float) -> float:
+    """The distance between two cores' boundaries, sampled (negative when they overlap)."""
+    x, y = one.outline(b), other.outline(b)
+    inside = np.any(other.distance(x.T, b) < 0) or np.any(one.distance(y.T, b) < 0)
+    gap = float(np.min(np.hypot(*(x[:, None, :] - y[None, :, :]).transpose(2, 0, 1))))
+    return -gap if inside else gap
 
 
 def _count(cells: int) -> str:
@@ -309,24 +483,37 @@ def _libc_flush() -> None:
 def _define(g: EllipseWithCore, gmsh) -> None:
     occ = gmsh.model.occ
     outer = occ.addDisk(0.0, 0.0, 0.0, g.a, g.b)
-    if g.r_over_b is not None:
-        core = occ.addDisk(0.0, 0.0, 0.0, g.r, g.r)
-        (surface,), _ = occ.cut([(2, outer)], [(2, core)])
+    cores = []
+    for core in g.cores:
+        (cx, cy), (long, short) = core.centre, core.semi_axes(g.b)
+        tag = occ.addDisk(cx * g.b, cy * g.b, 0.0, long, short)
+        if not core.circular:  # a disc has no orientation: its mesh does not depend on φ0
+            occ.rotate(
+                [(2, tag)], cx * g.b, cy * g.b, 0.0, 0.0, 0.0, 1.0, math.radians(core.angle_deg)
+            )
+        cores.append((2, tag))
+    if cores:
+        (surface,), _ = occ.cut([(2, outer)], cores)
         surface_tag = surface[1]
     else:
         surface_tag = outer
     occ.synchronize()
     curves = [c[1] for c in gmsh.model.getBoundary([(2, surface_tag)], oriented=False)]
-    outer_curves, core_curves = [], []
+    outer_curves, core_curves = [], [[] for _ in g.cores]
     for c in curves:
-        # the core's curves reach out to r, the outer ones to a > r
-        xmin, _, _, xmax, _, _ = gmsh.model.getBoundingBox(1, c)
-        on_core = g.r_over_b is not None and max(abs(xmin), abs(xmax)) < 0.5 * (g.r + g.a)
-        (core_curves if on_core else outer_curves).append(c)
+        # a curve is a core's when a point of it is on that core's boundary
+        low, high = gmsh.model.getParametrizationBounds(1, c)
+        point = np.array(gmsh.model.getValue(1, c, [0.5 * (low[0] + high[0])])[:2])[:, None]
+        owner = [
+            i for i, core in enumerate(g.cores) if abs(core.distance(point, g.b)[0]) < 1e-6 * g.b
+        ]
+        (core_curves[owner[0]] if owner else outer_curves).append(c)
     gmsh.model.addPhysicalGroup(2, [surface_tag], tag=1, name="medium")
     gmsh.model.addPhysicalGroup(1, outer_curves, tag=OUTER, name="outer")
-    if core_curves:
-        gmsh.model.addPhysicalGroup(1, core_curves, tag=CORE, name="core")
+    for i, found in enumerate(core_curves):
+        name = "core" if len(core_curves) == 1 else f"core{i + 1}"
+        gmsh.model.addPhysicalGroup(1, found, tag=core_tag(i), name=name)
+    core_curves = [c for found in core_curves for c in found]
 
     gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
     gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)

@@ -1,4 +1,4 @@
-"""One load step of the medium around a free rigid core (docs/model.md §2–3, Eqs. 6–10).
+"""One load step of the medium around free rigid cores (docs/model.md §2–3, Eqs. 6–10, §13).
 
 Unknowns: the increment ``Δu = w + ω ψ`` (P2) with ``w = d τ`` on the outer ellipse and ``w = 0``
 on the core, the medium's extra scalars (the nonlocal λ, or the pressure), the core's rotation
@@ -9,6 +9,12 @@ increment ``ω`` in a real (global) space.  ``ψ`` is a fixed field equal to the
     ∫ Δσ : ∇ψ dx = ∮_core x × (Δσ n) ds = M = 0     (Eq. 10)
 
 by the divergence theorem and equilibrium, whatever ψ is inside the domain.
+
+Several cores, or a core off the centre (docs/model.md §13): every rigid-body mode q of every
+core — its rotation about its centre c, ``(−(x2 − c2), x1 − c1)``, and, when it may translate,
+the translations e1 and e2 — has its own real unknown and lift ψ_q, ``Δu = w + Σ q ψ_q``, and its
+μ-equation ∫ Δσ : ∇ψ_q dx = 0 is that core's zero moment or zero force.  A single core at the
+centre of the ellipse keeps its centre: the loading is odd in x, so its force vanishes.
 
 With the frictional core (docs/model.md §9) the core's Dirichlet condition on ``w`` is dropped:
 ``w`` on the core is the relative increment of the medium against the core, and the contact
@@ -28,7 +34,7 @@ import numpy as np
 import ufl
 from petsc4py import PETSc
 
-from hypoflow.fe.geometry import CORE, OUTER, EllipseWithCore, outer_curvature, outer_tangent
+from hypoflow.fe.geometry import OUTER, EllipseWithCore, core_tag
 from hypoflow.fe.interface import (
     CONTACT_QUADRATURE_DEGREE,
     WALL_LINE_SEARCHES,
@@ -55,6 +61,7 @@ __all__ = [
     "QUADRATURE_DEGREE",
     "CoreProblem",
     "INTERFACE_KEYS",
+    "CORE_MOTIONS",
     "Loading",
     "Lift",
     "StepResult",
@@ -76,6 +83,26 @@ Lift = Literal["harmonic", "boundary"]
 #: wall, or the wall exerts no couple on them
 WallRotation = Literal["rough", "free"]
 WALL_ROTATIONS: tuple[str, ...] = ("rough", "free")
+
+#: how the cores may move (docs/model.md §13): ``rotate`` about their centres, or ``rigid``, turn
+#: and translate; ``auto`` is ``rotate`` for the study's single centred core (its force vanishes
+#: by symmetry) and ``rigid`` otherwise
+CoreMotion = Literal["auto", "rotate", "rigid"]
+CORE_MOTIONS: tuple[str, ...] = ("auto", "rotate", "rigid")
+#: the rigid-body modes of a core in the plane, each a real unknown
+RIGID_MODES: tuple[str, ...] = ("rotation", "x1", "x2")
+
+
+@dataclass
+class RigidMode:
+    """One rigid-body mode of one core: its real unknown ``value`` (the increment per step) and
+    its lift ``psi``, the mode's field on the core's degrees of freedom (docs/model.md §13)."""
+
+    core: int
+    kind: str  # one of RIGID_MODES
+    value: dolfinx.fem.Function
+    psi: dolfinx.fem.Function | None = None
+
 
 #: what :meth:`CoreProblem.interface_report` gives besides ``core`` and ``wall_friction_deg``
 #: (None for the bonded core); the keys of ``hypoflow solve --json``
@@ -154,6 +181,7 @@ class CoreProblem:
         newton_scheme: str = DEFAULT_NEWTON_SCHEME,
         linear_solver: str = DEFAULT_LINEAR_SOLVER,
         wall_rotation: WallRotation = "rough",
+        core_motion: CoreMotion = "auto",
     ) -> None:
         self.mesh, self.geometry, self.medium = mesh, geometry, medium
         if wall_rotation not in WALL_ROTATIONS:
@@ -169,12 +197,20 @@ class CoreProblem:
             raise InputError(f"loading must be 'constant-speed' or 'kepler' (got {loading!r})")
         self.loading = loading
         self.has_core = geometry.r_over_b is not None
+        self.centres = [np.array(c, dtype=float) for c in geometry.core_centres()]
+        self.translating = _translating(core_motion, geometry, self.centres)
         self.wall_friction_deg = check_interface(
             wall.interface, wall.friction_deg, medium.name, self.has_core
         )
+        if wall.interface == "frictional" and (len(self.centres) > 1 or self.translating):
+            raise InputError(
+                "core 'frictional' takes one core that only turns (got "
+                f"{len(self.centres)} core(s), core_motion {core_motion!r})",
+                "core",
+            )
         self.core = wall.interface
         self.wall: FrictionalWall | None = None
-        self._lift: tuple | None = None
+        self._lifts: list[tuple] = []
         self._create_unknowns()
         bcs = self._boundary_conditions(lift)
         F = self._residual(wall)
@@ -207,9 +243,16 @@ class CoreProblem:
         # walls the micro-rotation with the core's rotation added (see _boundary_conditions)
         self.extras: list[Any] = list(self.extra_functions)
         self.unknowns: list[dolfinx.fem.Function] = [self.w, *self.extra_functions]
+        self.modes: list[RigidMode] = []
+        kinds = RIGID_MODES if self.translating else RIGID_MODES[:1]
+        for i in range(len(self.centres)):
+            for kind in kinds:
+                name = "omega" if (i, kind) == (0, "rotation") else f"core{i + 1}_{kind}"
+                value = dolfinx.fem.Function(real_functionspace(self.mesh), name=name)
+                self.modes.append(RigidMode(i, kind, value))
+                self.unknowns.append(value)
         if self.has_core:
-            self.omega = dolfinx.fem.Function(real_functionspace(self.mesh), name="omega")
-            self.unknowns.append(self.omega)
+            self.omega = self.modes[0].value
 
     def _boundary_conditions(self, lift: Lift) -> list[dolfinx.fem.DirichletBC]:
         """``w`` = the loading on the outer ellipse (Eq. 8 or Eq. 1) and, on the bonded core,
@@ -222,13 +265,20 @@ class CoreProblem:
         bcs = [dolfinx.fem.dirichletbc(self.g, outer_dofs)]
         self.du = self.w
         if self.has_core:
-            self._core_dofs = dolfinx.fem.locate_dofs_topological(
-                self.V, fdim, self._facet_tags.find(CORE)
-            )
+            self._cores_dofs = [
+                dolfinx.fem.locate_dofs_topological(
+                    self.V, fdim, self._facet_tags.find(core_tag(i))
+                )
+                for i in range(len(self.centres))
+            ]
+            self._core_dofs = self._cores_dofs[0]
             if self.core == "bonded":
-                bcs.append(dolfinx.fem.dirichletbc(np.zeros(2), self._core_dofs, self.V))
-            self.psi = self._rotation_lift(lift, outer_dofs, self._core_dofs)
-            self.du = self.w + self.omega * self.psi
+                bcs += [
+                    dolfinx.fem.dirichletbc(np.zeros(2), dofs, self.V) for dofs in self._cores_dofs
+                ]
+            self._build_lifts(lift, outer_dofs)
+            self.psi = self.modes[0].psi
+            self.du = self.w + sum(m.value * m.psi for m in self.modes)
         self.grad_du = ufl.grad(self.du)
         if self.polar:
             bcs += self._micro_rotation_conditions()
@@ -253,12 +303,21 @@ class CoreProblem:
         bcs = [dolfinx.fem.dirichletbc(self.theta_wall, outer)]
         self.psi_theta = None
         if self.has_core:
-            core = dolfinx.fem.locate_dofs_topological(Q, fdim, self._facet_tags.find(CORE))
-            bcs.append(dolfinx.fem.dirichletbc(0.0, core, Q))
-            self.psi_theta = dolfinx.fem.Function(Q, name="psi_theta")
-            self.psi_theta.x.array[core] = 1.0
-            self.psi_theta.x.scatter_forward()
-            self.extras = [theta + self.omega * self.psi_theta]
+            self.psi_thetas = []
+            for i in range(len(self.centres)):
+                core = dolfinx.fem.locate_dofs_topological(
+                    Q, fdim, self._facet_tags.find(core_tag(i))
+                )
+                bcs.append(dolfinx.fem.dirichletbc(0.0, core, Q))
+                psi_theta = dolfinx.fem.Function(Q, name=f"psi_theta{i}")
+                psi_theta.x.array[core] = 1.0
+                psi_theta.x.scatter_forward()
+                self.psi_thetas.append(psi_theta)
+            self.psi_theta = self.psi_thetas[0]
+            self.extras = [
+                theta
+                + sum(m.value * self.psi_thetas[m.core] for m in self.modes if m.kind == "rotation")
+            ]
         return bcs
 
     def _outer_rotation(self, x: np.ndarray) -> np.ndarray:
@@ -266,7 +325,7 @@ class CoreProblem:
         if self.loading == "kepler":
             L = kepler_velocity_gradient(g.a_over_b, self.d / g.b)
             return np.full(x.shape[1], (L[1, 0] - L[0, 1]) / 2)
-        return self.d * outer_curvature(x, g.a, g.b)
+        return self.d * g.outer_curvature(x)
 
     def _residual(self, wall: CoreWall) -> list[ufl.Form]:
         """Equilibrium tested with v, the medium's own equations, and the μ-equation: the zero
@@ -280,21 +339,30 @@ class CoreProblem:
         F += [r * dx for r in self.medium.extra_residuals(self.grad_du, self.extras, extra_tests)]
         if not self.has_core:
             return F
-        mu = ufl.TestFunction(self.omega.function_space)
-        couple = 0
-        if self.polar and self.psi_theta is not None:
-            # Eq. (12.5): the grains on a rough core turn with it, so its moment holds their couple
-            couple = (
-                self.medium.moment_residual(self.grad_du, self.extras, self.psi_theta) * mu * dx
-            )
         if self.core == "bonded":
-            return [*F, ufl.inner(sigma, ufl.grad(self.psi)) * mu * dx + couple]
+            return [*F, *(self._mode_residual(m, sigma, dx) for m in self.modes)]
+        mu = ufl.TestFunction(self.omega.function_space)
+        couple = self._couple(self.modes[0], mu, dx)
         self.wall = self._frictional_wall(wall, sigma)
         T, ds_core = self.wall.traction.vector, self.wall.ds
         # Eq. (9.8): the traction change T − t⁰ acts on the medium instead of the condition w = 0
         F[0] = F[0] - ufl.inner(T - self.wall.t0, v) * ds_core
         # Eq. (9.9): the zero moment of the contact traction on the core
         return [*F, ufl.inner(T, self.wall.x_perp) * mu * ds_core + couple]
+
+    def _couple(self, mode: RigidMode, mu: Any, dx: ufl.Measure) -> Any:
+        """Eq. (12.5): the grains on a rough core turn with it, so its moment holds their
+        couple (the polar medium with rough walls, rotation modes only)."""
+        if not (self.polar and self.psi_theta is not None and mode.kind == "rotation"):
+            return 0
+        psi_theta = self.psi_thetas[mode.core]
+        return self.medium.moment_residual(self.grad_du, self.extras, psi_theta) * mu * dx
+
+    def _mode_residual(self, mode: RigidMode, sigma: Any, dx: ufl.Measure) -> ufl.Form:
+        """The μ-equation of one rigid mode: ∫ Δσ : ∇ψ_q dx, the core's moment (Eq. 10) or
+        force (docs/model.md §13), with the grains' couple for a rotation."""
+        mu = ufl.TestFunction(mode.value.function_space)
+        return ufl.inner(sigma, ufl.grad(mode.psi)) * mu * dx + self._couple(mode, mu, dx)
 
     def _frictional_wall(self, wall: CoreWall, sigma: Any) -> FrictionalWall:
         """The wall of docs/model.md §9 on the core, about the medium's ``sigma`` or, when the
@@ -329,7 +397,9 @@ class CoreProblem:
         the ``boundary`` lift."""
         J = None
         if self.has_core and lift == "boundary":
-            F, J = _confine_rotation_coupling(F, self.unknowns, self._lift_support())
+            F, J = _confine_rotation_coupling(
+                F, self.unknowns, self._lift_support(), len(self.modes)
+            )
         options = petsc_options
         if self.medium.name == "viscous":
             # singular but consistent (the pressure's constant): MUMPS' null-pivot detection
@@ -358,15 +428,16 @@ class CoreProblem:
         g = self.geometry
         if self.loading == "kepler":
             return (self.d / g.b) * kepler_velocity(x.T, g.a_over_b).T
-        return self.d * outer_tangent(x, g.a, g.b)
+        return self.d * g.outer_tangent(x)
 
     @property
     def cycle_steps(self) -> float:
         """Steps of one loading cycle (:func:`cycle_steps`)."""
         return cycle_steps(self.geometry, self.loading, self.d)
 
-    def _rotation_lift(self, lift: Lift, outer_dofs, core_dofs) -> dolfinx.fem.Function:
-        """ψ = (−x2, x1) on the core, 0 on the outer boundary.
+    def _build_lifts(self, lift: Lift, outer_dofs) -> None:
+        """ψ_q of every rigid mode: the mode's field on its core, 0 on the outer boundary and the
+        other cores.
 
         ``harmonic``: the vector-Laplace extension; ``boundary``: nonzero on the core's own
         degrees of freedom only (a one-element-thick bump).  Kept (compiled) so that
@@ -374,30 +445,35 @@ class CoreProblem:
         """
         if lift not in ("harmonic", "boundary"):
             raise InputError(f"lift must be 'harmonic' or 'boundary' (got {lift!r})")
-        rotation = dolfinx.fem.Function(self.V)
-        psi = dolfinx.fem.Function(self.V, name="psi")
-        on_core = dolfinx.fem.dirichletbc(rotation, core_dofs)
-        laplace = None
-        if lift == "harmonic":
-            zero = dolfinx.fem.dirichletbc(np.zeros(2), outer_dofs, self.V)
-            p, t = ufl.TrialFunction(self.V), ufl.TestFunction(self.V)
-            f = dolfinx.fem.Constant(self.mesh, np.zeros(2))
-            laplace = direct_linear_problem(
-                ufl.inner(ufl.grad(p), ufl.grad(t)) * ufl.dx,
-                ufl.inner(f, t) * ufl.dx,
-                psi,
-                bcs=[on_core, zero],
-            )
-        self._lift = (rotation, on_core, laplace)
-        self._update_lift(psi)
-        return psi
+        self._lifts = []
+        for mode in self.modes:
+            field = dolfinx.fem.Function(self.V)
+            mode.psi = dolfinx.fem.Function(self.V, name="psi" if mode is self.modes[0] else None)
+            on_core = dolfinx.fem.dirichletbc(field, self._cores_dofs[mode.core])
+            laplace = None
+            if lift == "harmonic":
+                others = [dofs for i, dofs in enumerate(self._cores_dofs) if i != mode.core]
+                fixed = np.concatenate([outer_dofs, *others]).astype(np.int32)
+                zero = dolfinx.fem.dirichletbc(np.zeros(2), fixed, self.V)
+                p, t = ufl.TrialFunction(self.V), ufl.TestFunction(self.V)
+                f = dolfinx.fem.Constant(self.mesh, np.zeros(2))
+                laplace = direct_linear_problem(
+                    ufl.inner(ufl.grad(p), ufl.grad(t)) * ufl.dx,
+                    ufl.inner(f, t) * ufl.dx,
+                    mode.psi,
+                    bcs=[on_core, zero],
+                )
+            self._lifts.append((mode, field, on_core, laplace))
+            self._update_lift(mode, field, on_core, laplace)
 
     def _lift_support(self) -> dolfinx.mesh.MeshTags:
         """The cells where the ``boundary`` lift ψ can be nonzero: those with a degree of freedom
         on the core (every cell touching one of its vertices), ghosts included, tagged 1."""
         tdim = self.mesh.topology.dim
         self.mesh.topology.create_connectivity(0, tdim)
-        core_facets = self._facet_tags.find(CORE)
+        core_facets = np.concatenate(
+            [self._facet_tags.find(core_tag(i)) for i in range(len(self.centres))]
+        )
         vertices = dolfinx.mesh.compute_incident_entities(
             self.mesh.topology, core_facets, tdim - 1, 0
         )
@@ -408,13 +484,12 @@ class CoreProblem:
             self.mesh, tdim, cells.astype(np.int32), np.ones(cells.size, dtype=np.int32)
         )
 
-    def _update_lift(self, psi: dolfinx.fem.Function) -> None:
-        rotation, on_core, laplace = self._lift
-        rotation.interpolate(lambda x: np.vstack([-x[1], x[0]]))
+    def _update_lift(self, mode: RigidMode, field, on_core, laplace) -> None:
+        field.interpolate(lambda x: rigid_mode_field(mode.kind, self.centres[mode.core], x))
         if laplace is None:
-            psi.x.array[:] = 0.0
-            on_core.set(psi.x.array)
-            psi.x.scatter_forward()
+            mode.psi.x.array[:] = 0.0
+            on_core.set(mode.psi.x.array)
+            mode.psi.x.scatter_forward()
         else:
             laplace.solve()
 
@@ -422,8 +497,9 @@ class CoreProblem:
         """Free the PETSc objects now; every rank at the same point (see
         :mod:`hypoflow.fe.solver`)."""
         self.problem.destroy()
-        if self._lift is not None and self._lift[2] is not None:
-            destroy_linear_problem(self._lift[2])
+        for *_, laplace in self._lifts:
+            if laplace is not None:
+                destroy_linear_problem(laplace)
         if self.wall is not None:
             self.wall.destroy()
 
@@ -436,8 +512,8 @@ class CoreProblem:
         self.g.interpolate(self._outer_increment)
         if self.polar and self.wall_rotation == "rough":
             self.theta_wall.interpolate(self._outer_rotation)
-        if self.has_core:
-            self._update_lift(self.psi)
+        for lift in self._lifts:
+            self._update_lift(*lift)
 
     def _pressure_nullspace(self, like: PETSc.Vec) -> PETSc.NullSpace:
         """The constant pressure: the viscous problem's only null vector (all velocities given),
@@ -465,8 +541,8 @@ class CoreProblem:
         # "du": the name the field files carry
         du = dolfinx.fem.Function(self.V, name="du") if into is None else into
         du.x.array[:] = self.w.x.array
-        if self.has_core:
-            du.x.array[:] += self.omega_value * self.psi.x.array
+        for mode in self.modes:
+            du.x.array[:] += float(mode.value.x.array[0]) * mode.psi.x.array
         return du
 
     def reset_unknowns(self) -> None:
@@ -479,12 +555,31 @@ class CoreProblem:
         """ω after the last solve (the real space's one value is a ghost on every other rank)."""
         return float(self.omega.x.array[0]) if self.has_core else 0.0
 
-    def core_moment(self) -> float:
-        """The moment of the tractions on the core, ∮ x × (Δσ n) ds, as a boundary integral; for
-        the frictional core, of the contact traction T (Eq. 9.9: the total traction, whose moment
-        at the start of the step is zero); for the polar medium with the couple ∮ Δm · n ds.
+    def rigid_increments(self) -> list[tuple[float, np.ndarray]]:
+        """Each core's increment after the last solve: its rotation ω about its centre and its
+        translation (zero when it only turns)."""
+        out = [(0.0, np.zeros(2)) for _ in self.centres]
+        for mode in self.modes:
+            value = float(mode.value.x.array[0])
+            omega, shift = out[mode.core]
+            if mode.kind == "rotation":
+                out[mode.core] = (value, shift)
+            else:
+                shift[RIGID_MODES.index(mode.kind) - 1] = value
+        return out
 
-        Independent of the μ-equation (a different integral over different points); with n the
+    def core_moment(self) -> float:
+        """The moment on the (first) core about its centre (:meth:`core_loads`)."""
+        return self.core_loads()[0][2]
+
+    def core_loads(self) -> list[tuple[float, float, float]]:
+        """(F1, F2, M) on each core (collective): the force of the tractions on it and their
+        moment about its centre, ∮ (x − c) × (Δσ n) ds, as boundary integrals; for the
+        frictional core, of the contact traction T (Eq. 9.9: the total traction, whose moment at
+        the start of the step is zero); for the polar medium the moment with the couple
+        ∮ Δm · n ds.
+
+        Independent of the μ-equations (different integrals over different points); with n the
         normal pointing out of the medium, i.e. into the core.
         """
         x = ufl.SpatialCoordinate(self.mesh)
@@ -503,12 +598,20 @@ class CoreProblem:
             subdomain_data=self._facet_tags,
             metadata={"quadrature_degree": degree},
         )
-        density = x[0] * t[1] - x[1] * t[0]
-        if self.polar:
-            # the couple traction m · n of the grains on the core (Eq. 12.5), zero on a free wall
-            density += ufl.dot(self.medium.couple_stress(self.grad_du, self.extras), n)
-        moment = dolfinx.fem.assemble_scalar(dolfinx.fem.form(density * ds(CORE)))
-        return self.mesh.comm.allreduce(moment)
+        loads = []
+        for i, centre in enumerate(self.centres):
+            arm = x - ufl.as_vector(centre) if np.any(centre) else x
+            moment = arm[0] * t[1] - arm[1] * t[0]
+            if self.polar:
+                # the couple traction m · n of the grains on the core (Eq. 12.5), zero on a free
+                # wall
+                moment += ufl.dot(self.medium.couple_stress(self.grad_du, self.extras), n)
+            values = [
+                dolfinx.fem.assemble_scalar(dolfinx.fem.form(q * ds(core_tag(i))))
+                for q in (t[0], t[1], moment)
+            ]
+            loads.append(tuple(float(v) for v in self.mesh.comm.allreduce(np.array(values))))
+        return loads
 
     # -- the interface at the core (docs/model.md §9)
     def interface_report(self) -> dict:
@@ -534,11 +637,33 @@ class CoreProblem:
         return [] if self.wall is None else [self.wall.traction_change, self.wall.opening]
 
 
+def rigid_mode_field(kind: str, centre: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """The field (2, n) of a rigid-body mode at the points ``x``: the rotation about ``centre``,
+    ``(−(x2 − c2), x1 − c1)``, or a unit translation along x1 or x2."""
+    if kind == "rotation":
+        return np.vstack([-(x[1] - centre[1]), x[0] - centre[0]])
+    field = np.zeros((2, x.shape[1]))
+    field[RIGID_MODES.index(kind) - 1] = 1.0
+    return field
+
+
+def _translating(motion: str, geometry: Any, centres: list[np.ndarray]) -> bool:
+    """Whether the cores translate (``core_motion``, :data:`CORE_MOTIONS`)."""
+    if motion not in CORE_MOTIONS:
+        raise InputError(
+            f"core_motion must be one of {', '.join(CORE_MOTIONS)} (got {motion!r})", "core_motion"
+        )
+    if motion != "auto":
+        return motion == "rigid" and bool(centres)
+    study = isinstance(geometry, EllipseWithCore) and not geometry.placed_cores
+    return bool(centres) and not study
+
+
 def _confine_rotation_coupling(
-    F: list, unknowns: list, support: dolfinx.mesh.MeshTags
+    F: list, unknowns: list, support: dolfinx.mesh.MeshTags, real_blocks: int = 1
 ) -> tuple[list, list]:
-    """The residuals and Jacobian blocks with the ω row and column's cell integrals over
-    ``support`` alone.
+    """The residuals and Jacobian blocks with the rows and columns of the last ``real_blocks``
+    unknowns (the cores' rigid modes) integrated over ``support`` alone, for cell integrals.
 
     With the ``boundary`` lift, ∇ψ vanishes off ``support``, and so does every cell integrand of
     the μ-equation and of the derivatives by ω: integrating them over all cells changes no value
@@ -557,12 +682,12 @@ def _confine_rotation_coupling(
             ]
         )
 
-    last = len(unknowns) - 1
+    first = len(unknowns) - real_blocks
     J = [
         [
-            confined(Jij) if (i == last or j == last) and not Jij.empty() else Jij
+            confined(Jij) if (i >= first or j >= first) and not Jij.empty() else Jij
             for j, Jij in enumerate(row)
         ]
         for i, row in enumerate(jacobian_blocks(F, unknowns))
     ]
-    return F[:last] + [confined(F[last])], J
+    return F[:first] + [confined(f) for f in F[first:]], J

@@ -29,6 +29,7 @@ from hypoflow.support.errors import InputError, check_finite, check_range
 __all__ = [
     "CORE",
     "OUTER",
+    "core_tag",
     "EllipseWithCore",
     "build_mesh",
     "ellipse_perimeter",
@@ -41,6 +42,12 @@ CORE = 2  #: facet tag of the core's boundary (the circle)
 _MIN_ELEMENTS_AROUND_CORE = 12
 _MIN_ELEMENTS_ACROSS_GAP = 2
 _CELLS_PER_H2 = 2.45
+
+
+def core_tag(i: int) -> int:
+    """Facet tag of core ``i`` (0-based) of a domain with several cores: ``CORE + i``, so that the
+    single core of the built-in domain keeps :data:`CORE`."""
+    return CORE + i
 
 
 def ellipse_perimeter(a: float, b: float) -> float:

@@ -72,10 +72,21 @@ def _headline(s: dict, details: str) -> None:
         part for part in (law, f"l/b = {s['l_over_b']:g}" if s.get("l_over_b") else "") if part
     )
     medium = s["medium"] + (f" ({detail})" if detail else "")
-    print(
-        f"{medium} medium, a/b = {s['a_over_b']:g}, r/b = {s['r_over_b']}, {details}: "
-        f"{s['dofs']} DOFs on {s['ranks']} rank(s)"
-    )
+    print(f"{medium} medium, {_domain(s)}, {details}: {s['dofs']} DOFs on {s['ranks']} rank(s)")
+
+
+def _domain(s: dict) -> str:
+    """The domain in words: the ellipse and its core's shape, the cores' file, or the mesh's."""
+    if s.get("mesh"):
+        return f"mesh '{s['mesh']}'"
+    where = f"a/b = {s['a_over_b']:g}"
+    if s.get("cores"):
+        return f"{where}, cores of '{s['cores']}'"
+    where += f", r/b = {s['r_over_b']}"
+    if s.get("core_shape") == "ellipse":
+        aspect, angle = s["core_aspect"], s["core_angle_deg"]
+        where += f" (ellipse, aspect {aspect:g}, long axis at {angle:g}° from x1)"
+    return where
 
 
 def print_solve(s: dict, out: Path | None) -> None:
@@ -87,7 +98,8 @@ def print_solve(s: dict, out: Path | None) -> None:
         if s["h_band"] is not None
         else ""
     )
-    _headline(s, f"h = {s['h']:g}, h_core = {s['h_core']:g}{band}")
+    mesh = "" if s["h_core"] is None else f"h = {s['h']:g}, h_core = {s['h_core']:g}{band}"
+    _headline(s, mesh or f"{s['cells']} cells")
     if s["r_over_b"] is None:
         print(f"  no core; Newton: {s['newton_iterations']} iterations")
         return
@@ -97,8 +109,16 @@ def print_solve(s: dict, out: Path | None) -> None:
     )
     print(
         f"  reduction coefficient k = omega P / (2 pi d) = {s['reduction_coefficient']:.6f}: "
-        f"{pace(s['lag_deg_per_cycle'])}"
+        f"{pace(s['lag_deg_per_cycle'])}; rotation rate omega b/d = {s['rotation_rate']:.6f}"
     )
+    cores = s["each_core"] or []
+    for i, core in enumerate(cores if len(cores) > 1 else []):
+        t1, t2 = core["translation"]
+        print(
+            f"  core {i + 1} at ({core['centre'][0]:.4g}, {core['centre'][1]:.4g}): omega = "
+            f"{core['omega']:.6e}, k = {core['reduction_coefficient']:.6f}, translation "
+            f"({t1:.3e}, {t2:.3e}) per step"
+        )
     krylov = f" ({s['linear_iterations']} GMRES iterations)" if s["solver"] == "iterative" else ""
     print(
         f"  Newton: {s['newton_iterations']} iterations{krylov}, max-norm residuals "

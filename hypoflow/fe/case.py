@@ -3,6 +3,7 @@ initial state → medium → load step → diagnostics.  What ``hypoflow solve``
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field, fields, replace
 from functools import cached_property, lru_cache
@@ -20,6 +21,7 @@ from hypoflow.fe.geometry import (
     Core,
     EllipseWithCore,
     build_mesh,
+    core_tag,
     narrowest_gap,
 )
 from hypoflow.fe.interface import CoreInterface, CoreWall, check_interface
@@ -35,6 +37,7 @@ from hypoflow.fe.problem import (
     WallRotation,
 )
 from hypoflow.fe.solver import DEFAULT_NEWTON_SCHEME, check_newton_scheme
+from hypoflow.fe.user_mesh import UserDomain, UserMesh
 from hypoflow.homogeneous.plane import HomogeneousState
 from hypoflow.homogeneous.steady import (
     SteadyState,
@@ -162,6 +165,13 @@ class CaseParameters:
         "a TOML file placing several cores, one [[core]] table each (docs/model.md §13), in "
         "place of r_over_b and the core's shape",
         "none: the single centred core",
+    )
+    mesh: str | None = _option(
+        None,
+        "the user's own domain: a gmsh .msh or .geo file with the physical groups 'outer' and "
+        "'core', 'core1', ... (meshes/README.md; docs/model.md §13), in place of the ellipse, "
+        "its cores and the mesh options",
+        "none: the built-in ellipse",
     )
     core_motion: str = _option(
         "auto",
@@ -336,6 +346,9 @@ class CaseParameters:
                 f"core_motion must be one of {', '.join(CORE_MOTIONS)} (got {self.core_motion!r})",
                 "core_motion",
             )
+        if self.mesh is not None:
+            self._check_user_mesh()
+            return
         if self.cores is not None:
             for name, value, default in (
                 ("core_shape", self.core_shape, "circle"),
@@ -366,6 +379,32 @@ class CaseParameters:
                 f"core_shape {self.core_shape!r} and core_angle_deg need a core (got r_over_b "
                 "none)",
                 "core_shape",
+            )
+
+    def _check_user_mesh(self) -> None:
+        """With a mesh file, the built-in domain's options have nothing to act on."""
+        for name, value, default in (
+            ("cores", self.cores, None),
+            ("core_shape", self.core_shape, "circle"),
+            ("core_aspect", self.core_aspect, None),
+            ("core_angle_deg", self.core_angle_deg, 0.0),
+            ("r_over_b", self.r_over_b, 0.21),
+            ("h", self.h, DEFAULT_H),
+            ("h_core", self.h_core, None),
+            ("h_band", self.h_band, None),
+            ("band_width", self.band_width, None),
+        ):
+            if value != default:
+                raise InputError(
+                    f"{name} shapes the built-in domain; with mesh the file gives the domain and "
+                    f"its mesh (got {name} {value!r})",
+                    name,
+                )
+        if self.loading == "kepler":
+            raise InputError(
+                "loading 'kepler' is the ellipse's field (Eq. 1); with mesh the loading is the "
+                "tangential increment d along the outer curve (constant-speed)",
+                "loading",
             )
 
     @property
@@ -458,7 +497,10 @@ class CaseParameters:
     def material_name(self) -> str:
         return self.material or DEFAULT_MATERIAL[self.law]
 
-    def geometry(self) -> EllipseWithCore:
+    def geometry(self) -> EllipseWithCore | UserDomain:
+        """The case's domain: the built-in ellipse with its cores, or the user's mesh file's."""
+        if self.mesh is not None:
+            return UserMesh(self.mesh).domain()
         h_band, band_width = self.band()
         h_core = self.h_core
         if self.mesh_from_length:
@@ -481,6 +523,8 @@ class CaseParameters:
 
     def build_mesh(self, comm: MPI.Comm = MPI.COMM_WORLD):
         """Mesh, cell tags and facet tags of the case's domain (collective)."""
+        if self.mesh is not None:
+            return UserMesh(self.mesh).build(comm)
         return build_mesh(self.geometry(), comm)
 
     @property
@@ -508,6 +552,7 @@ class CaseParameters:
         default mesh, whose h_core = 0.025 is ℓ/2."""
         return (
             self.granular
+            and self.mesh is None
             and self.internal_length > 0
             and self.r_over_b is not None
             and self.h == DEFAULT_H
@@ -523,6 +568,8 @@ class CaseParameters:
         when it is resolved, for the local law and the liquid, and without a core."""
         if not self.granular or self.internal_length == 0 or self.r_over_b is None:
             return None
+        if self.mesh is not None:
+            return None  # the user's mesh is the user's: its sizes are not known here
         g = self.geometry()
         fine = self.resolving_size
         coarse = []
@@ -561,7 +608,7 @@ class CaseParameters:
         """The cores of the case: those of the file ``cores``, or the single centred one."""
         if self.cores is not None:
             return _read_cores(self.cores)
-        if self.r_over_b is None:
+        if self.r_over_b is None or self.mesh is not None:
             return ()
         return (Core(self.r_over_b, self.core_aspect, self.core_angle_deg),)
 
@@ -611,6 +658,12 @@ class StepSummary:
 
     a_over_b: float
     r_over_b: float | None
+    # the core's shape and placement (docs/model.md §13): the single centred core's, or a file's
+    core_shape: str | None
+    core_aspect: float | None
+    core_angle_deg: float | None
+    cores: str | None
+    mesh: str | None
     medium: str
     l_over_b: float | None
     # the polar medium's (docs/model.md §12); None for the others
@@ -636,6 +689,10 @@ class StepSummary:
     reduction_coefficient: float | None
     lag_deg_per_cycle: float | None
     omega: float | None
+    # ω b/d: the first core's rotation per unit travel of the boundary, rad (docs/model.md §13)
+    rotation_rate: float | None
+    # every core: its tag, centre, rotation ω, k, translation and the loads on it
+    each_core: list[dict] | None
     newton_iterations: int
     newton_residuals: list[float]
     # the linear solver that gave the answer (the iterative one may fall back to the direct)
@@ -774,9 +831,15 @@ def _core_wall(
 def case_keys(p: CaseParameters, problem: CoreProblem) -> dict:
     """The keys of a summary that say which case was computed on what (collective: the cells)."""
     hypoplastic = p.granular
+    single = problem.has_core and p.cores is None and p.mesh is None
     return {
         "a_over_b": p.a_over_b,
-        "r_over_b": p.r_over_b,
+        "r_over_b": problem.geometry.r_over_b,
+        "core_shape": p.core_shape if single else None,
+        "core_aspect": p.core_aspect if single else None,
+        "core_angle_deg": p.core_angle_deg if single else None,
+        "cores": p.cores,
+        "mesh": p.mesh,
         "medium": p.medium,
         "l_over_b": p.l_over_b if hypoplastic else None,
         "d50_over_b": p.d50_over_b,
@@ -789,9 +852,11 @@ def case_keys(p: CaseParameters, problem: CoreProblem) -> dict:
         "sigma33_kpa": p.sigma33_kpa if hypoplastic else None,
         "loading": p.loading,
         "h": p.h,
-        "h_core": problem.geometry.core_size,
-        "h_band": problem.geometry.h_band,
-        "band_width": problem.geometry.band_width if problem.geometry.h_band is not None else None,
+        "h_core": getattr(problem.geometry, "core_size", None),
+        "h_band": getattr(problem.geometry, "h_band", None),
+        "band_width": problem.geometry.band_width
+        if getattr(problem.geometry, "h_band", None) is not None
+        else None,
         "d": p.d,
         "perimeter": problem.geometry.perimeter,
         "dofs": problem.dofs,
@@ -822,6 +887,8 @@ def summarise(
         reduction_coefficient=result.reduction_coefficient if core else None,
         lag_deg_per_cycle=result.lag_deg_per_cycle if core else None,
         omega=result.omega if core else None,
+        rotation_rate=result.omega * problem.geometry.b / p.d if core else None,
+        each_core=each_core(problem) if core and on_facets else None,
         newton_iterations=result.newton.iterations,
         newton_residuals=result.newton.residuals,
         solver=result.newton.linear_solver,
@@ -835,6 +902,28 @@ def summarise(
         **alignment_means(alignment),
     )
     return summary, ellipticity, alignment
+
+
+def each_core(problem: CoreProblem) -> list[dict]:
+    """Every core after the step (collective): its facet tag, centre, rotation ω and k, its
+    translation, and the force and moment on it (:meth:`CoreProblem.core_loads`)."""
+    loads = problem.core_loads()
+    rows = []
+    for i, ((omega, shift), (f1, f2, moment)) in enumerate(
+        zip(problem.rigid_increments(), loads, strict=True)
+    ):
+        rows.append(
+            {
+                "tag": core_tag(i),
+                "centre": [float(x) for x in problem.centres[i]],
+                "omega": omega,
+                "reduction_coefficient": omega * problem.cycle_steps / (2 * math.pi),
+                "translation": [float(x) for x in shift],
+                "force": [f1, f2],
+                "moment": moment,
+            }
+        )
+    return rows
 
 
 def solve_case(p: CaseParameters, comm: MPI.Comm = MPI.COMM_WORLD) -> SolvedCase:

@@ -86,6 +86,24 @@ class UserDomain:
     outer_nodes: np.ndarray  # (n, 2) counter-clockwise, P2 midpoints included, in order
     cores: tuple[CoreOutline, ...]
     ellipse: tuple[float, float] | None  # (a, b) of x1²/a² + x2²/b² = 1, or None
+    cells: int = 0  # the medium's triangles
+
+    def core_centres(self) -> list[tuple[float, float]]:
+        """The cores' centres (their area centroids): the points they turn about."""
+        return [c.centre for c in self.cores]
+
+    def estimated_cells(self) -> int:
+        """The mesh's cells (known: the file holds them)."""
+        return self.cells
+
+    def check_cells(self, max_cells: int) -> None:
+        """:class:`InputError` if the mesh has more than ``max_cells`` cells."""
+        if self.cells > max_cells:
+            raise InputError(
+                f"max_cells: mesh file '{self.path}' has {self.cells:,} cells, above the cap of "
+                f"{max_cells:,}; raise max_cells if the machine holds that many",
+                "max_cells",
+            )
 
     @property
     def perimeter(self) -> float:
@@ -369,7 +387,9 @@ def _domain(path: Path, raw: _Raw) -> UserDomain:
         area, centre = _area_centroid(nodes, quadratic)
         outlines.append(CoreOutline(core_tag(i), name, centre, area, nodes))
     _check_inside(path, outer, outlines)
-    return UserDomain(str(path), 1.0, outer, tuple(outlines), _ellipse(outer))
+    return UserDomain(
+        str(path), 1.0, outer, tuple(outlines), _ellipse(outer), cells=len(raw.triangles)
+    )
 
 
 def _check_names(path: Path, raw: _Raw) -> list[str]:

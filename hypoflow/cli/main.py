@@ -258,7 +258,8 @@ def _run_case(args: argparse.Namespace):
         check_petsc_options(params.petsc_options)
         given = restart_controls(args.restart, given)
     else:
-        params, frame = case_parameters(args), args.frame or "paper"
+        params = case_parameters(args)
+        frame = args.frame or params.default_frame
     how = {name: value for name, value in given.items() if value is not None}
     series_every = how.pop("series_every", None)
     if args.cycles is not None:

@@ -484,9 +484,10 @@ def _run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--frame",
         default=None,
-        choices=("paper", "lagrangian"),
-        help="paper: Eq. (13) at fixed points; lagrangian: the mesh moves with the material "
-        "(default paper, or the checkpoint's)",
+        choices=("paper", "lagrangian", "core"),
+        help="paper: Eq. (13) at fixed points; lagrangian: the mesh moves with the material; "
+        "core: the mesh follows the cores, the state at its points (docs/model.md §13) (default "
+        "paper, core for cores that are not discs or that translate, or the checkpoint's)",
     )
     parser.add_argument(
         "--checkpoint-every",

@@ -33,7 +33,7 @@ import numpy as np
 from mpi4py import MPI
 
 from hypoflow.evolution.checkpoint import CheckpointStore
-from hypoflow.evolution.frames import FRAMES, Frame, MeshMotion
+from hypoflow.evolution.frames import FRAMES, CoreFollowingMotion, Frame, MeshMotion
 from hypoflow.evolution.state import (
     MaterialState,
     PointHistory,
@@ -143,6 +143,10 @@ class StepRecord:
     critical_ratio_max: float | None
     slip_fraction: float | None  # frictional core: fractions of its perimeter slipping and open
     open_fraction: float | None
+    # the (first) core's orientation after the step, degrees: its start plus every ω since
+    core_angle_deg: float | None
+    # every core's [x1, x2, angle_deg] after the step, when there are several or they translate
+    cores: list[list[float]] | None
     wall_s: float
 
     def as_dict(self) -> dict:
@@ -165,6 +169,13 @@ class LoadStepDriver:
         self.initial = initial_state(p)
         self.state: MaterialState | None = None
         self.wall_state: StateProjection | None = None
+        if frame == "paper" and p.moving_cores:
+            raise InputError(
+                "frame 'paper' keeps the domain fixed, but a core that is not a disc turns and "
+                "cores that translate move: use the core frame (their default) or the lagrangian "
+                "frame (docs/model.md §13)",
+                "frame",
+            )
         if p.core == "frictional" and frame != "paper":
             raise InputError(
                 "core 'frictional' runs in the paper frame only (in the lagrangian frame the "
@@ -198,10 +209,17 @@ class LoadStepDriver:
         V = self.problem.V
         self.u = dolfinx.fem.Function(V, name="u")
         self.du = dolfinx.fem.Function(V, name="du")
+        geometry = self.problem.geometry
         self.motion = (
-            MeshMotion(mesh, V, facets, self.problem.geometry) if frame == "lagrangian" else None
+            MeshMotion(mesh, V, facets, geometry) if frame in ("lagrangian", "core") else None
         )
         self._positions = dolfinx.fem.Function(V, name="positions")
+        self.core_angles_deg = [float(getattr(core, "angle_deg", 0.0)) for core in geometry.cores]
+        self.follow = None
+        if frame == "core":
+            self.follow = CoreFollowingMotion(
+                mesh, geometry, self.core_angles_deg, self._symmetry_periods(), self.motion
+            )
         self.step_index = 0
         self.last: StepResult | None = None
         self.last_interface: dict | None = None  # the frictional wall's report of the last step
@@ -245,6 +263,8 @@ class LoadStepDriver:
         record = store.solver_record(step)
         start = NewtonStart.reading(self, record)
         log = store.read(step, self.checkpoint_functions() + start.functions)
+        if log:
+            self._place_cores(log[-1])
         self.restore(step)
         start.restore()
         return log
@@ -350,12 +370,24 @@ class LoadStepDriver:
                 **state_extremes(self.state, self.initial.sigma33_mpa, self.problem.medium.law),
             )
         self.u.x.array[:] += du.x.array
+        increments = self.problem.rigid_increments()
+        rigid = [
+            (centre.copy(), omega, shift)
+            for centre, (omega, shift) in zip(self.problem.centres, increments, strict=True)
+        ]
+        for i, (omega, _) in enumerate(increments):
+            self.core_angles_deg[i] += math.degrees(omega)
         if self.motion is not None:
+            self.problem.move_cores(increments)
             try:
-                self.motion.move(du)
+                if self.follow is None:
+                    self.motion.move(du, rigid)
+                else:
+                    self.follow.place(self.problem.centres, self.core_angles_deg)
             except HypoflowError as exc:
                 raise type(exc)(f"step {n}: {exc}") from None
             self.problem.refresh_geometry()
+        record.update(self._placement())
         self.step_index, self.last = n, result
         return dict(
             step=n,
@@ -366,6 +398,41 @@ class LoadStepDriver:
             newton_residual=result.newton.residual,
             **record,
         )
+
+    def _symmetry_periods(self) -> list[float | None]:
+        """The turn after which each core's section is itself again, degrees, for the core
+        frame's wrap: none with a state (it moves with the mesh), else 0 for a disc (its mesh
+        need not turn), 180 for an ellipse, 360 for a user's core."""
+        if self.state is not None:
+            return [None] * len(self.core_angles_deg)
+        return [
+            (0.0 if core.circular else 180.0) if hasattr(core, "circular") else 360.0
+            for core in self.problem.geometry.cores
+        ]
+
+    def _placement(self) -> dict:
+        """The cores' orientation and, with several or translating ones, their placement: the
+        step log's ``core_angle_deg`` and ``cores``."""
+        if not self.core_angles_deg:
+            return {"core_angle_deg": None, "cores": None}
+        cores = None
+        if len(self.core_angles_deg) > 1 or self.problem.translating:
+            cores = [
+                [float(c[0]), float(c[1]), angle]
+                for c, angle in zip(self.problem.centres, self.core_angles_deg, strict=True)
+            ]
+        return {"core_angle_deg": self.core_angles_deg[0], "cores": cores}
+
+    def _place_cores(self, record: dict) -> None:
+        """The cores where the step log's ``record`` leaves them (a restart)."""
+        if record.get("core_angle_deg") is None:
+            return
+        if record.get("cores"):
+            for i, (x1, x2, angle) in enumerate(record["cores"]):
+                self.problem.centres[i][:] = (x1, x2)
+                self.core_angles_deg[i] = angle
+        else:
+            self.core_angles_deg[0] = record["core_angle_deg"]
 
     def _inadmissible(self, n: int, check) -> None:
         if check.max_trace.value >= 0:

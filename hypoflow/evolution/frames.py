@@ -1,4 +1,4 @@
-"""Where the state of Eq. (13) lives between steps: the two frames of the load-step driver.
+"""Where the state of Eq. (13) lives between steps: the frames of the load-step driver.
 
 ``paper``
     Eq. (13) literally: the domain and its points stay fixed, ``σ(x) ← σ(x) + Δσ(x)``.  The
@@ -6,32 +6,50 @@
 ``lagrangian``
     The mesh moves with the material by Δu after each step (updated Lagrangian), so the
     quadrature points that carry σ and e are material points and the Jaumann increment of
-    Eq. (3) is applied where it belongs.  Boundary nodes are put back on their curves (radially
-    onto the ellipse and onto the core's circle): the boundary condition keeps boundary material
-    on the boundary, and the linear increment ``d τ`` (or ``ω (−x2, x1)``) would move it off by
-    O(d²) per step, which would inflate the domain step by step.
+    Eq. (3) is applied where it belongs.  Outer boundary nodes are put back on their curve
+    (radially onto the ellipse, to the nearest point of a user's curve), and a core's nodes move
+    with the core's exact rigid motion, the rotation by ω about its centre and its translation
+    (docs/model.md §13): the boundary condition keeps boundary material on the boundary, and
+    the linear increments ``d τ`` and ``ω (−x2, x1)`` would move it off by O(d²) per step, which
+    would inflate the domain step by step.  The cores' geometry moves with them, so an elliptic
+    core turns and cores translate.
 
-The two frames agree for homogeneous states (no gradient to convect); they differ by the
-convection of the state's gradients, which is what the driver reports.
+``core``
+    The mesh follows the cores (docs/model.md §13): within a zone around each core its nodes turn
+    with the core and move with it, blended linearly to rest at the zone's edge, and the rest of
+    the mesh (the outer boundary with it) stays where it is.  Each node's place is a function of
+    its place at the start and the cores' present placement, so nothing accumulates from step to
+    step.  The state stays at the mesh's points, as in the paper frame (the convection relative
+    to the mesh is dropped).  A medium without a state (the liquid) turns the mesh by the core's
+    angle modulo the core's symmetry (180° for an ellipse, none for a disc), so that the mesh is
+    never twisted by more than a quarter turn.
+
+The paper and Lagrangian frames agree for homogeneous states (no gradient to convect); they
+differ by the convection of the state's gradients, which is what the driver reports.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import basix
 import dolfinx
 import numpy as np
 import ufl
+from mpi4py import MPI
 
-from hypoflow.fe.geometry import CORE, OUTER, EllipseWithCore
+from hypoflow.fe.geometry import OUTER, core_tag
 from hypoflow.fe.problem import QUADRATURE_DEGREE
-from hypoflow.support.errors import HypoflowError
+from hypoflow.support.errors import HypoflowError, InputError
 
-__all__ = ["FRAMES", "Frame", "MeshFoldedError", "MeshMotion"]
+__all__ = ["FRAMES", "CoreFollowingMotion", "Frame", "MeshFoldedError", "MeshMotion"]
 
-Frame = Literal["paper", "lagrangian"]
-FRAMES: tuple[str, ...] = ("paper", "lagrangian")
+Frame = Literal["paper", "lagrangian", "core"]
+FRAMES: tuple[str, ...] = ("paper", "lagrangian", "core")
+#: the zone of the core frame around a core reaches out to this fraction of the distance to the
+#: outer boundary, and to half the distance to the next core
+ZONE_REACH = 0.9
 
 
 class MeshFoldedError(HypoflowError):
@@ -46,7 +64,7 @@ class MeshMotion:
         mesh: dolfinx.mesh.Mesh,
         V: dolfinx.fem.FunctionSpace,
         facet_tags: dolfinx.mesh.MeshTags,
-        geometry: EllipseWithCore,
+        geometry,
     ) -> None:
         if mesh.geometry.cmap.degree != V.element.basix_element.degree:
             raise ValueError("the mesh and the displacement space must have the same degree")
@@ -64,32 +82,37 @@ class MeshMotion:
         self._outer = node_of_block[
             dolfinx.fem.locate_dofs_topological(V, fdim, facet_tags.find(OUTER))
         ]
-        self._core = (
-            node_of_block[dolfinx.fem.locate_dofs_topological(V, fdim, facet_tags.find(CORE))]
-            if geometry.r_over_b is not None
-            else np.empty(0, dtype=np.int64)
-        )
+        self._cores = [
+            node_of_block[
+                dolfinx.fem.locate_dofs_topological(V, fdim, facet_tags.find(core_tag(i)))
+            ]
+            for i in range(len(geometry.core_centres()))
+        ]
         reference, _ = basix.make_quadrature(basix.CellType.triangle, QUADRATURE_DEGREE)
         self._jacobian = dolfinx.fem.Expression(ufl.JacobianDeterminant(mesh), reference)
         self._midpoint = dolfinx.fem.Expression(
             ufl.SpatialCoordinate(mesh), np.array([[1 / 3, 1 / 3]])
         )
 
-    def move(self, du: dolfinx.fem.Function) -> None:
-        """x ← x + Δu at every node, boundary nodes back on their curves; then check that no
-        cell folded (collective; raises :class:`MeshFoldedError`)."""
+    def move(
+        self, du: dolfinx.fem.Function, cores: list[tuple[np.ndarray, float, np.ndarray]]
+    ) -> None:
+        """x ← x + Δu at every node, outer nodes back on their curve, each core's nodes moved by
+        its rigid motion ``(centre, ω, translation)`` exactly; then check that no cell folded
+        (collective; raises :class:`MeshFoldedError`)."""
         x = self.mesh.geometry.x
+        before = [x[nodes, :2].copy() for nodes in self._cores]
         x[:, :2] += du.x.array.reshape(-1, 2)[self._block_of_node]
-        g = self.geometry
-        outer = x[self._outer, :2]
-        outer /= np.sqrt((outer[:, 0] / g.a) ** 2 + (outer[:, 1] / g.b) ** 2)[:, None]
-        x[self._outer, :2] = outer
-        if self._core.size:
-            core = x[self._core, :2]
-            x[self._core, :2] = core * (g.r / np.hypot(core[:, 0], core[:, 1]))[:, None]
-        self._check_orientation()
+        x[self._outer, :2] = self.geometry.project_outer(x[self._outer, :2])
+        for nodes, old, (centre, omega, shift) in zip(self._cores, before, cores, strict=True):
+            c, s = np.cos(omega), np.sin(omega)
+            arm = old - centre
+            x[nodes, 0] = centre[0] + shift[0] + c * arm[:, 0] - s * arm[:, 1]
+            x[nodes, 1] = centre[1] + shift[1] + s * arm[:, 0] + c * arm[:, 1]
+        self.check_orientation()
 
-    def _check_orientation(self) -> None:
+    def check_orientation(self) -> None:
+        """:class:`MeshFoldedError` if a cell of the moved mesh turned inside out (collective)."""
         mesh = self.mesh
         cells = np.arange(mesh.topology.index_map(mesh.topology.dim).size_local, dtype=np.int32)
         detJ = self._jacobian.eval(mesh, cells).reshape(len(cells), -1).min(axis=1)
@@ -116,3 +139,79 @@ class MeshMotion:
     def set_positions(self, positions: dolfinx.fem.Function) -> None:
         """Put the nodes where ``positions`` says (restart): the exact stored coordinates."""
         self.mesh.geometry.x[:, :2] = positions.x.array.reshape(-1, 2)[self._block_of_node]
+
+
+class CoreFollowingMotion:
+    """The ``core`` frame: the mesh follows the cores (module docstring, docs/model.md §13).
+
+    A node at ``X`` at the start, within the zone of core i (centre ``C`` at the start, the
+    core's own nodes within ``inner``, the zone out to ``outer``), goes to
+    ``C + s (c − C) + R(s θ) (X − C)`` with ``s`` = 1 up to ``inner`` falling linearly to 0 at
+    ``outer``, ``c`` the core's present centre and θ its turn since the start (wrapped by
+    ``periods_deg``, the core's symmetry, for a medium without a state)."""
+
+    def __init__(
+        self,
+        mesh: dolfinx.mesh.Mesh,
+        geometry,
+        angles_deg: list[float],
+        periods_deg: list[float | None],
+        lagrangian: MeshMotion,
+    ) -> None:
+        self.mesh, self._nodes = mesh, lagrangian
+        self.start = mesh.geometry.x[:, :2].copy()
+        self.centres = [np.array(c, dtype=float) for c in geometry.core_centres()]
+        self.angles_deg = list(angles_deg)
+        self.periods_deg = list(periods_deg)
+        self.zones = self._zones(geometry)
+
+    def _zones(self, geometry) -> list[tuple[float, float]]:
+        """(inner, outer) radius of each core's zone: the core's farthest node, and
+        :data:`ZONE_REACH` of the way to the outer boundary, at most half way to the next core
+        (collective)."""
+        x, comm = self.start, self.mesh.comm
+        outer = np.asarray(geometry.project_outer(x[self._nodes._outer]))
+        zones = []
+        for i, (c, nodes) in enumerate(zip(self.centres, self._nodes._cores, strict=True)):
+            inner = comm.allreduce(float(np.max(np.hypot(*(x[nodes] - c).T), initial=0.0)), MPI.MAX)
+            wall = np.hypot(*(outer - c).T) if outer.size else np.array([np.inf])
+            reach = ZONE_REACH * comm.allreduce(float(np.min(wall, initial=np.inf)), MPI.MIN)
+            for j, other in enumerate(self.centres):
+                if j != i:
+                    reach = min(reach, 0.5 * float(np.hypot(*(other - c))))
+            if not reach > inner * (1 + 1e-9):
+                raise InputError(
+                    f"frame 'core': core {i + 1} has no room around it for the mesh to follow it "
+                    f"(its zone would reach {reach:.3g} from its centre, the core {inner:.3g}); "
+                    "use the lagrangian frame",
+                    "frame",
+                )
+            zones.append((inner * (1 + 1e-9), reach))
+        return zones
+
+    def place(self, centres: list[np.ndarray], angles_deg: list[float]) -> None:
+        """Put the nodes where the cores' present ``centres`` and ``angles_deg`` say; then check
+        that no cell folded (collective; raises :class:`MeshFoldedError`)."""
+        x = self.mesh.geometry.x
+        x[:, :2] = self.start
+        for (inner, outer), start, c, start_angle, angle, period in zip(
+            self.zones,
+            self.centres,
+            centres,
+            self.angles_deg,
+            angles_deg,
+            self.periods_deg,
+            strict=True,
+        ):
+            theta = math.radians(angle - start_angle)
+            if period is not None:
+                turn = math.radians(period)
+                theta = theta - turn * round(theta / turn) if turn else 0.0
+            arm = self.start - start
+            s = np.clip((outer - np.hypot(arm[:, 0], arm[:, 1])) / (outer - inner), 0.0, 1.0)
+            near = s > 0
+            cos, sin = np.cos(s[near] * theta), np.sin(s[near] * theta)
+            shift = s[near, None] * (np.asarray(c) - start)[None, :]
+            x[near, 0] = start[0] + shift[:, 0] + cos * arm[near, 0] - sin * arm[near, 1]
+            x[near, 1] = start[1] + shift[:, 1] + sin * arm[near, 0] + cos * arm[near, 1]
+        self._nodes.check_orientation()

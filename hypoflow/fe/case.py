@@ -35,6 +35,7 @@ from hypoflow.fe.problem import (
     Loading,
     StepResult,
     WallRotation,
+    cores_translate,
 )
 from hypoflow.fe.solver import DEFAULT_NEWTON_SCHEME, check_newton_scheme
 from hypoflow.fe.user_mesh import UserDomain, UserMesh
@@ -406,6 +407,25 @@ class CaseParameters:
                 "tangential increment d along the outer curve (constant-speed)",
                 "loading",
             )
+
+    @property
+    def moving_cores(self) -> bool:
+        """Whether the cores' motion moves the geometry (docs/model.md §13): a core that is not
+        a disc turns, cores that translate move; a user's cores may have any shape."""
+        g = self.geometry()
+        if cores_translate(self.core_motion, g):
+            return True
+        return (
+            self.mesh is not None
+            and bool(g.cores)
+            or any(not c.circular for c in self.placed_cores())
+        )
+
+    @property
+    def default_frame(self) -> str:
+        """The frame of a run when none is given: ``core``, the mesh following the cores, when
+        they move the geometry (the paper frame keeps the domain fixed), else ``paper``."""
+        return "core" if self.moving_cores else "paper"
 
     @property
     def granular(self) -> bool:

@@ -67,6 +67,7 @@ __all__ = [
     "StepResult",
     "WALL_ROTATIONS",
     "WallRotation",
+    "cores_translate",
     "cycle_steps",
 ]
 
@@ -198,7 +199,7 @@ class CoreProblem:
         self.loading = loading
         self.has_core = geometry.r_over_b is not None
         self.centres = [np.array(c, dtype=float) for c in geometry.core_centres()]
-        self.translating = _translating(core_motion, geometry, self.centres)
+        self.translating = cores_translate(core_motion, geometry)
         self.wall_friction_deg = check_interface(
             wall.interface, wall.friction_deg, medium.name, self.has_core
         )
@@ -503,6 +504,12 @@ class CoreProblem:
         if self.wall is not None:
             self.wall.destroy()
 
+    def move_cores(self, increments: list[tuple[float, np.ndarray]]) -> None:
+        """The cores' centres after their translations (``increments`` of
+        :meth:`rigid_increments`), before :meth:`refresh_geometry` on the moved mesh."""
+        for centre, (_, shift) in zip(self.centres, increments, strict=True):
+            centre += shift
+
     def refresh_geometry(self) -> None:
         """Recompute the boundary data and ψ after the mesh has moved (Lagrangian frame).
 
@@ -647,8 +654,9 @@ def rigid_mode_field(kind: str, centre: np.ndarray, x: np.ndarray) -> np.ndarray
     return field
 
 
-def _translating(motion: str, geometry: Any, centres: list[np.ndarray]) -> bool:
-    """Whether the cores translate (``core_motion``, :data:`CORE_MOTIONS`)."""
+def cores_translate(motion: str, geometry: Any) -> bool:
+    """Whether the cores of ``geometry`` translate under ``motion`` (:data:`CORE_MOTIONS`)."""
+    centres = geometry.core_centres()
     if motion not in CORE_MOTIONS:
         raise InputError(
             f"core_motion must be one of {', '.join(CORE_MOTIONS)} (got {motion!r})", "core_motion"

@@ -39,7 +39,6 @@ from hypoflow.evolution.checkpoint import CheckpointStore, find_checkpoints
 from hypoflow.evolution.driver import LoadStepDriver, RunControls
 from hypoflow.evolution.frames import MeshFoldedError
 from hypoflow.fe.case import CaseParameters, case_keys, summarise
-from hypoflow.fe.geometry import build_mesh
 from hypoflow.laws import DEFAULT_MATERIAL
 from hypoflow.output.case_files import render_pictures, write_json
 from hypoflow.output.figures import plot_run_core_angle, run_core_angles_deg
@@ -251,7 +250,7 @@ def run(
     with target as partial:
         interrupt.phase("setup")
         if source is None:
-            mesh, _, facets = build_mesh(p.geometry(), comm)
+            mesh, _, facets = p.build_mesh(comm)
             store = CheckpointStore.create(
                 partial / "checkpoints",
                 comm,

@@ -262,7 +262,8 @@ class CoreProblem:
         fdim = self.mesh.topology.dim - 1
         outer_dofs = dolfinx.fem.locate_dofs_topological(self.V, fdim, self._facet_tags.find(OUTER))
         self.g = dolfinx.fem.Function(self.V, name="outer_increment")
-        self.g.interpolate(self._outer_increment)
+        self._flux = self._flux_forms() if self.medium.name == "viscous" else None
+        self._set_outer_increment()
         bcs = [dolfinx.fem.dirichletbc(self.g, outer_dofs)]
         self.du = self.w
         if self.has_core:
@@ -320,6 +321,33 @@ class CoreProblem:
                 + sum(m.value * self.psi_thetas[m.core] for m in self.modes if m.kind == "rotation")
             ]
         return bcs
+
+    def _flux_forms(self) -> tuple:
+        """The net flux of the outer data, ∮ g · n ds, and that of the outer curve's normal
+        field, for :meth:`_set_outer_increment`."""
+        n = ufl.FacetNormal(self.mesh)
+        ds = ufl.Measure("ds", domain=self.mesh, subdomain_data=self._facet_tags)
+        self._normal = dolfinx.fem.Function(self.V, name="outer_normal")
+        flux = dolfinx.fem.form(ufl.dot(self.g, n) * ds(OUTER))
+        return flux, dolfinx.fem.form(ufl.dot(self._normal, n) * ds(OUTER))
+
+    def _set_outer_increment(self) -> None:
+        """``g`` = the loading on the outer boundary.  For the incompressible liquid its net
+        flux through the discrete boundary must vanish (the constant pressure's compatibility:
+        ∫ div Δu = ∮ g · n = 0, the cores' rigid modes carrying none): the tangential data
+        interpolated at the nodes leave a flux of the order of the curve's interpolation error,
+        which bounds how far Newton's residual can fall, so it is taken out along the curve's
+        normal (docs/model.md §8)."""
+        self.g.interpolate(self._outer_increment)
+        if self._flux is None:
+            return
+        g = self.geometry
+        self._normal.interpolate(lambda x: _outward(g.outer_tangent(x)))
+        flux, normal = (
+            self.mesh.comm.allreduce(dolfinx.fem.assemble_scalar(f)) for f in self._flux
+        )
+        self.g.x.array[:] -= (flux / normal) * self._normal.x.array
+        self.g.x.scatter_forward()
 
     def _outer_rotation(self, x: np.ndarray) -> np.ndarray:
         g = self.geometry
@@ -516,7 +544,7 @@ class CoreProblem:
         The forms read the mesh coordinates at assembly, so nothing is recompiled; only the
         fields interpolated from coordinates are out of date.
         """
-        self.g.interpolate(self._outer_increment)
+        self._set_outer_increment()
         if self.polar and self.wall_rotation == "rough":
             self.theta_wall.interpolate(self._outer_rotation)
         for lift in self._lifts:
@@ -642,6 +670,11 @@ class CoreProblem:
     def interface_functions(self) -> list[dolfinx.fem.Function]:
         """The wall's state (what a checkpoint of a frictional run must hold); empty when bonded."""
         return [] if self.wall is None else [self.wall.traction_change, self.wall.opening]
+
+
+def _outward(tangent: np.ndarray) -> np.ndarray:
+    """The outward normal of a counter-clockwise curve from its unit tangent (2, n)."""
+    return np.vstack([tangent[1], -tangent[0]])
 
 
 def rigid_mode_field(kind: str, centre: np.ndarray, x: np.ndarray) -> np.ndarray:

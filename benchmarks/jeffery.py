@@ -28,14 +28,13 @@ from pathlib import Path
 import numpy as np
 
 from hypoflow.fe.case import CaseParameters, solve_case
+from hypoflow.homogeneous.jeffery import jeffery_rate
+from hypoflow.homogeneous.kepler import kepler_velocity_gradient
 
 
 def jeffery_k(a_over_b: float, aspect: float, angle_deg: float, d: float, cycle_steps: float):
-    """k of Jeffery's law for the Kepler loading of the ellipse a/b (b = 1)."""
-    d12 = d * (1.0 / a_over_b - a_over_b) / 2.0
-    omega_f = d * (1.0 / a_over_b + a_over_b) / 2.0
-    shape = (aspect**2 - 1.0) / (aspect**2 + 1.0)
-    rate = omega_f + shape * d12 * math.cos(2.0 * math.radians(angle_deg))
+    """k of Jeffery's law (Eq. 13.1) for the Kepler loading of the ellipse a/b (b = 1)."""
+    rate = jeffery_rate(math.radians(angle_deg), aspect, kepler_velocity_gradient(a_over_b, d))
     return rate * cycle_steps / (2.0 * math.pi)
 
 

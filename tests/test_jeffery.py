@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 
 from hypoflow.fe.case import CaseParameters, solve_case
+from hypoflow.homogeneous.jeffery import jeffery_rate
+from hypoflow.homogeneous.kepler import kepler_velocity_gradient
 
 from helpers.cli_run import two_ranks
 from helpers.mpi_cores import ELLIPSE_CASE, pair_case, summary_of, write_pair
@@ -21,12 +23,8 @@ CIRCLE_GAP = 2.4e-5
 
 
 def jeffery_k(a_over_b: float, aspect: float, angle_deg: float, d: float, cycle_steps: float):
-    """Jeffery (1922) for the Kepler loading: the rotation rate of a rigid ellipse of aspect R in
-    the homogeneous flow D12 = (d/b)(b/a − a/b)/2, D11 = D22 = 0, ω_f = (d/b)(b/a + a/b)/2, as k."""
-    d12 = d * (1.0 / a_over_b - a_over_b) / 2.0
-    omega_f = d * (1.0 / a_over_b + a_over_b) / 2.0
-    shape = (aspect**2 - 1.0) / (aspect**2 + 1.0)
-    rate = omega_f + shape * d12 * math.cos(2.0 * math.radians(angle_deg))
+    """k of Jeffery's law (Eq. 13.1) for the Kepler loading of the ellipse a/b (b = 1)."""
+    rate = jeffery_rate(math.radians(angle_deg), aspect, kepler_velocity_gradient(a_over_b, d))
     return rate * cycle_steps / (2.0 * math.pi)
 
 

@@ -9,10 +9,11 @@ import math
 import numpy as np
 import pytest
 
-from hypoflow.evolution.driver import LoadStepDriver, RunControls
+from hypoflow.evolution.driver import RunControls
 from hypoflow.fe.case import CaseParameters, solve_case
 from hypoflow.homogeneous.jeffery import jeffery_orbit, jeffery_rate
 from hypoflow.homogeneous.kepler import kepler_velocity_gradient
+from hypoflow.studies.orbit import liquid_orbit
 from hypoflow.studies.run import run
 from hypoflow.support.errors import InputError
 
@@ -31,14 +32,8 @@ ORBIT = dict(
 def orbit(d: float) -> tuple[np.ndarray, np.ndarray]:
     """φ after every step of one loading cycle of the liquid in the core frame, and Eq. (13.1)
     integrated over the same steps."""
-    p = CaseParameters(**ORBIT, d=d)
-    mesh, _, facets = p.build_mesh()
-    driver = LoadStepDriver(p, mesh, facets, "core")
-    steps = math.ceil(driver.problem.cycle_steps)
-    phi = [0.0] + [math.radians(driver.step().core_angle_deg) for _ in range(steps)]
-    driver.destroy()
-    exact = jeffery_orbit(0.0, 2.0, kepler_velocity_gradient(1.1, d), np.arange(steps + 1.0))
-    return np.array(phi), exact
+    found = liquid_orbit(CaseParameters(**ORBIT, d=d))
+    return found.phi, found.exact
 
 
 def one_step_gap_deg_per_cycle(phi_deg: float) -> float:
@@ -131,3 +126,15 @@ def test_paper_frame_refused_for_a_turning_ellipse(tmp_path) -> None:
     with pytest.raises(InputError, match="frame 'paper' keeps the domain fixed"):
         run(p, RunControls(steps=1, frame="paper"), tmp_path / "out", progress=False)
     assert not (tmp_path / "out").exists()
+
+
+def test_jeffery_orbit_has_its_period() -> None:
+    """Eq. (13.1) integrated: with D11 = D22 the orbit advances by π in π / √(A² − B²), A the
+    spin and B = (R² − 1)/(R² + 1) D12 (the closed form of the ODE dφ/dt = A + B cos 2φ)."""
+    L = kepler_velocity_gradient(1.3, 0.01)
+    spin, d12 = 0.5 * (L[1, 0] - L[0, 1]), 0.5 * (L[0, 1] + L[1, 0])
+    B = (4.0**2 - 1) / (4.0**2 + 1) * d12
+    period = math.pi / math.sqrt(spin**2 - B**2)
+    (phi,) = jeffery_orbit(0.2, 4.0, L, np.array([period]))
+    assert phi == pytest.approx(0.2 + math.pi, rel=1e-10)
+    assert jeffery_rate(0.0, 1.0, L) == pytest.approx(spin, rel=1e-15)

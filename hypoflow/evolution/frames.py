@@ -111,8 +111,11 @@ class MeshMotion:
             x[nodes, 1] = centre[1] + shift[1] + s * arm[:, 0] + c * arm[:, 1]
         self.check_orientation()
 
-    def check_orientation(self) -> None:
-        """:class:`MeshFoldedError` if a cell of the moved mesh turned inside out (collective)."""
+    def check_orientation(
+        self, frame: str = "lagrangian", advice: str = "use the paper frame or fewer steps"
+    ) -> None:
+        """:class:`MeshFoldedError` if a cell of the moved mesh turned inside out (collective),
+        naming the ``frame`` and what to do."""
         mesh = self.mesh
         cells = np.arange(mesh.topology.index_map(mesh.topology.dim).size_local, dtype=np.int32)
         detJ = self._jacobian.eval(mesh, cells).reshape(len(cells), -1).min(axis=1)
@@ -127,8 +130,8 @@ class MeshMotion:
             count = sum(r[0] for r in reports)
             x1, x2 = reports[0][1][0]
             raise MeshFoldedError(
-                f"lagrangian frame: {count} cell(s) of the moving mesh folded, e.g. at (x1, x2) = "
-                f"({x1:.3f}, {x2:.3f}); use the paper frame or fewer steps"
+                f"{frame} frame: {count} cell(s) of the moving mesh folded, e.g. at (x1, x2) = "
+                f"({x1:.3f}, {x2:.3f}); {advice}"
             )
 
     def positions(self, into: dolfinx.fem.Function) -> dolfinx.fem.Function:
@@ -146,9 +149,11 @@ class CoreFollowingMotion:
 
     A node at ``X`` at the start, within the zone of core i (centre ``C`` at the start, the
     core's own nodes within ``inner``, the zone out to ``outer``), goes to
-    ``C + s (c − C) + R(s θ) (X − C)`` with ``s`` = 1 up to ``inner`` falling linearly to 0 at
-    ``outer``, ``c`` the core's present centre and θ its turn since the start (wrapped by
-    ``periods_deg``, the core's symmetry, for a medium without a state)."""
+    ``C + s (c − C) + R(s θ) (X − C)`` with ``s = ln(outer/ρ) / ln(outer/inner)`` (1 up to
+    ``inner``, 0 from ``outer``; ρ = |X − C|), ``c`` the core's present centre and θ its turn
+    since the start (wrapped by ``periods_deg``, the core's symmetry, for a medium without a
+    state).  The logarithm spreads the turn evenly: the zone is sheared by θ / ln(outer/inner)
+    everywhere, where a linear fall would shear its outer part by up to θ outer/(outer − inner)."""
 
     def __init__(
         self,
@@ -164,6 +169,25 @@ class CoreFollowingMotion:
         self.angles_deg = list(angles_deg)
         self.periods_deg = list(periods_deg)
         self.zones = self._zones(geometry)
+        self._midpoints = self._interior_midpoints()
+
+    def _interior_midpoints(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(midpoint, end, end) nodes of the edges off the boundary: kept half way between their
+        ends, so that cells the map bends stay straight-sided (an affine cell integrates the
+        liquid's ∫ div exactly, which keeps the constant pressure a null vector to round-off).
+        dolfinx's P2 triangle: nodes 3, 4, 5 on the edges (1, 2), (0, 2), (0, 1)."""
+        nodes = self.mesh.geometry.dofmap
+        ends = ((1, 2), (0, 2), (0, 1))
+        mid = np.concatenate([nodes[:, 3 + e] for e in range(3)])
+        first = np.concatenate([nodes[:, a] for a, _ in ends])
+        second = np.concatenate([nodes[:, b] for _, b in ends])
+        boundary = np.zeros(self.start.shape[0], dtype=bool)
+        boundary[self._nodes._outer] = True
+        for core in self._nodes._cores:
+            boundary[core] = True
+        keep = ~boundary[mid]
+        mid, index = np.unique(mid[keep], return_index=True)
+        return mid, first[keep][index], second[keep][index]
 
     def _zones(self, geometry) -> list[tuple[float, float]]:
         """(inner, outer) radius of each core's zone: the core's farthest node, and
@@ -208,10 +232,18 @@ class CoreFollowingMotion:
                 turn = math.radians(period)
                 theta = theta - turn * round(theta / turn) if turn else 0.0
             arm = self.start - start
-            s = np.clip((outer - np.hypot(arm[:, 0], arm[:, 1])) / (outer - inner), 0.0, 1.0)
+            rho = np.maximum(np.hypot(arm[:, 0], arm[:, 1]), inner)
+            s = np.clip(np.log(outer / rho) / np.log(outer / inner), 0.0, 1.0)
             near = s > 0
             cos, sin = np.cos(s[near] * theta), np.sin(s[near] * theta)
             shift = s[near, None] * (np.asarray(c) - start)[None, :]
             x[near, 0] = start[0] + shift[:, 0] + cos * arm[near, 0] - sin * arm[near, 1]
             x[near, 1] = start[1] + shift[:, 1] + sin * arm[near, 0] + cos * arm[near, 1]
-        self._nodes.check_orientation()
+        mid, first, second = self._midpoints
+        x[mid, :2] = 0.5 * (x[first, :2] + x[second, :2])
+        self._nodes.check_orientation(
+            "core",
+            "the cores have turned or moved further than the mesh made at the start can follow "
+            "(a translation of the order of the zone around a core); use the lagrangian frame or "
+            "fewer steps",
+        )

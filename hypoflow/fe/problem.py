@@ -32,7 +32,6 @@ import dolfinx
 import dolfinx.fem.petsc
 import numpy as np
 import ufl
-from petsc4py import PETSc
 
 from hypoflow.fe.geometry import OUTER, EllipseWithCore, core_tag
 from hypoflow.fe.interface import (
@@ -244,6 +243,12 @@ class CoreProblem:
         # walls the micro-rotation with the core's rotation added (see _boundary_conditions)
         self.extras: list[Any] = list(self.extra_functions)
         self.unknowns: list[dolfinx.fem.Function] = [self.w, *self.extra_functions]
+        if self.medium.name == "viscous":
+            # the multiplier of ∫ p dx = 0: the liquid's pressure is fixed up to its constant
+            self.pressure_mean = dolfinx.fem.Function(
+                real_functionspace(self.mesh), name="pressure_mean"
+            )
+            self.unknowns.append(self.pressure_mean)
         self.modes: list[RigidMode] = []
         kinds = RIGID_MODES if self.translating else RIGID_MODES[:1]
         for i in range(len(self.centres)):
@@ -262,8 +267,7 @@ class CoreProblem:
         fdim = self.mesh.topology.dim - 1
         outer_dofs = dolfinx.fem.locate_dofs_topological(self.V, fdim, self._facet_tags.find(OUTER))
         self.g = dolfinx.fem.Function(self.V, name="outer_increment")
-        self._flux = self._flux_forms() if self.medium.name == "viscous" else None
-        self._set_outer_increment()
+        self.g.interpolate(self._outer_increment)
         bcs = [dolfinx.fem.dirichletbc(self.g, outer_dofs)]
         self.du = self.w
         if self.has_core:
@@ -322,33 +326,6 @@ class CoreProblem:
             ]
         return bcs
 
-    def _flux_forms(self) -> tuple:
-        """The net flux of the outer data, ∮ g · n ds, and that of the outer curve's normal
-        field, for :meth:`_set_outer_increment`."""
-        n = ufl.FacetNormal(self.mesh)
-        ds = ufl.Measure("ds", domain=self.mesh, subdomain_data=self._facet_tags)
-        self._normal = dolfinx.fem.Function(self.V, name="outer_normal")
-        flux = dolfinx.fem.form(ufl.dot(self.g, n) * ds(OUTER))
-        return flux, dolfinx.fem.form(ufl.dot(self._normal, n) * ds(OUTER))
-
-    def _set_outer_increment(self) -> None:
-        """``g`` = the loading on the outer boundary.  For the incompressible liquid its net
-        flux through the discrete boundary must vanish (the constant pressure's compatibility:
-        ∫ div Δu = ∮ g · n = 0, the cores' rigid modes carrying none): the tangential data
-        interpolated at the nodes leave a flux of the order of the curve's interpolation error,
-        which bounds how far Newton's residual can fall, so it is taken out along the curve's
-        normal (docs/model.md §8)."""
-        self.g.interpolate(self._outer_increment)
-        if self._flux is None:
-            return
-        g = self.geometry
-        self._normal.interpolate(lambda x: _outward(g.outer_tangent(x)))
-        flux, normal = (
-            self.mesh.comm.allreduce(dolfinx.fem.assemble_scalar(f)) for f in self._flux
-        )
-        self.g.x.array[:] -= (flux / normal) * self._normal.x.array
-        self.g.x.scatter_forward()
-
     def _outer_rotation(self, x: np.ndarray) -> np.ndarray:
         g = self.geometry
         if self.loading == "kepler":
@@ -366,6 +343,13 @@ class CoreProblem:
         dx = ufl.Measure("dx", domain=self.mesh, metadata={"quadrature_degree": QUADRATURE_DEGREE})
         F = [ufl.inner(sigma, ufl.grad(v)) * dx]
         F += [r * dx for r in self.medium.extra_residuals(self.grad_du, self.extras, extra_tests)]
+        if self.medium.name == "viscous":
+            # the pressure's constant by the multiplier λ of ∫ p dx = 0 (docs/model.md §8): a
+            # regular system, whose incompressibility holds as well as the boundary data's
+            # discrete flux allows (λ takes up what it does not)
+            lam, nu = self.pressure_mean, ufl.TestFunction(self.pressure_mean.function_space)
+            F[1] = F[1] + lam * extra_tests[0] * dx
+            F.append(self.extra_functions[0] * nu * dx)
         if not self.has_core:
             return F
         if self.core == "bonded":
@@ -430,10 +414,6 @@ class CoreProblem:
                 F, self.unknowns, self._lift_support(), len(self.modes)
             )
         options = petsc_options
-        if self.medium.name == "viscous":
-            # singular but consistent (the pressure's constant): MUMPS' null-pivot detection
-            # together with the null space attached to the matrix
-            options = {"mat_mumps_icntl_24": 1, "mat_mumps_icntl_25": 0, **options}
         problem = BlockedNonlinearProblem(
             F,
             self.unknowns,
@@ -445,8 +425,6 @@ class CoreProblem:
             newton_scheme=newton_scheme,
             linear_solver=linear_solver,
         )
-        if self.medium.name == "viscous":
-            problem.A.setNullSpace(self._pressure_nullspace(problem.b))
         if self.wall is not None and "snes_linesearch_type" not in options:
             # the line searches the wall's stages try in turn (a user's choice is kept alone)
             self.wall.line_searches = WALL_LINE_SEARCHES
@@ -544,22 +522,11 @@ class CoreProblem:
         The forms read the mesh coordinates at assembly, so nothing is recompiled; only the
         fields interpolated from coordinates are out of date.
         """
-        self._set_outer_increment()
+        self.g.interpolate(self._outer_increment)
         if self.polar and self.wall_rotation == "rough":
             self.theta_wall.interpolate(self._outer_rotation)
         for lift in self._lifts:
             self._update_lift(*lift)
-
-    def _pressure_nullspace(self, like: PETSc.Vec) -> PETSc.NullSpace:
-        """The constant pressure: the viscous problem's only null vector (all velocities given),
-        a vector of the blocked layout of ``like``."""
-        null = like.duplicate()
-        null.set(0.0)
-        offset = self.w.x.petsc_vec.getLocalSize()
-        n = self.extra_functions[0].x.petsc_vec.getLocalSize()
-        null.array[offset : offset + n] = 1.0
-        null.normalize()
-        return PETSc.NullSpace().create(vectors=[null], comm=self.mesh.comm)
 
     # -- solving
     def solve(self, what: str = "load step") -> StepResult:
@@ -670,11 +637,6 @@ class CoreProblem:
     def interface_functions(self) -> list[dolfinx.fem.Function]:
         """The wall's state (what a checkpoint of a frictional run must hold); empty when bonded."""
         return [] if self.wall is None else [self.wall.traction_change, self.wall.opening]
-
-
-def _outward(tangent: np.ndarray) -> np.ndarray:
-    """The outward normal of a counter-clockwise curve from its unit tangent (2, n)."""
-    return np.vstack([tangent[1], -tangent[0]])
 
 
 def rigid_mode_field(kind: str, centre: np.ndarray, x: np.ndarray) -> np.ndarray:

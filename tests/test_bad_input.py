@@ -194,7 +194,46 @@ BAD_INPUT = [
     # the command itself
     ([], "COMMAND"),
     (["unknown"], "unknown"),
+    # the cores' shape, several cores and the user's mesh (docs/model.md §13)
+    (["solve", "--core-shape", "ellipse", "--core-aspect", "0.5"], "--core-aspect"),
+    (["solve", "--core-shape", "ellipse", "--core-aspect", "30"], "--core-aspect"),
+    (["solve", "--core-aspect", "2"], "--core-aspect"),
+    (["solve", "--core-shape", "ellipse", "--core-angle", "400"], "--core-angle"),
+    (["solve", "--cores", "missing.toml"], "--cores"),
+    (["solve", "--cores", "afile.txt"], "--cores"),
+    (["solve", "--cores", "outside.toml"], "--cores"),
+    (["solve", "--cores", "overlapping.toml"], "--cores"),
+    (["solve", "--cores", "no_radius.toml"], "--cores"),
+    (["solve", "--cores", "two_cores.toml", "--r-over-b", "0.3"], "--r-over-b"),
+    (["solve", "--mesh", "missing.msh"], "--mesh"),
+    (["solve", "--mesh", "afile.txt"], "--mesh"),
+    (["solve", "--mesh", "stadium.geo", "--h", "0.05"], "--h"),
+    (["solve", "--mesh", "stadium.geo", "--loading", "kepler"], "--loading"),
+    (["run", "--steps", "2", "--frame", "paper", "--core-shape", "ellipse"], "--frame"),
+    (
+        ["solve", "--core", "frictional", "--wall-friction-deg", "20", "--cores", "two_cores.toml"],
+        "--cores",
+    ),
+    (["solve", "--core-motion", "spin"], "--core-motion"),
+    (["paper", "--cores", "two_cores.toml"], "--cores"),
+    (["paper", "--mesh", "stadium.geo"], "--mesh"),
+    (["paper", "--core-shape", "ellipse", "--core-aspect", "30"], "--core-aspect"),
+    (["sweep", "--a-over-b", "1.1", "--r-over-b", "0.2", "--core-angle", "400"], "--core-angle"),
 ]
+
+#: files placing cores (hypoflow/fe/placement.py), each but the last wrong in one way
+CORE_FILES = {
+    "outside.toml": "[[core]]\ncentre = [1.0, 0.0]\nr_over_b = 0.15\n",
+    "overlapping.toml": (
+        "[[core]]\ncentre = [0.1, 0.0]\nr_over_b = 0.15\n"
+        "[[core]]\ncentre = [-0.1, 0.0]\nr_over_b = 0.15\n"
+    ),
+    "no_radius.toml": "[[core]]\ncentre = [0.4, 0.0]\n",
+    "two_cores.toml": (
+        "[[core]]\ncentre = [0.45, 0.0]\nr_over_b = 0.15\naspect = 2.0\nangle_deg = 30.0\n"
+        "[[core]]\ncentre = [-0.45, 0.0]\nr_over_b = 0.15\naspect = 2.0\nangle_deg = 30.0\n"
+    ),
+}
 
 
 @pytest.fixture
@@ -211,6 +250,11 @@ def area(tmp_path: Path) -> Path:
     checkpoints.mkdir(parents=True)
     (area / "unfinished.partial" / MARKER).write_text('{"command": "run"}\n')
     (checkpoints / "manifest.json").write_text(json.dumps({"checkpoints": [0]}))
+    for name, text in CORE_FILES.items():
+        (area / name).write_text(text)
+    shutil.copy(
+        Path(__file__).parents[1] / "meshes" / "stadium_two_cores.geo", area / "stadium.geo"
+    )
     for name, law, changes in BAD_MATERIALS:
         text = (MATERIALS_DIR / f"{DEFAULT_MATERIAL[law]}.toml").read_text()
         for line, value in changes.items():

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -85,6 +86,24 @@ def test_solve_json_and_files(tmp_path) -> None:
     }
     assert json.loads((out / "summary.json").read_text())["omega"] == result["omega"]
     assert not (tmp_path / "case_a.partial").exists()
+
+
+@pytest.mark.parametrize(
+    "domain",
+    [
+        ["--mesh", "meshes/stadium_two_cores.geo"],
+        ["--core-shape", "ellipse", "--core-angle", "30", "--h", "0.25"],
+    ],
+    ids=["user-mesh", "elliptic-core"],
+)
+def test_solve_du_png_of_other_domains(tmp_path, domain: list[str]) -> None:
+    """solve --out draws du.png on a user's mesh (its outer curve, its cores) and with an
+    elliptic core: the cores as they are, not the disc of r."""
+    top = Path(__file__).parents[1]
+    out = tmp_path / "case"
+    run = hypoflow("solve", "--medium", "viscous", *domain, "--out", str(out), cwd=top)
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert (out / "du.png").stat().st_size > 10_000
 
 
 def test_solve_newton_failure_one_line_no_files(tmp_path) -> None:

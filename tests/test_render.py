@@ -336,3 +336,127 @@ def test_sweep_ticks_are_round(tmp_path: Path, kept_figures) -> None:
     bar = fig.axes[1]
     low, high = bar.get_ylim()
     assert_round_ticks([t for t in bar.get_yticks() if low <= t <= high])
+
+
+# --- the cores as they are (docs/model.md §13): elliptic, several, a user mesh's, moved
+
+
+def _filled(ax) -> list[np.ndarray]:
+    """The vertices of the filled polygons of ``ax`` (the cores), closed."""
+    return [patch.get_path().vertices for patch in ax.patches]
+
+
+def _trajectory_result(start: float = 0.3) -> SimpleNamespace:
+    t = np.linspace(0, 2 * np.pi, 50)[:, None]
+    radius = np.linspace(start, 1.0, 5)[None, :]
+    paths = np.stack([1.1 * radius * np.cos(t), radius * np.sin(t)], axis=-1)
+    return SimpleNamespace(
+        paths=paths, initial=paths[0], snapshots={1: paths[-1]}, core_angle={1: math.radians(100)}
+    )
+
+
+def test_trajectories_draw_the_elliptic_core(tmp_path: Path, kept_figures) -> None:
+    """An elliptic core is drawn as its ellipse at its angle, not as the disc of r; the radius
+    lines lie along its long axis, at the start and turned by the core's angle."""
+    from hypoflow.fe.geometry import Core, EllipseWithCore
+    from hypoflow.output.figures import plot_trajectories
+
+    g = EllipseWithCore(1.1, 0.3, core_aspect=2.0, core_angle_deg=30.0)
+    plot_trajectories([(_trajectory_result(), g, "ellipse")], tmp_path / "t.png")
+    (fig,) = kept_figures()
+    (ax,) = fig.axes
+    (core,) = _filled(ax)
+    expected = Core(0.3, 2.0, 30.0).outline()
+    np.testing.assert_allclose(core[: len(expected)], expected, atol=1e-12)
+    assert np.hypot(*core.T).min() == pytest.approx(0.15, rel=1e-3)  # the short semi-axis
+    ends = {
+        tuple(np.round(line.get_xydata()[-1], 9))
+        for line in ax.get_lines()
+        if len(line.get_xdata()) == 2
+    }
+    for angle in (30.0, 130.0):  # the start, and turned by 100 degrees
+        end = 0.3 * np.array([math.cos(math.radians(angle)), math.sin(math.radians(angle))])
+        assert tuple(np.round(end, 9)) in ends
+
+
+def test_several_cores_each_at_its_centre_and_moved() -> None:
+    """Placed cores are drawn each at its centre and angle; a step log's placement moves them."""
+    from hypoflow.fe.geometry import Core, EllipseWithCore
+    from hypoflow.output.figures import core_outlines, placement_of, start_placement
+
+    cores = (Core(0.15, 2.0, 30.0, (0.45, 0.0)), Core(0.1, 1.0, 0.0, (-0.45, 0.1)))
+    g = EllipseWithCore(1.1, None, h=0.05, placed_cores=cores)
+    drawn = core_outlines(g)
+    for core, drawing in zip(cores, drawn, strict=True):
+        np.testing.assert_allclose(drawing.outline[:-1], core.outline(), atol=1e-12)
+        np.testing.assert_allclose(drawing.centre, core.centre)
+    record = {"step": 3, "core_angle_deg": 50.0, "cores": [[0.4, 0.1, 50.0], [-0.4, 0.0, 20.0]]}
+    placement = placement_of(record, start_placement(g))
+    moved = core_outlines(g, placement)
+    np.testing.assert_allclose(
+        moved[0].outline[:-1], Core(0.15, 2.0, 50.0, (0.4, 0.1)).outline(), atol=1e-12
+    )
+    np.testing.assert_allclose(moved[1].centre, (-0.4, 0.0))
+    np.testing.assert_allclose(
+        moved[0].radius_end,
+        (0.4 + 0.15 * math.cos(math.radians(50)), 0.1 + 0.15 * math.sin(math.radians(50))),
+    )
+    # one core that only turns: the log's core_angle_deg at the start's centre
+    single = EllipseWithCore(1.1, 0.3, core_aspect=3.0, core_angle_deg=10.0)
+    (turned,) = placement_of({"core_angle_deg": 70.0, "cores": None}, start_placement(single))
+    assert turned == (0.0, 0.0, 70.0)
+
+
+def test_user_mesh_outline_and_turned_cores(tmp_path: Path, kept_figures) -> None:
+    """A user's domain: its outer curve through its nodes, its cores' own outlines, a core that
+    turned by θ turned about its centre by θ."""
+    from hypoflow.fe.user_mesh import CoreOutline, UserDomain
+    from hypoflow.output.figures import _outline, core_outlines, outer_curve
+
+    t = np.linspace(0, 2 * np.pi, 64, endpoint=False)
+    outer = np.column_stack([1.3 * np.cos(t), np.sin(t)])
+    square = np.array([[0.1, -0.05], [0.1, 0.05], [-0.1, 0.05], [-0.1, -0.05]])
+    core = CoreOutline(2, "core", (0.5, 0.0), 0.02, square + (0.5, 0.0))
+    g = UserDomain("d.msh", 1.0, outer, (core,), None)
+    np.testing.assert_allclose(outer_curve(g)[:-1], outer)
+    (start,) = core_outlines(g)
+    np.testing.assert_allclose(start.outline[:-1], square + (0.5, 0.0))
+    (turned,) = core_outlines(g, [(0.5, 0.0, 90.0)])
+    np.testing.assert_allclose(
+        turned.outline[:-1], square[:, ::-1] * (-1, 1) + (0.5, 0.0), atol=1e-12
+    )
+    np.testing.assert_allclose(turned.radius_end, (0.5, 0.1), atol=1e-12)
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    _outline(ax, g)
+    (drawn,) = _filled(ax)
+    np.testing.assert_allclose(drawn[:4], square + (0.5, 0.0))
+    assert ax.get_xlim()[1] > 1.3
+
+
+def test_run_core_angle_shows_every_core(tmp_path: Path, kept_figures) -> None:
+    """core_angle.png of a run with several cores: a line for each core's angle from the log."""
+    from hypoflow.output.figures import plot_run_core_angle
+
+    records = [
+        {
+            "step": n,
+            "omega": 0.01,
+            "core_angle_deg": 30 + math.degrees(0.01 * n),
+            "cores": [
+                [0.45, 0.0, 30 + math.degrees(0.01 * n)],
+                [-0.45, 0.0, math.degrees(0.02 * n)],
+            ],
+        }
+        for n in range(1, 6)
+    ]
+    plot_run_core_angle(records, 100.0, tmp_path / "core_angle.png", "two", (30.0, 0.0))
+    (fig,) = kept_figures()
+    (ax,) = fig.axes
+    labels = [text.get_text() for text in ax.get_legend().get_texts()]
+    assert sum(label.startswith("core 1, evolving") for label in labels) == 1
+    assert sum(label.startswith("core 2, evolving") for label in labels) == 1
+    second = next(line for line in ax.get_lines() if line.get_label().startswith("core 2"))
+    expected = math.degrees(0.02 * 5) - 360 * 5 / 100
+    assert second.get_ydata()[-1] == pytest.approx(expected)

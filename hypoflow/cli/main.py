@@ -31,6 +31,7 @@ from hypoflow.cli.parser import (
     DEFAULT_SAMPLES,
     MAX_INTEGRATED_STRAIN,
     MAX_SAMPLES,
+    PAPER_CORE_OPTIONS,
     PETSC_COMMANDS,
     PETSC_PREFIX,
     build_parser,
@@ -281,6 +282,15 @@ def _paper(args: argparse.Namespace) -> int:
 
     from hypoflow.studies.paper import run_paper
 
+    for name in ("cores", "mesh"):
+        if getattr(args, name) is not None:
+            raise InputError(
+                f"'--{name}' does not apply to paper: its cases A, B, C are one centred core "
+                "each, of their r/b (their shape: --core-shape, --core-aspect, --core-angle); "
+                "solve, run and sweep take it",
+                name,
+            )
+    shape = {name: getattr(args, name) for name in PAPER_CORE_OPTIONS if hasattr(args, name)}
     rows = run_paper(
         args.out,
         media=args.media,
@@ -291,6 +301,7 @@ def _paper(args: argparse.Namespace) -> int:
         overwrite=args.overwrite,
         law=args.law,
         material=args.material,
+        **shape,
     )
     return _output(args, rows, lambda: report.print_paper(rows, args.out))
 

@@ -346,10 +346,20 @@ def _law_options(parser: argparse.ArgumentParser, default: object = None) -> Non
     )
 
 
-def _case_options(parser: argparse.ArgumentParser, skip: Sequence[str] = ()) -> None:
+#: the case options ``hypoflow paper`` takes: the shape of each case's core
+PAPER_CORE_OPTIONS = ("core_shape", "core_aspect", "core_angle_deg")
+
+
+def _case_options(
+    parser: argparse.ArgumentParser,
+    skip: Sequence[str] = (),
+    only: Sequence[str] | None = None,
+    laws: bool = True,
+) -> None:
     """The options of one case, one per field of :class:`~hypoflow.fe.case.CaseParameters` with a
-    help text, and --law/--material.  An option not given is absent from the namespace: the
-    class has the defaults, and a restart must tell given from default."""
+    help text (``only`` those, if given), and --law/--material (unless ``laws`` is false).  An
+    option not given is absent from the namespace: the class has the defaults, and a restart
+    must tell given from default."""
     # the finite-element layer (dolfinx, 1.5 s) loads here, for the case commands only
     from hypoflow.fe.case import CaseParameters
 
@@ -357,9 +367,10 @@ def _case_options(parser: argparse.ArgumentParser, skip: Sequence[str] = ()) -> 
     options = [item for item in dataclasses.fields(CaseParameters) if "help" in item.metadata]
     spelling = {item.name: item.metadata.get("option", _spelt(item.name)) for item in options}
     for item in options:
-        if item.name not in skip:
+        if item.name not in skip and (only is None or item.name in only):
             _case_option(parser, item, hints[item.name], spelling)
-    _law_options(parser, default=argparse.SUPPRESS)
+    if laws:
+        _law_options(parser, default=argparse.SUPPRESS)
 
 
 def _spelt(name: str) -> str:
@@ -569,6 +580,10 @@ def _paper_options(parser: argparse.ArgumentParser) -> None:
         default=41,
         help="points on the major semi-axis, in [2, 10000] (default 41)",
     )
+    _case_options(parser, only=PAPER_CORE_OPTIONS, laws=False)
+    # the cases are one centred core each: a file of cores or a mesh is refused in one line
+    for name in ("--cores", "--mesh"):
+        parser.add_argument(name, default=None, help=argparse.SUPPRESS)
     _law_options(parser)
     _outputs(parser, "result directory", "print the table as JSON (no progress bar)")
 

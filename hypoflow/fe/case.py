@@ -27,7 +27,7 @@ from hypoflow.fe.geometry import (
 from hypoflow.fe.interface import CoreInterface, CoreWall, check_interface
 from hypoflow.fe.linear_solver import DEFAULT_LINEAR_SOLVER, LINEAR_SOLVERS, check_linear_solver
 from hypoflow.fe.media import COUPLINGS, Coupling, Hypoplastic, Polar, Viscous
-from hypoflow.fe.placement import read_cores
+from hypoflow.fe.placement import check_placement, read_cores
 from hypoflow.fe.problem import (
     CORE_MOTIONS,
     WALL_ROTATIONS,
@@ -363,6 +363,13 @@ class CaseParameters:
                         f"core's (got {name} {value!r})",
                         name,
                     )
+            if self.core == "frictional" and len(placed := _read_cores(self.cores)) > 1:
+                raise InputError(
+                    f"cores: the frictional wall (core 'frictional') takes one core that only "
+                    f"turns; '{self.cores}' places {len(placed)}",
+                    "cores",
+                )
+            check_placement(self.cores, _read_cores(self.cores), self.a_over_b)
             return
         if self.core_aspect is None:
             aspect = DEFAULT_CORE_ASPECT if self.core_shape == "ellipse" else 1.0

@@ -20,11 +20,13 @@ from pathlib import Path
 from hypoflow.fe.geometry import Core
 from hypoflow.support.errors import InputError
 
-__all__ = ["MAX_CORES", "read_cores"]
+__all__ = ["MAX_CORES", "check_placement", "read_cores"]
 
 #: more cores than this is not what the file is for (a user mesh is)
 MAX_CORES = 64
 _KEYS = {"centre", "r_over_b", "aspect", "angle_deg"}
+#: a gap below this, / b, is a core touching the ellipse or another core
+_TOUCHING = 1e-9
 
 
 def read_cores(path: str | Path) -> tuple[Core, ...]:
@@ -53,8 +55,8 @@ def _core(path: Path, i: int, table: dict) -> Core:
     unknown = set(table) - _KEYS
     if unknown or "centre" not in table or "r_over_b" not in table:
         raise InputError(
-            f"{where}: needs centre and r_over_b, and takes aspect and angle_deg "
-            f"(got {', '.join(sorted(table)) or 'nothing'})",
+            f"{where}: needs 'centre' and 'r_over_b', and takes 'aspect' and 'angle_deg' "
+            f"(got {', '.join(repr(key) for key in sorted(table)) or 'nothing'})",
             "cores",
         )
     centre = table["centre"]
@@ -65,8 +67,8 @@ def _core(path: Path, i: int, table: dict) -> Core:
         or not all(_number(x) for x in [*centre, *numbers])
     ):
         raise InputError(
-            f"{where}: centre must be two numbers [x1/b, x2/b] and r_over_b, aspect, angle_deg "
-            "numbers",
+            f"{where}: 'centre' must be two numbers [x1/b, x2/b] and 'r_over_b', 'aspect', "
+            "'angle_deg' numbers",
             "cores",
         )
     try:
@@ -77,7 +79,35 @@ def _core(path: Path, i: int, table: dict) -> Core:
             (float(centre[0]), float(centre[1])),
         )
     except InputError as error:
-        raise InputError(f"{where}: {error}", "cores") from None
+        # the table's keys, not the options of the single core
+        key = {"core_aspect": "aspect", "core_angle_deg": "angle_deg"}.get(
+            error.parameter or "", error.parameter
+        )
+        text = str(error).replace(error.parameter or "", f"'{key}'", 1)
+        raise InputError(f"{where}: {text}", "cores") from None
+
+
+def check_placement(path: str | Path, cores: tuple[Core, ...], a_over_b: float) -> None:
+    """Every core of the file ``path`` inside the ellipse x1²/a² + x2²/b² = 1 and apart from the
+    others: :class:`InputError` naming ``cores`` and the core(s) that are not (the geometry
+    checks the same, in its own words)."""
+    from hypoflow.fe.geometry import _cores_gap, _outer_gap
+
+    for i, core in enumerate(cores):
+        if _outer_gap(a_over_b, 1.0, core) <= _TOUCHING:
+            raise InputError(
+                f"cores: '{path}', core {i + 1} (centre {list(core.centre)}, r/b "
+                f"{core.r_over_b:g}) reaches the outer ellipse (a/b {a_over_b:g}); each core must "
+                "lie inside it, apart from it",
+                "cores",
+            )
+        for j in range(i):
+            if _cores_gap(core, cores[j], 1.0) <= _TOUCHING:
+                raise InputError(
+                    f"cores: '{path}', core {j + 1} and core {i + 1} overlap or touch; each core "
+                    "needs a gap around it",
+                    "cores",
+                )
 
 
 def _number(x: object) -> bool:

@@ -108,12 +108,20 @@ def _draw_increment(case: SolvedCase, path: Path, gathered: list) -> None:
     problem = case.problem
     xy = np.concatenate([part[0] for part in gathered])
     values = np.concatenate([part[1] for part in gathered])
+    from matplotlib.path import Path as Curve
+
+    from hypoflow.output.figures import core_outlines, outer_curve
+
     g = problem.geometry
+    # the cores as they are: at the problem's centres (cores that moved), the start's angles
+    drawings = core_outlines(g, _placement(problem))
     tri = Triangulation(xy[:, 0], xy[:, 1])
     centroid = xy[tri.triangles].mean(axis=1)
-    inside_core = np.hypot(centroid[:, 0], centroid[:, 1]) < g.r
-    outside = (centroid[:, 0] / g.a) ** 2 + (centroid[:, 1] / g.b) ** 2 > 1
-    tri.set_mask(inside_core | outside)
+    outer = outer_curve(g)
+    masked = ~Curve(outer).contains_points(centroid)
+    for core in drawings:
+        masked |= Curve(core.outline).contains_points(centroid)
+    tri.set_mask(masked)
     speed = np.linalg.norm(values, axis=1) / problem.d
     fig, ax = plt.subplots(figsize=(7, 6.4))
     # round colour levels, so that the colour bar's ticks are round too
@@ -133,18 +141,45 @@ def _draw_increment(case: SolvedCase, path: Path, gathered: list) -> None:
         color="w",
         scale=ARROWS_ACROSS * problem.d,
     )
-    t = np.linspace(0, 2 * np.pi, 200)
-    ax.plot(g.a * np.cos(t), g.b * np.sin(t), "k", lw=1)
-    ax.fill(g.r * np.cos(t), g.r * np.sin(t), color="0.6")
+    ax.plot(outer[:, 0], outer[:, 1], "k", lw=1)
+    for core in drawings:
+        ax.fill(core.outline[:, 0], core.outline[:, 1], color="0.6")
     s = case.summary
-    ax.set_title(
-        f"{s.medium}, a/b = {g.a_over_b:g}, r/b = {g.r_over_b:g}: k = {s.reduction_coefficient:.5f}"
-    )
+    k = "no core" if s.reduction_coefficient is None else f"k = {s.reduction_coefficient:.5f}"
+    ax.set_title(f"{s.medium}, {_domain_text(case)}: {k}")
     ax.set_aspect("equal")
     ax.set_xlabel("x1 / b")
     ax.set_ylabel("x2 / b")
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
+
+
+def _placement(problem) -> list[tuple[float, float, float]] | None:
+    """The cores at the problem's centres, at their angles at the start (a solved case has not
+    turned them)."""
+    cores = problem.geometry.cores
+    centres = getattr(problem, "centres", None)
+    if not cores or centres is None or len(centres) != len(cores):
+        return None
+    return [
+        (float(c[0]), float(c[1]), float(getattr(core, "angle_deg", 0.0)))
+        for c, core in zip(centres, cores, strict=True)
+    ]
+
+
+def _domain_text(case: SolvedCase) -> str:
+    """The domain and its cores, for a title."""
+    p, g = case.parameters, case.problem.geometry
+    if p.mesh is not None:
+        return f"mesh {Path(p.mesh).name}"
+    if p.cores is not None:
+        return f"a/b = {g.a_over_b:g}, {len(g.cores)} cores of {Path(p.cores).name}"
+    if g.r_over_b is None:
+        return f"a/b = {g.a_over_b:g}, no core"
+    text = f"a/b = {g.a_over_b:g}, r/b = {g.r_over_b:g}"
+    if p.core_shape == "ellipse":
+        text += f", elliptic core R = {p.core_aspect:g} at {p.core_angle_deg:g}°"
+    return text
 
 
 def write_case(case: SolvedCase, out: Path | ResultDirectory) -> None:

@@ -465,12 +465,19 @@ def _gather(comm: MPI.Comm, item: Any) -> list | None:
 
 def _case_label(p: CaseParameters) -> str:
     names = [n for n, (a, r) in STUDY_CASES.items() if (a, r) == (p.a_over_b, p.r_over_b)]
-    case = f"case {names[0]}, " if names else ""
+    study_core = p.cores is None and p.mesh is None and p.core_shape == "circle"
+    case = f"case {names[0]}, " if names and study_core else ""
     nonlocal_ = p.medium == "hypoplastic" and p.l_over_b
     medium = p.medium + (f", ℓ/b = {p.l_over_b:g}" if nonlocal_ else "")
     if p.medium == "polar":
         medium += f", d50/b = {p.d50_over_b:g}, {p.coupling}, {p.wall_rotation} walls"
+    if p.mesh is not None:
+        return f"mesh {Path(p.mesh).name}, {medium}"
+    if p.cores is not None:
+        return f"a/b = {p.a_over_b:g}, cores of {Path(p.cores).name}, {medium}, h = {p.h:g}"
     r_over_b = "none" if p.r_over_b is None else format(p.r_over_b, "g")
+    if p.core_shape == "ellipse":
+        r_over_b += f", elliptic core R = {p.core_aspect:g} at {p.core_angle_deg:g}°"
     return f"{case}a/b = {p.a_over_b:g}, r/b = {r_over_b}, {medium}, h = {p.h:g}"
 
 

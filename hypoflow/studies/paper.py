@@ -18,7 +18,7 @@ from pathlib import Path
 from mpi4py import MPI
 
 from hypoflow.evolution.trajectories import INTEGRATORS
-from hypoflow.fe.case import STUDY_CASES, solve_case
+from hypoflow.fe.case import DEFAULT_CORE_ASPECT, STUDY_CASES, solve_case
 from hypoflow.output.case_files import write_case
 from hypoflow.output.figures import plot_core_angle, plot_trajectories
 from hypoflow.studies.study import (
@@ -63,14 +63,21 @@ def run_paper(
     overwrite: bool = False,
     law: str = "khw95",
     material: str | None = None,
+    core_shape: str = "circle",
+    core_aspect: float | None = None,
+    core_angle_deg: float = 0.0,
 ) -> list[dict]:
     """The study (collective); returns the table's rows.  The hypoplastic medium is solved for each
     internal length in ``l_over_b`` (0: the paper's local law), with the law ``law`` and its
     ``material``.  The points are followed twice: with the paper's explicit Euler and with RK4
-    (columns ``…_euler``, ``…_rk4``; both figures).  Every case and ``out`` are checked before any
-    work."""
+    (columns ``…_euler``, ``…_rk4``; both figures).  Each case's core is the disc of its r/b, or
+    an ellipse of aspect ``core_aspect`` with r/b its long semi-axis, turned by
+    ``core_angle_deg`` (``core_shape`` "ellipse", docs/model.md §13).  Every case and ``out`` are
+    checked before any work."""
     check_range("points", points, ge=2, le=10_000)
     choices = media_variants(media, l_over_b)
+    shape = dict(core_shape=core_shape, core_aspect=core_aspect, core_angle_deg=core_angle_deg)
+    core = _core_label(core_shape, core_aspect, core_angle_deg)
     plan = [
         (name, choice, loading)
         for name in STUDY_CASES
@@ -81,7 +88,13 @@ def run_paper(
     for item in plan:
         try:
             parameters[item] = case_parameters(
-                STUDY_CASES[item[0]], item[1], law=law, material=material, h=h, loading=item[2]
+                STUDY_CASES[item[0]],
+                item[1],
+                law=law,
+                material=material,
+                h=h,
+                loading=item[2],
+                **shape,
             )
         except InputError as exc:
             raise InputError(
@@ -100,7 +113,7 @@ def run_paper(
                     continue
                 p = parameters[(case_name, choice, loading)]
                 law = f" ({p.law}, {p.material_name})" if p.granular and p.law != "khw95" else ""
-                label = f"{name}, {medium_label(choice)}{law}" + (
+                label = f"{name}{core}, {medium_label(choice)}{law}" + (
                     ", Kepler loading (1)" if loading == "kepler" else ""
                 )
                 start = time.perf_counter()
@@ -133,7 +146,9 @@ def run_paper(
                 finally:
                     case.problem.destroy()
                 g = p.geometry()
-                row = {"case": name, **solve_columns(case.summary.as_json())}
+                summary = case.summary.as_json()
+                row = {"case": name, **solve_columns(summary)}
+                row.update({key: summary[key] for key in shape if core})
                 for result in results.values():
                     row.update(result.table_row(g.a, g.b))
                 row.update(wall_s=time.perf_counter() - start, error=None)
@@ -154,6 +169,13 @@ def run_paper(
                 )
         on_rank0(comm, _write_study, rows, angles, loading_figure, partial)
     return rows
+
+
+def _core_label(core_shape: str, core_aspect: float | None, core_angle_deg: float) -> str:
+    """The cases' core in the figures' labels: nothing for the study's disc."""
+    if core_shape != "ellipse":
+        return ""
+    return f", elliptic core R = {core_aspect or DEFAULT_CORE_ASPECT:g} at {core_angle_deg:g}°"
 
 
 def _write_study(rows: list[dict], angles: list, loading_figure: list, partial: Path) -> None:

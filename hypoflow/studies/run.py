@@ -770,15 +770,45 @@ def _plot_run(records: list[dict], summary: dict, partial: Path) -> None:
             f"{summary['coupling']} coupling, {summary['wall_rotation']} walls"
         )
         separator = "\n"
-    title = (
-        f"{medium}{separator}a/b = {summary['a_over_b']:g}, r/b = {summary['r_over_b']}, "
-        f"{summary['frame']} frame"
-    )
+    title = f"{medium}{separator}{_domain_label(summary)}, {summary['frame']} frame"
     plot_step_log(
         records, partial / "steadiness.png", title, has_core=summary["r_over_b"] is not None
     )
     if summary["r_over_b"] is not None:
-        plot_run_core_angle(records, summary["steps_per_cycle"], partial / "core_angle.png", title)
+        plot_run_core_angle(
+            records,
+            summary["steps_per_cycle"],
+            partial / "core_angle.png",
+            title,
+            start_angles_deg=_start_angles_deg(records, summary),
+        )
+
+
+def _domain_label(summary: dict) -> str:
+    """The domain and its cores as the figures' titles say it."""
+    if summary.get("mesh"):
+        return f"mesh {Path(summary['mesh']).name}"
+    if summary.get("cores"):
+        return f"a/b = {summary['a_over_b']:g}, cores of {Path(summary['cores']).name}"
+    text = f"a/b = {summary['a_over_b']:g}, r/b = {summary['r_over_b']}"
+    if summary.get("core_shape") == "ellipse":
+        text += f", elliptic core R = {summary['core_aspect']:g} at {summary['core_angle_deg']:g}°"
+    return text
+
+
+def _start_angles_deg(records: list[dict], summary: dict) -> list[float]:
+    """The cores' angles at the start: the file's, a user's cores' 0, the single core's."""
+    if summary.get("cores"):
+        from hypoflow.fe.placement import read_cores
+
+        try:
+            return [core.angle_deg for core in read_cores(summary["cores"])]
+        except HypoflowError:  # the file is gone (a late restart): the figure shows core 1
+            return []
+    placed = records[0].get("cores") if records else None
+    if summary.get("mesh") and placed:
+        return [0.0] * len(placed)
+    return [summary.get("core_angle_deg") or 0.0]
 
 
 def _write_results(

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from mpi4py import MPI
 
-from hypoflow.fe.case import DEFAULT_D50_OVER_B, CaseParameters, solve_case
+from hypoflow.fe.case import DEFAULT_CORE_ASPECT, DEFAULT_D50_OVER_B, CaseParameters, solve_case
 from hypoflow.output.figures import plot_sweep
 from hypoflow.studies.paper import write_table
 from hypoflow.support.collective import on_rank0
@@ -79,6 +79,9 @@ def sweep_rows(
                             "medium",
                             "l_over_b",
                             "loading",
+                            "core_shape",
+                            "core_aspect",
+                            "core_angle_deg",
                             "core",
                             "wall_friction_deg",
                             "reduction_coefficient",
@@ -130,6 +133,9 @@ def _write_sweep(rows: list[dict], base: dict, partial: Path) -> None:
     )
     if base.get("medium") == "polar":
         medium += f", d50/b = {base.get('d50_over_b') or DEFAULT_D50_OVER_B:g}"
+    if base.get("core_shape") == "ellipse":
+        aspect = base.get("core_aspect") or DEFAULT_CORE_ASPECT
+        medium += f", elliptic core R = {aspect:g} at {base.get('core_angle_deg', 0.0):g}°"
     if base.get("core") == "frictional":
         medium += f", frictional core δ = {base['wall_friction_deg']:g}°"
     plot_sweep(rows, partial / "sweep.png", f"k(a/b, r/b): {medium}, h = {base.get('h', 0.1):g}")

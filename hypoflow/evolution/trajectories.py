@@ -52,7 +52,8 @@ INTEGRATORS: tuple[str, ...] = ("euler", "rk4")
 def major_semi_axis_points(geometry: EllipseWithCore, count: int) -> np.ndarray:
     """``count`` points evenly on the major semi-axis x1 ∈ [r, a], x2 = 0 (docs/model.md §6), ends
     included."""
-    start = geometry.r if geometry.r_over_b is not None else 0.0
+    # the core's edge on the x1 axis: r for the disc, the elliptic core's radius along x1
+    start = -float(geometry.cores[0].distance(np.zeros((2, 1)))[0]) if geometry.cores else 0.0
     x = np.zeros((count, 2))
     x[:, 0] = np.linspace(start, geometry.a, count)
     return x
@@ -204,8 +205,8 @@ class Tracers:
     def _near_boundary(self, x: np.ndarray) -> np.ndarray:
         g = self.geometry
         near = np.abs(np.sqrt((x[:, 0] / g.a) ** 2 + (x[:, 1] / g.b) ** 2) - 1) < BOUNDARY_TOLERANCE
-        if g.r_over_b is not None:
-            near |= np.abs(np.hypot(x[:, 0], x[:, 1]) - g.r) < BOUNDARY_TOLERANCE
+        for core in g.cores:
+            near |= np.abs(core.distance(x.T, g.b)) < BOUNDARY_TOLERANCE
         return near
 
     def _distribute(self, moving: _Owned) -> tuple[_Owned, _Owned]:
@@ -246,9 +247,10 @@ class Tracers:
         self._own = _Owned.join([self._own, unfound])
 
     def _in_core(self, x: np.ndarray) -> np.ndarray:
-        if self.geometry.r_over_b is None:
-            return np.zeros(len(x), dtype=bool)
-        return np.hypot(x[:, 0], x[:, 1]) < self.geometry.r
+        inside = np.zeros(len(x), dtype=bool)
+        for core in self.geometry.cores:  # the cores of the field's (first step's) mesh
+            inside |= core.distance(x.T, self.geometry.b) < 0
+        return inside
 
     # -- stepping
     def _velocity(self, x: np.ndarray, cells: np.ndarray | None = None) -> np.ndarray:

@@ -4,6 +4,7 @@ symmetric, the paper frame is refused."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -16,6 +17,8 @@ from hypoflow.homogeneous.kepler import kepler_velocity_gradient
 from hypoflow.studies.orbit import liquid_orbit
 from hypoflow.studies.run import run
 from hypoflow.support.errors import InputError
+
+from helpers.cli_run import hypoflow
 
 #: the liquid's orbit: a small elliptic core in the Kepler flow, coarse elsewhere
 ORBIT = dict(
@@ -138,3 +141,22 @@ def test_jeffery_orbit_has_its_period() -> None:
     (phi,) = jeffery_orbit(0.2, 4.0, L, np.array([period]))
     assert phi == pytest.approx(0.2 + math.pi, rel=1e-10)
     assert jeffery_rate(0.0, 1.0, L) == pytest.approx(spin, rel=1e-15)
+
+
+@pytest.mark.mpi
+@pytest.mark.slow
+def test_core_frame_serial_equals_two_ranks(tmp_path) -> None:
+    """3 steps of an elliptic core in the sand, core frame, on 1 and on 2 ranks: the same k and
+    orientation every step (the mesh follows the core on each rank's own nodes)."""
+    args = ["run", "--core-shape", "ellipse", "--core-angle", "30", "--h", "0.2", "--steps", "3"]
+    logs = []
+    for ranks in (0, 2):
+        out = tmp_path / f"ranks{ranks}"
+        done = hypoflow(*args, "--json", "--out", str(out), mpi=ranks)
+        assert done.returncode == 0, done.stderr[-2000:]
+        logs.append(json.loads((out / "steps.json").read_text()))
+    for one, two in zip(*logs, strict=True):
+        assert two["reduction_coefficient"] == pytest.approx(
+            one["reduction_coefficient"], rel=1e-10
+        )
+        assert two["core_angle_deg"] == pytest.approx(one["core_angle_deg"], rel=1e-10)

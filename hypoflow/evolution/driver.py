@@ -401,14 +401,19 @@ class LoadStepDriver:
 
     def _symmetry_periods(self) -> list[float | None]:
         """The turn after which each core's section is itself again, degrees, for the core
-        frame's wrap: none with a state (it moves with the mesh), else 0 for a disc (its mesh
-        need not turn), 180 for an ellipse, 360 for a user's core."""
-        if self.state is not None:
-            return [None] * len(self.core_angles_deg)
-        return [
-            (0.0 if core.circular else 180.0) if hasattr(core, "circular") else 360.0
-            for core in self.problem.geometry.cores
-        ]
+        frame's wrap: 0 for a disc (its turn changes no geometry, so its mesh does not turn and
+        the core frame is the paper frame for it); for a medium without a state 180 for an
+        ellipse and 360 for a user's core; none with a state (it turns with the mesh, which must
+        then turn all the way)."""
+        periods: list[float | None] = []
+        for core in self.problem.geometry.cores:
+            if getattr(core, "circular", False):
+                periods.append(0.0)
+            elif self.state is not None:
+                periods.append(None)
+            else:
+                periods.append(180.0 if hasattr(core, "circular") else 360.0)
+        return periods
 
     def _placement(self) -> dict:
         """The cores' orientation and, with several or translating ones, their placement: the

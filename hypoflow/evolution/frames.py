@@ -16,13 +16,14 @@
 
 ``core``
     The mesh follows the cores (docs/model.md §13): within a zone around each core its nodes turn
-    with the core and move with it, blended linearly to rest at the zone's edge, and the rest of
-    the mesh (the outer boundary with it) stays where it is.  Each node's place is a function of
-    its place at the start and the cores' present placement, so nothing accumulates from step to
-    step.  The state stays at the mesh's points, as in the paper frame (the convection relative
-    to the mesh is dropped).  A medium without a state (the liquid) turns the mesh by the core's
-    angle modulo the core's symmetry (180° for an ellipse, none for a disc), so that the mesh is
-    never twisted by more than a quarter turn.
+    with the core and move with it, the turn falling logarithmically to rest at the zone's edge,
+    and the rest of the mesh (the outer boundary with it) stays where it is.  Each node's place
+    is a function of its place at the start and the cores' present placement, so nothing
+    accumulates from step to step; edges off the boundary stay straight.  The state stays at the
+    mesh's points, as in the paper frame (the convection relative to the mesh is dropped).  A
+    disc's turn changes no geometry, so its mesh does not turn (for a single disc the core frame
+    is the paper frame); a medium without a state (the liquid) turns the mesh by an ellipse's
+    angle modulo 180°, so that the zone is never twisted by more than a quarter turn.
 
 The paper and Lagrangian frames agree for homogeneous states (no gradient to convect); they
 differ by the convection of the state's gradients, which is what the driver reports.

@@ -48,7 +48,7 @@ from hypoflow.homogeneous.steady import (
     solve_steady_state,
 )
 from hypoflow.laws import DEFAULT_MATERIAL, LAWS, Law, load_law
-from hypoflow.support.errors import InputError, check_range
+from hypoflow.support.errors import InputError, check_choice, check_range
 
 __all__ = [
     "STUDY_CASES",
@@ -337,16 +337,8 @@ class CaseParameters:
 
     def _check_cores(self) -> None:
         """The core's shape, or the file of several cores (docs/model.md §13)."""
-        if self.core_shape not in CORE_SHAPES:
-            raise InputError(
-                f"core_shape must be one of {', '.join(CORE_SHAPES)} (got {self.core_shape!r})",
-                "core_shape",
-            )
-        if self.core_motion not in CORE_MOTIONS:
-            raise InputError(
-                f"core_motion must be one of {', '.join(CORE_MOTIONS)} (got {self.core_motion!r})",
-                "core_motion",
-            )
+        check_choice("core_shape", self.core_shape, CORE_SHAPES)
+        check_choice("core_motion", self.core_motion, CORE_MOTIONS)
         if self.mesh is not None:
             self._check_user_mesh()
             return
@@ -456,16 +448,8 @@ class CaseParameters:
         if self.d50_over_b is None:
             object.__setattr__(self, "d50_over_b", DEFAULT_D50_OVER_B)
         check_range("d50_over_b", self.d50_over_b, ge=1e-4, le=0.05)
-        if self.wall_rotation not in WALL_ROTATIONS:
-            raise InputError(
-                f"wall_rotation must be 'rough' or 'free' (got {self.wall_rotation!r})",
-                "wall_rotation",
-            )
-        if self.coupling not in COUPLINGS:
-            raise InputError(
-                f"coupling must be one of {', '.join(COUPLINGS)} (got {self.coupling!r})",
-                "coupling",
-            )
+        check_choice("wall_rotation", self.wall_rotation, WALL_ROTATIONS)
+        check_choice("coupling", self.coupling, COUPLINGS)
 
     def _check_law(self) -> None:
         if self.law is None:  # the material says which law it is for; without one, the paper's

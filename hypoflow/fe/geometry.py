@@ -21,6 +21,7 @@ import os
 import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import Any
 
 import dolfinx
 import numpy as np
@@ -38,8 +39,10 @@ __all__ = [
     "build_mesh",
     "core_tag",
     "ellipse_perimeter",
+    "gmsh_model",
     "narrowest_gap",
     "outer_tangent",
+    "partitioner",
 ]
 
 OUTER = 1  #: facet tag of the outer boundary (the ellipse)
@@ -431,26 +434,38 @@ def _threshold(
 
 
 def build_mesh(geometry: EllipseWithCore, comm: MPI.Comm = MPI.COMM_WORLD):
-    """Mesh, cell tags and facet tags (:data:`OUTER`, :data:`CORE`) of ``geometry``."""
-    import gmsh
+    """Mesh, cell tags and facet tags (:data:`OUTER`, :func:`core_tag`) of ``geometry``."""
     from dolfinx.io import gmshio
 
-    initialised_here = not gmsh.isInitialized()
-    if initialised_here:
-        gmsh.initialize(interruptible=False)
-    gmsh.option.setNumber("General.Terminal", 0)
-    gmsh.model.add("ellipse_with_core")
-    try:
+    with gmsh_model("ellipse_with_core") as gmsh:
         if comm.rank == 0:
             # gmsh's mesher prints some of its complaints with printf, past General.Terminal:
             # stdout is the command's (its report or its one JSON document)
             with _stdout_to_stderr():
                 _define(geometry, gmsh)
-        # ghost cells around each rank's cells, down to those sharing a vertex: a material point
-        # within a step (d << h) of a rank's cells is in one of its local cells
-        # (hypoflow.evolution.trajectories)
-        partitioner = dolfinx.mesh.create_cell_partitioner(dolfinx.mesh.GhostMode.shared_vertex)
-        return gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=2, partitioner=partitioner)[:3]
+        return gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=2, partitioner=partitioner())[:3]
+
+
+def partitioner():
+    """Ghost cells around each rank's cells, down to those sharing a vertex: a material point
+    within a step (d << h) of a rank's cells is in one of its local cells
+    (hypoflow.evolution.trajectories)."""
+    return dolfinx.mesh.create_cell_partitioner(dolfinx.mesh.GhostMode.shared_vertex)
+
+
+@contextlib.contextmanager
+def gmsh_model(name: str) -> Iterator[Any]:
+    """gmsh with a model ``name`` of its own, quiet, initialised and finalised here unless it
+    was already."""
+    import gmsh
+
+    initialised_here = not gmsh.isInitialized()
+    if initialised_here:
+        gmsh.initialize(interruptible=False)
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.model.add(name)
+    try:
+        yield gmsh
     finally:
         gmsh.model.remove()
         if initialised_here:

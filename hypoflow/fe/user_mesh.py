@@ -21,11 +21,9 @@ built-in domain is loaded exactly as the built-in one is.
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import math
 import re
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
@@ -41,8 +39,10 @@ from hypoflow.fe.geometry import (
     _stdout_to_stderr,
     core_tag,
     ellipse_perimeter,
+    gmsh_model,
     outer_curvature,
     outer_tangent,
+    partitioner,
 )
 from hypoflow.support.errors import InputError
 
@@ -215,7 +215,7 @@ class UserMesh:
             _refuse(path, f"cannot be read ({exc.strerror or exc.__class__.__name__})")
         key = (str(path.resolve()), stat.st_mtime_ns, stat.st_size, self.order)
         if key not in _CACHE:
-            with _gmsh_model() as gmsh:
+            with gmsh_model("user_mesh") as gmsh:
                 _load(gmsh, path, self.order)
                 raw = _read_boundary(gmsh)
             _CACHE[key] = _domain(path, raw)
@@ -230,7 +230,7 @@ class UserMesh:
         from dolfinx.io import gmshio
 
         domain = self.domain()
-        with _gmsh_model() as gmsh:
+        with gmsh_model("user_mesh") as gmsh:
             failure = None
             if comm.rank == 0:
                 try:  # the file changed since it was checked: still every rank's refusal
@@ -241,31 +241,10 @@ class UserMesh:
             failure = comm.bcast(failure, root=0)
             if failure is not None:
                 raise InputError(failure, "mesh")
-            # the ghost mode of hypoflow.fe.geometry.build_mesh (material points near a rank's
-            # cells are in its local cells)
-            partitioner = dolfinx.mesh.create_cell_partitioner(dolfinx.mesh.GhostMode.shared_vertex)
-            return gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=2, partitioner=partitioner)[:3]
+            return gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=2, partitioner=partitioner())[:3]
 
 
 # -- gmsh
-@contextlib.contextmanager
-def _gmsh_model() -> Iterator[Any]:
-    """gmsh with a model of its own, initialised and finalised here unless it was already."""
-    import gmsh
-
-    initialised_here = not gmsh.isInitialized()
-    if initialised_here:
-        gmsh.initialize(interruptible=False)
-    gmsh.option.setNumber("General.Terminal", 0)
-    gmsh.model.add("user_mesh")
-    try:
-        yield gmsh
-    finally:
-        gmsh.model.remove()
-        if initialised_here:
-            gmsh.finalize()
-
-
 def _load(gmsh, path: Path, order: int) -> None:
     """Read ``path`` into the current model, mesh a ``.geo`` and set the geometry's order (a
     first-order ``.msh`` too); gmsh's failure as one line.  gmsh's stdout goes to stderr (the

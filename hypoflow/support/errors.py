@@ -12,6 +12,7 @@ __all__ = [
     "InadmissibleStateError",
     "InternalError",
     "Interrupted",
+    "check_choice",
     "check_finite",
     "check_range",
 ]
@@ -107,3 +108,10 @@ def check_range(
     if not ok:
         raise InputError(f"{name} must be in {lower}, {upper} (got {value!r})", name)
     return x
+
+
+def check_choice(name: str, value: object, choices: tuple[str, ...]) -> str:
+    """``value`` if it is one of ``choices``, else :class:`InputError` naming ``name`` and them."""
+    if value not in choices:
+        raise InputError(f"{name} must be one of {', '.join(choices)} (got {value!r})", name)
+    return value  # type: ignore[return-value]

@@ -63,6 +63,8 @@ def prepared(line: str) -> tuple[str, str | None]:
             words = words[1:]
         if substitute is not None:
             words = substituted(words, shlex.split(substitute.group(1)))
+        # the checkout's files a command reads (meshes/…), from the directory the test runs in
+        words = [str(TOP / w) if "/" in w and (TOP / w).is_file() else w for w in words]
         at = words.index("hypoflow") if "hypoflow" in words else None
         if at is not None and at <= 3:  # the command, or what mpirun -n N starts
             words[at : at + 1] = [sys.executable, "-m", "hypoflow"]

@@ -571,8 +571,10 @@ class CoreProblem:
         return out
 
     def core_moment(self) -> float:
-        """The moment on the (first) core about its centre (:meth:`core_loads`)."""
-        return self.core_loads()[0][2]
+        """The moment on the (first) core about its centre (:meth:`core_loads`); 0 without a
+        core."""
+        loads = self.core_loads()
+        return loads[0][2] if loads else 0.0
 
     def core_loads(self) -> list[tuple[float, float, float]]:
         """(F1, F2, M) on each core (collective): the force of the tractions on it and their

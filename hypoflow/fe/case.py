@@ -21,13 +21,14 @@ from hypoflow.fe.geometry import (
     Core,
     EllipseWithCore,
     build_mesh,
+    check_placement,
     core_tag,
     narrowest_gap,
 )
 from hypoflow.fe.interface import CoreInterface, CoreWall, check_interface
 from hypoflow.fe.linear_solver import DEFAULT_LINEAR_SOLVER, LINEAR_SOLVERS, check_linear_solver
 from hypoflow.fe.media import COUPLINGS, Coupling, Hypoplastic, Polar, Viscous
-from hypoflow.fe.placement import check_placement, read_cores
+from hypoflow.fe.placement import read_cores
 from hypoflow.fe.problem import (
     CORE_MOTIONS,
     WALL_ROTATIONS,
@@ -361,7 +362,7 @@ class CaseParameters:
                     f"turns; '{self.cores}' places {len(placed)}",
                     "cores",
                 )
-            check_placement(self.cores, _read_cores(self.cores), self.a_over_b)
+            check_placement(_read_cores(self.cores), self.a_over_b, source=self.cores)
             return
         if self.core_aspect is None:
             aspect = DEFAULT_CORE_ASPECT if self.core_shape == "ellipse" else 1.0

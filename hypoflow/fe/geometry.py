@@ -37,6 +37,7 @@ __all__ = [
     "Core",
     "EllipseWithCore",
     "build_mesh",
+    "check_placement",
     "core_tag",
     "ellipse_perimeter",
     "gmsh_model",
@@ -167,7 +168,7 @@ class EllipseWithCore:
                     "r_over_b: give the core's size or placed cores, not both", "r_over_b"
                 )
             object.__setattr__(self, "r_over_b", max(c.r_over_b for c in self.placed_cores))
-            self._check_placement()
+            check_placement(self.placed_cores, self.a_over_b, self.b)
         elif self.r_over_b is not None:
             check_range("r_over_b", self.r_over_b, gt=0.0, lt=1.0)
         gap = self.narrowest_gap
@@ -215,23 +216,6 @@ class EllipseWithCore:
                 f"band_width must be in (0, {across}) = (0, {gap:.4g}) (got {self.band_width:g})",
                 "band_width",
             )
-
-    def _check_placement(self) -> None:
-        """Every placed core inside the ellipse and apart from the others, by a positive gap."""
-        for i, core in enumerate(self.placed_cores):
-            if _outer_gap(self.a, self.b, core) <= 0:
-                raise InputError(
-                    f"cores: core {i + 1} (centre {core.centre}, r/b {core.r_over_b:g}) reaches "
-                    "the outer ellipse; every core must lie inside it",
-                    "cores",
-                )
-            for j in range(i):
-                if _cores_gap(core, self.placed_cores[j], self.b) <= 0:
-                    raise InputError(
-                        f"cores: cores {j + 1} and {i + 1} overlap; each core needs a gap around "
-                        "it",
-                        "cores",
-                    )
 
     @property
     def _study_core(self) -> bool:
@@ -391,6 +375,34 @@ class EllipseWithCore:
             else:
                 low = middle
         return high
+
+
+#: a gap below this, / b, is a core touching the ellipse or another core
+_TOUCHING = 1e-9
+
+
+def check_placement(
+    cores: tuple[Core, ...], a_over_b: float, b: float = 1.0, source: str | None = None
+) -> None:
+    """Every core inside the ellipse x1²/a² + x2²/b² = 1 and apart from the others:
+    :class:`InputError` naming ``cores`` and the core(s) that are not (``source``: the file that
+    placed them)."""
+    where = "cores: " + ("" if source is None else f"'{source}', ")
+    for i, core in enumerate(cores):
+        if _outer_gap(a_over_b * b, b, core) <= _TOUCHING * b:
+            raise InputError(
+                f"{where}core {i + 1} (centre {list(core.centre)}, r/b {core.r_over_b:g}) reaches "
+                f"the outer ellipse (a/b {a_over_b:g}); each core must lie inside it, apart from "
+                "it",
+                "cores",
+            )
+        for j in range(i):
+            if _cores_gap(core, cores[j], b) <= _TOUCHING * b:
+                raise InputError(
+                    f"{where}core {j + 1} and core {i + 1} overlap or touch; each core needs a gap "
+                    "around it",
+                    "cores",
+                )
 
 
 def narrowest_gap(a_over_b: float, cores: tuple[Core, ...], b: float = 1.0) -> float:

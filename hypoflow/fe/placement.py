@@ -9,7 +9,7 @@ One table per core, lengths in units of b::
     angle_deg = 30.0       # the long axis from x1 (default 0)
 
 The cores' placement inside the ellipse (inside it, apart from each other) is checked by
-:class:`hypoflow.fe.geometry.EllipseWithCore`.
+:func:`hypoflow.fe.geometry.check_placement`.
 """
 
 from __future__ import annotations
@@ -20,13 +20,11 @@ from pathlib import Path
 from hypoflow.fe.geometry import Core
 from hypoflow.support.errors import InputError
 
-__all__ = ["MAX_CORES", "check_placement", "read_cores"]
+__all__ = ["MAX_CORES", "read_cores"]
 
 #: more cores than this is not what the file is for (a user mesh is)
 MAX_CORES = 64
 _KEYS = {"centre", "r_over_b", "aspect", "angle_deg"}
-#: a gap below this, / b, is a core touching the ellipse or another core
-_TOUCHING = 1e-9
 
 
 def read_cores(path: str | Path) -> tuple[Core, ...]:
@@ -85,29 +83,6 @@ def _core(path: Path, i: int, table: dict) -> Core:
         )
         text = str(error).replace(error.parameter or "", f"'{key}'", 1)
         raise InputError(f"{where}: {text}", "cores") from None
-
-
-def check_placement(path: str | Path, cores: tuple[Core, ...], a_over_b: float) -> None:
-    """Every core of the file ``path`` inside the ellipse x1²/a² + x2²/b² = 1 and apart from the
-    others: :class:`InputError` naming ``cores`` and the core(s) that are not (the geometry
-    checks the same, in its own words)."""
-    from hypoflow.fe.geometry import _cores_gap, _outer_gap
-
-    for i, core in enumerate(cores):
-        if _outer_gap(a_over_b, 1.0, core) <= _TOUCHING:
-            raise InputError(
-                f"cores: '{path}', core {i + 1} (centre {list(core.centre)}, r/b "
-                f"{core.r_over_b:g}) reaches the outer ellipse (a/b {a_over_b:g}); each core must "
-                "lie inside it, apart from it",
-                "cores",
-            )
-        for j in range(i):
-            if _cores_gap(core, cores[j], 1.0) <= _TOUCHING:
-                raise InputError(
-                    f"cores: '{path}', core {j + 1} and core {i + 1} overlap or touch; each core "
-                    "needs a gap around it",
-                    "cores",
-                )
 
 
 def _number(x: object) -> bool:
